@@ -1,0 +1,64 @@
+"""Configuration of one mock rover: which autopilot it plays, where it boots and how it drives."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from geo.enu import GeoPoint
+
+PERSONALITIES = ("ardupilot", "px4")
+FRAMES = ("skid", "ackermann")
+
+
+@dataclass(frozen=True)
+class RoverConfig:
+    personality: str = "ardupilot"
+    home: GeoPoint = GeoPoint(-35.363262, 149.165237, 584.0)  # ArduPilot SITL's default CMAC home
+    heading_deg: float = 0.0  # compass heading at boot: 0 = north, 90 = east
+    frame: str = "skid"
+    seed: int = 1
+    system_id: int = 1
+    # Vehicle limits (a small field rover, roughly the ArduPilot SITL "rover" model).
+    speed_max_m_s: float = 3.0
+    accel_max_m_s2: float = 1.5
+    decel_max_m_s2: float = 3.0
+    turn_rate_max_rad_s: float = 2.0
+    yaw_accel_max_rad_s2: float = 6.0
+    wheelbase_m: float = 0.5  # Ackermann only
+    steer_max_rad: float = 0.6  # Ackermann only: ~34 degrees of wheel lock
+    lat_accel_max_m_s2: float = 2.0  # ArduPilot ATC_TURN_MAX_G ~0.2 g
+    body_radius_m: float = 0.35  # footprint used for contact with obstacles
+    # Boot timing: the GPS gets a 3D fix, then the EKF sets its origin and has a position.
+    gps_fix_delay_s: float = 1.0
+    ekf_settle_s: float = 4.0
+    # GPS: Gauss-Markov position error (EKF output) plus white noise on the raw fix.
+    gps_bias_sigma_m: float = 0.05
+    gps_bias_tau_s: float = 30.0
+    gps_raw_noise_m: float = 0.3
+    gps_dropout_every_s: float | None = None  # mean time between random dropouts; None = never
+    gps_dropout_duration_s: float = 5.0
+    # Range sensors (ray cast against the world).
+    rangefinder_max_m: float = 12.0
+    rangefinder_min_m: float = 0.2
+    rangefinder_fov_deg: float = 10.0
+    proximity_max_m: float = 10.0
+    proximity_min_m: float = 0.2
+    range_noise_m: float = 0.02
+    range_rate_hz: float | None = None  # None: the personality's default stream rate
+    # Battery: linear drain so SYS_STATUS and BATTERY_STATUS move.
+    battery_full_v: float = 12.6
+    battery_empty_v: float = 10.5
+    battery_hours: float = 4.0
+    # MAVLink 2 signing: with a 32-byte key, unsigned input is refused and output is signed.
+    signing_key: bytes | None = None
+    physics_dt_s: float = 0.02
+
+    def __post_init__(self):
+        if self.personality not in PERSONALITIES:
+            raise ValueError(f"personality must be one of {PERSONALITIES}, not {self.personality!r}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, not {self.frame!r}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ValueError("signing_key must be 32 bytes")
+        if self.physics_dt_s <= 0:
+            raise ValueError("physics_dt_s must be positive")
