@@ -1,0 +1,54 @@
+"""`chaos-patrol check MISSION`: validate a mission and print its POIs, cells and schedule."""
+
+from __future__ import annotations
+
+import argparse
+
+from companion.cells import (AUTO_CELL_TIME_MARGIN, AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_cell_time_s,
+                             build_cells, distance_m, min_cell_time_s, needs_auto_synthetic)
+from companion.config import load_mission
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("check", help="validate a mission file and print its POIs, cells and schedule")
+    p.add_argument("mission", help="mission file (TOML)")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    m = load_mission(args.mission)
+    print(f"mission {m.name!r}: speed {m.speed_m_s:g} m/s, visit radius {m.visit_radius_m:g} m, "
+          f"seed {'fresh entropy every run' if m.seed is None else m.seed}")
+    print(f"origin lat {m.origin.lat_deg:.7f} lon {m.origin.lon_deg:.7f} alt {m.origin.alt_m:g} m")
+    print()
+    print(f"{'POI':<14} {'lat':>12} {'lon':>12} {'east_m':>9} {'north_m':>9}  kind")
+    for p in m.pois:
+        print(f"{p.name:<14} {p.lat_deg:12.7f} {p.lon_deg:12.7f} {p.east_m:9.2f} {p.north_m:9.2f}  "
+              f"{'synthetic' if p.synthetic else 'real'}")
+    if needs_auto_synthetic(m):
+        low, high = m.schedule.synthetic_distance_m
+        print(f"{AUTO_SYNTHETIC_NAME:<14} {'':>12} {'':>12} {'':>9} {'':>9}  synthetic, placed {low:g}-{high:g} m "
+              f"away at a random bearing{' inside the fence' if m.fence else ''}, moved at every cell start")
+    print()
+    chosen = "auto" if m.schedule.cell_time_s is None else f"{m.schedule.cell_time_s:g} s"
+    print(f"cells (cell time {chosen}; bound of eq. 2.8 = {EQ_2_8_FACTOR:g} x dist / speed"
+          f"{f'; auto = {AUTO_CELL_TIME_MARGIN:g} x bound' if m.schedule.cell_time_s is None else ''}):")
+    print(f"{'cell':<28} {'dist_m':>8} {'mu_m':>7} {'min_s':>8} {'time_s':>8}")
+    for a, b in build_cells(m):
+        time_s = m.schedule.cell_time_s or auto_cell_time_s(a, b, m.speed_m_s)
+        far = " (at most)" if b.name == AUTO_SYNTHETIC_NAME else ""
+        print(f"{a.name + '-' + b.name:<28} {distance_m(a, b):8.2f} {distance_m(a, b) / 2:7.2f} "
+              f"{min_cell_time_s(a, b, m.speed_m_s):8.1f} {time_s:8.1f}{far}")
+    print()
+    kind = m.schedule.kind
+    cells = build_cells(m)
+    if kind == "random" and len(cells) > 1:
+        order = "each next cell drawn at random among the cells sharing one POI with the current one"
+    else:
+        order = " -> ".join(f"{a.name}-{b.name}" for a, b in cells) + " -> (repeat)"
+    print(f"schedule {kind}: {order}")
+    print(f"chaos: {' / '.join(m.chaos.order)} segments of {m.chaos.segment_time_s[0]:g}-"
+          f"{m.chaos.segment_time_s[1]:g} s, lateral scale {m.chaos.lateral_scale:g}")
+    if m.fence:
+        print(f"fence: {len(m.fence.polygon_enu)} vertices, margin {m.fence.margin_m:g} m")
+    return 0

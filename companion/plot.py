@@ -1,0 +1,60 @@
+"""PNG maps of a mission and a path (matplotlib lives here and nowhere in the core)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import shapely  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from companion.cells import build_cells  # noqa: E402
+from companion.config import Mission, Poi  # noqa: E402
+
+SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e"}
+
+
+def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
+    """Fence (and its shrunk inside), the cells as dashed lines, real and synthetic POIs, sim obstacles."""
+    if mission.fence:
+        outer = shapely.Polygon(mission.fence.polygon_enu)
+        ax.plot(*outer.exterior.xy, color="black", lw=1.2, label="fence")
+        inner = outer.buffer(-mission.fence.margin_m)
+        for g in getattr(inner, "geoms", [inner]):
+            ax.plot(*g.exterior.xy, color="black", lw=0.6, ls=":")
+    if mission.sim:
+        for poly in mission.sim.polygons_enu:
+            ax.fill(*zip(*poly), color="#555555", alpha=0.8, zorder=3)
+        for e, n, r in mission.sim.circles_enu:
+            ax.add_patch(plt.Circle((e, n), r, color="#555555", alpha=0.8, zorder=3))
+    if len(mission.pois) > 1:
+        for a, b in build_cells(mission):
+            ax.plot([a.east_m, b.east_m], [a.north_m, b.north_m], color="grey", lw=0.8, ls="--", zorder=2)
+    for poi in list(mission.pois) + list(extra_pois):
+        real = not poi.synthetic
+        ax.plot(poi.east_m, poi.north_m, marker="*" if real else "o", ms=14 if real else 8,
+                mfc="red" if real else "none", mec="darkred", zorder=5)
+        ax.annotate(poi.name, (poi.east_m, poi.north_m), xytext=(5, 5), textcoords="offset points", fontsize=8,
+                    zorder=6)
+
+
+def plot_plan(path: Path, mission: Mission, pieces: list[dict], extra_pois: list[Poi], title: str) -> None:
+    fig, ax = plt.subplots(figsize=(9, 9))
+    for system, colour in SYSTEM_COLOURS.items():
+        segments = [p["enu"] for p in pieces if p["system"] == system and len(p["enu"]) > 1]
+        if segments:
+            ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, label=system))
+    draw_map(ax, mission, extra_pois)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
