@@ -1,0 +1,207 @@
+"""ArduPilot Rover over MAVLink 2: a sans-IO codec (bytes in -> patrol events, intents -> bytes).
+
+What it relies on from Rover (Rover/GCS_MAVLink_Rover.cpp, Rover/defines.h):
+- targets are taken only in GUIDED (custom_mode 15) and silently dropped otherwise; no ack;
+- SET_POSITION_TARGET_GLOBAL_INT with a position uses the position only (type_mask 0x0DFC: velocity,
+  acceleration and yaw ignored); with the position ignored, a velocity alone is a heading-and-speed
+  target and a yaw rate alone is a turn on the spot; every acceleration bit must be set or the target is
+  refused with a STATUSTEXT;
+- obstacles come only as DISTANCE_SENSOR (rangefinders by instance, proximity sectors as ids 10-17);
+- stream rates default low, so the messages the patrol needs are asked for with SET_MESSAGE_INTERVAL,
+  again after a reboot (time_boot_ms going backwards) and whenever they stop arriving while the
+  heartbeat goes on;
+- DO_SET_MODE is answered FAILED until the EKF has a position; newer firmware acks SET_MODE-style
+  requests, mid-2025 builds do not, so the mode is always read back from HEARTBEAT.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
+from companion.avoidance import Heading, TurnOnSpot
+from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
+                              PositionTarget, Rebooted, RequestControl, RequestHold)
+from geo.enu import LocalFrame
+
+GUIDED = 15
+HOLD = 4
+MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
+              8: "DOCK", 9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
+
+# Rover's type_mask bits (Rover/defines.h): position x|y, velocity x|y, acceleration, yaw, yaw rate.
+MASK_POSITION_ONLY = 0x0DFC
+MASK_TURN_RATE_ONLY = 0x07 | 0x38 | 0x1C0 | 0x400  # position, velocity, acceleration and yaw ignored
+MASK_VELOCITY_ONLY = 0x07 | 0x20 | 0x1C0 | 0x400 | 0x800  # heading and speed from (vx, vy)
+
+# message id -> interval in microseconds
+STREAMS_US = {
+    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000,
+    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 100_000,
+    mavlink2.MAVLINK_MSG_ID_DISTANCE_SENSOR: 100_000,
+    mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: 500_000,
+    mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1_000_000,
+}
+STREAM_CHECK_S = 3.0  # position silent this long while heartbeats arrive: ask for the streams again
+REBOOT_BACKSTEP_MS = 2_000  # time_boot_ms falling by more than this means the autopilot restarted
+COMPANION_TYPES = (mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER)
+
+
+class ArduPilotCodec:
+    """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
+
+    def __init__(self, frame: LocalFrame, source_system: int = 1):
+        self.frame = frame
+        self.mav = mavlink2.MAVLink(file=None, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID)
+        self.mav.robust_parsing = True
+        self.target_system: int | None = None
+        self.target_component = 1
+        self._out = bytearray()
+        self._yaw_ned_rad: float | None = None
+        self._boot_ms = -1
+        self._fix_ok = False
+        self._origin_known = False
+        self._last_position_s = -math.inf
+        self._last_request_s = -math.inf
+        self.sent_setpoints = 0
+
+    # -- inbound ------------------------------------------------------------------------------------
+
+    def receive(self, data: bytes, now_s: float) -> list:
+        events: list = []
+        for msg in self.mav.parse_buffer(data) or ():
+            events.extend(self._decode(msg, now_s))
+        return events
+
+    def _decode(self, msg, now_s: float) -> list:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            return []
+        if kind == "HEARTBEAT":
+            return self._heartbeat(msg, now_s)
+        if self.target_system is None or msg.get_srcSystem() != self.target_system \
+                or msg.get_srcComponent() != self.target_component:
+            return []
+        events = self._check_reboot(msg, now_s)
+        if kind == "GLOBAL_POSITION_INT":
+            if msg.lat == 0 and msg.lon == 0:
+                return events  # no EKF position yet
+            self._last_position_s = now_s
+            east, north, _ = self.frame.to_enu(msg.lat * 1e-7, msg.lon * 1e-7)
+            if self._yaw_ned_rad is not None:
+                yaw_ned = self._yaw_ned_rad
+            elif msg.hdg != 65535:
+                yaw_ned = math.radians(msg.hdg / 100.0)
+            else:
+                return events
+            speed = math.hypot(msg.vx, msg.vy) / 100.0
+            events.append(Position(now_s, float(east), float(north), _wrap(math.pi / 2 - yaw_ned), speed))
+        elif kind == "ATTITUDE":
+            self._yaw_ned_rad = msg.yaw
+        elif kind == "GPS_RAW_INT":
+            self._fix_ok = msg.fix_type >= 3
+            events.append(NavStatus(now_s, self._fix_ok, self._origin_known))
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            if not self._origin_known:
+                self._origin_known = True
+                events.append(NavStatus(now_s, self._fix_ok, True))
+        elif kind == "DISTANCE_SENSOR":
+            events.append(DistanceSensor(now_s, msg.id, msg.orientation, msg.current_distance, msg.min_distance,
+                                         msg.max_distance, msg.horizontal_fov))
+        elif kind == "OBSTACLE_DISTANCE":
+            events.append(ObstacleDistance(now_s, tuple(msg.distances), msg.increment, msg.increment_f,
+                                           msg.angle_offset, msg.min_distance, msg.max_distance, msg.frame))
+        elif kind == "COMMAND_ACK":
+            if msg.command != mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL or msg.result != mavlink2.MAV_RESULT_ACCEPTED:
+                events.append(LinkNote(now_s, "ack", f"command {msg.command} result {msg.result}"))
+        elif kind == "STATUSTEXT":
+            events.append(LinkNote(now_s, "autopilot", msg.text))
+        return events
+
+    def _heartbeat(self, msg, now_s: float) -> list:
+        if msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID or msg.type in COMPANION_TYPES:
+            return []  # a ground station, another companion, a camera ...
+        if self.target_system is None:
+            self.target_system = msg.get_srcSystem()
+            self.target_component = msg.get_srcComponent()
+            self.mav.srcSystem = self.target_system  # a companion shares its vehicle's system id
+            self.request_streams(now_s)
+        elif msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
+            return []
+        elif now_s - self._last_position_s > STREAM_CHECK_S and now_s - self._last_request_s > STREAM_CHECK_S:
+            self.request_streams(now_s)
+        armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = MODE_NAMES.get(msg.custom_mode, str(msg.custom_mode))
+        return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed)]
+
+    def _check_reboot(self, msg, now_s: float) -> list:
+        boot_ms = getattr(msg, "time_boot_ms", None)
+        if boot_ms is None:
+            return []
+        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms
+        self._boot_ms = boot_ms
+        if not rebooted:
+            return []
+        self._fix_ok = self._origin_known = False
+        self._yaw_ned_rad = None
+        self.request_streams(now_s)
+        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
+
+    # -- outbound -----------------------------------------------------------------------------------
+
+    def take_output(self) -> bytes:
+        out, self._out = bytes(self._out), bytearray()
+        return out
+
+    def _send(self, msg) -> None:
+        self._out += msg.pack(self.mav)
+
+    def heartbeat(self) -> bytes:
+        msg = self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
+                                        mavlink2.MAV_STATE_ACTIVE)
+        return msg.pack(self.mav)
+
+    def request_streams(self, now_s: float) -> None:
+        self._last_request_s = now_s
+        for msg_id, interval_us in STREAMS_US.items():
+            self._command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us)
+
+    def _command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self._send(self.mav.command_long_encode(self.target_system, self.target_component, command, 0, *p))
+
+    def execute(self, intent: Intent, time_boot_ms: int = 0) -> None:
+        """Queue the MAVLink for one intent (take_output() collects it)."""
+        if self.target_system is None:
+            return
+        match intent:
+            case PositionTarget():
+                lat, lon, _ = self.frame.to_geodetic(intent.east_m, intent.north_m)
+                self._target(MASK_POSITION_ONLY, time_boot_ms, round(lat * 1e7), round(lon * 1e7),
+                             vx=intent.vel_north_m_s, vy=intent.vel_east_m_s, yaw=_wrap(math.pi / 2 - intent.yaw_rad))
+            case TurnOnSpot():
+                # NED yaw rate is clockwise-positive: a left turn (ENU positive) is negative here.
+                self._target(MASK_TURN_RATE_ONLY, time_boot_ms, yaw_rate=-intent.yaw_rate_rad_s)
+            case Heading():
+                self._target(MASK_VELOCITY_ONLY, time_boot_ms, vx=intent.speed_m_s * math.sin(intent.yaw_rad),
+                             vy=intent.speed_m_s * math.cos(intent.yaw_rad))
+            case RequestControl():
+                self._command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
+            case RequestHold():
+                self._command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD)
+            case Arm():
+                self._command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def _target(self, type_mask: int, time_boot_ms: int, lat_int: int = 0, lon_int: int = 0, vx: float = 0.0,
+                vy: float = 0.0, yaw: float = 0.0, yaw_rate: float = 0.0) -> None:
+        self.sent_setpoints += 1
+        self._send(self.mav.set_position_target_global_int_encode(
+            time_boot_ms & 0xFFFFFFFF, self.target_system, self.target_component,
+            mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, type_mask, lat_int, lon_int, 0.0, vx, vy, 0.0, 0.0, 0.0, 0.0,
+            yaw, yaw_rate))
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi

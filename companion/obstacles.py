@@ -1,0 +1,124 @@
+"""The obstacle view: every range reading the autopilot reports, as beams in the rover's body frame.
+
+Sources it merges (all reduced to beams: a centre bearing, a half-width, a distance, a freshness time):
+- DISTANCE_SENSOR from a forward rangefinder (ArduPilot: id = instance, orientation = rotation) and from
+  ArduPilot's proximity library (ids 10-17, orientation 0-7 = 45 degree sectors clockwise from the nose,
+  each 45 degrees wide);
+- OBSTACLE_DISTANCE from PX4 (72 sectors of `increment`/`increment_f` degrees from `angle_offset`,
+  in MAV_FRAME_BODY_FRD or north-aligned, which needs the heading to turn into the body frame).
+
+Body bearings are clockwise from the nose, in radians, as MAVLink gives them (FRD). A reading of "nothing
+within range" is a beam at the sensor's maximum range: it proves the sector clear up to there and no
+further. A beam older than `stale_s` proves nothing: once a sensor has covered the sector ahead, its going
+quiet makes the sector unknown, never clear. Sans-IO: times come in as `now_s`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+PROXIMITY_ID_FIRST = 10  # ArduPilot AP_Proximity sends its sectors as DISTANCE_SENSOR ids 10..17
+PROXIMITY_SECTOR_RAD = math.radians(45.0)
+RANGEFINDER_DEFAULT_FOV_RAD = math.radians(10.0)  # when horizontal_fov is not filled in
+UINT16_UNKNOWN = 65535
+MAV_FRAME_BODY_FRD = 12
+# Orientations 0..7 are yaw rotations in 45 degree steps; others (pitch up/down...) are not horizontal.
+HORIZONTAL_ORIENTATIONS = range(8)
+
+
+class Sector(Enum):
+    UNKNOWN = "unknown"  # no fresh data covers the sector ahead
+    BLOCKED = "blocked"  # a return closer than the trigger distance
+    NEAR = "near"  # nothing closer than the trigger, but not clear beyond the clear distance
+    CLEAR = "clear"
+
+
+@dataclass(frozen=True)
+class SectorView:
+    state: Sector
+    nearest_m: float | None  # closest fresh return (or proven-clear range) in the sector; None if unknown
+
+
+@dataclass
+class _Beams:
+    t_s: float
+    centre_rad: np.ndarray  # body bearing, clockwise from the nose
+    half_width_rad: np.ndarray
+    distance_m: np.ndarray  # nan = this beam says nothing
+
+
+def wrap_pi(angle_rad):
+    return (np.asarray(angle_rad) + math.pi) % (2 * math.pi) - math.pi
+
+
+class ObstacleView:
+    def __init__(self, trigger_distance_m: float, clear_distance_m: float, sector_deg: float, stale_s: float):
+        self.trigger_distance_m = trigger_distance_m
+        self.clear_distance_m = clear_distance_m
+        self.half_sector_rad = math.radians(sector_deg) / 2
+        self.stale_s = stale_s
+        self._sources: dict[tuple, _Beams] = {}
+
+    @classmethod
+    def from_spec(cls, spec) -> "ObstacleView":
+        return cls(spec.trigger_distance_m, spec.clear_distance_m, spec.sector_deg, spec.stale_s)
+
+    @property
+    def has_sensors(self) -> bool:
+        """True once any horizontal range source has reported; before that the rover runs without avoidance."""
+        return bool(self._sources)
+
+    def distance_sensor(self, now_s: float, sensor_id: int, orientation: int, current_cm: int, min_cm: int,
+                        max_cm: int, horizontal_fov_rad: float = 0.0, component: int = 1) -> None:
+        if orientation not in HORIZONTAL_ORIENTATIONS or max_cm <= 0:
+            return
+        centre = orientation * PROXIMITY_SECTOR_RAD
+        if PROXIMITY_ID_FIRST <= sensor_id < PROXIMITY_ID_FIRST + 8:
+            half = PROXIMITY_SECTOR_RAD / 2
+        else:
+            half = (horizontal_fov_rad if horizontal_fov_rad > 0 else RANGEFINDER_DEFAULT_FOV_RAD) / 2
+        # At or beyond max: nothing within range. Below min: too close to measure, so as close as min.
+        distance_m = min(max(current_cm, min_cm), max_cm) / 100.0
+        self._sources[("ds", component, sensor_id)] = _Beams(
+            now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]))
+
+    def obstacle_distance(self, now_s: float, distances_cm, increment_deg: float, increment_f_deg: float,
+                          angle_offset_deg: float, min_cm: int, max_cm: int, frame: int, heading_rad: float,
+                          component: int = 1) -> None:
+        """One OBSTACLE_DISTANCE; heading_rad (compass, clockwise from north) is used for north-aligned frames."""
+        step_deg = increment_f_deg if increment_f_deg > 0 else float(increment_deg)
+        if step_deg <= 0 or max_cm <= 0:
+            return
+        raw = np.asarray(distances_cm, dtype=float)
+        bearings = np.radians(angle_offset_deg + step_deg * np.arange(len(raw)))
+        if frame != MAV_FRAME_BODY_FRD:
+            bearings = bearings - heading_rad  # north-aligned (MAV_FRAME_GLOBAL / LOCAL_NED) to body
+        dist = np.clip(raw, min_cm, max_cm) / 100.0
+        dist[(raw == UINT16_UNKNOWN) | (raw == 0)] = np.nan
+        self._sources[("od", component)] = _Beams(
+            now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist)
+
+    def ahead(self, now_s: float) -> SectorView:
+        """The sector ahead of the nose, `sector_deg` wide."""
+        nearest = math.inf
+        seen = False
+        for beams in self._sources.values():
+            overlap = np.abs(beams.centre_rad) - beams.half_width_rad < self.half_sector_rad
+            overlap &= ~np.isnan(beams.distance_m)
+            if not overlap.any():
+                continue
+            if now_s - beams.t_s > self.stale_s:
+                return SectorView(Sector.UNKNOWN, None)
+            seen = True
+            nearest = min(nearest, float(beams.distance_m[overlap].min()))
+        if not seen:
+            return SectorView(Sector.UNKNOWN, None)
+        if nearest < self.trigger_distance_m:
+            return SectorView(Sector.BLOCKED, nearest)
+        if nearest <= self.clear_distance_m:
+            return SectorView(Sector.NEAR, nearest)
+        return SectorView(Sector.CLEAR, nearest)

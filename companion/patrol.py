@@ -1,0 +1,513 @@
+"""The patrol state machine: vehicle events in, intents out, one transition table (sans-IO, like h11).
+
+    connecting -> waiting_fix -> engaging -> patrolling <-> avoiding
+                                   ^  |          |   \\
+                                   |  v          v    v
+                               link_lost <-- paused   stopping -> stopped
+
+The adapters turn MAVLink (or mavsdk) into the events below and the intents back into commands; they
+decide nothing. This module decides everything and never reads a clock: every event carries `t_s`, the
+daemon's time. Ticks come at the setpoint rate; the patrol answers each with at most one motion intent.
+
+The reference is tied to the rover's progress: the target sent is the planner's setpoint `lead_s` ahead of
+the plan clock, and the plan clock runs at full speed only while the rover is close to that target; it slows
+down and holds as the rover falls behind (blocked, slow in turns), so the target never runs away. A rover
+still far from the target after a while is re-seeded from where it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Callable
+
+import numpy as np
+
+from companion.avoidance import STOP, Avoidance, Heading, TurnOnSpot
+from companion.config import Mission
+from companion.obstacles import ObstacleView, Sector
+from companion.planner import Planner
+
+
+class State(Enum):
+    CONNECTING = "connecting"
+    WAITING_FIX = "waiting_fix"
+    ENGAGING = "engaging"
+    PATROLLING = "patrolling"
+    AVOIDING = "avoiding"
+    PAUSED = "paused"
+    LINK_LOST = "link_lost"
+    STOPPING = "stopping"
+    STOPPED = "stopped"
+
+
+# -- events (what the vehicle or the operator did) ---------------------------------------------------
+
+@dataclass(frozen=True)
+class Heartbeat:
+    t_s: float
+    in_control_mode: bool  # GUIDED (ArduPilot) / OFFBOARD (PX4): the mode in which we may command
+    mode: str
+    armed: bool
+
+
+@dataclass(frozen=True)
+class NavStatus:
+    t_s: float
+    fix_ok: bool  # a 3-D GPS fix
+    origin_known: bool  # the EKF has an origin (and so a position to report)
+
+
+@dataclass(frozen=True)
+class Position:
+    t_s: float
+    east_m: float
+    north_m: float
+    yaw_rad: float  # ENU: from east, counter-clockwise
+    speed_m_s: float
+
+
+@dataclass(frozen=True)
+class DistanceSensor:
+    t_s: float
+    sensor_id: int
+    orientation: int
+    current_cm: int
+    min_cm: int
+    max_cm: int
+    horizontal_fov_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class ObstacleDistance:
+    t_s: float
+    distances_cm: tuple[int, ...]
+    increment_deg: float
+    increment_f_deg: float
+    angle_offset_deg: float
+    min_cm: int
+    max_cm: int
+    frame: int
+
+
+@dataclass(frozen=True)
+class Rebooted:
+    t_s: float
+
+
+@dataclass(frozen=True)
+class Tick:
+    t_s: float
+
+
+@dataclass(frozen=True)
+class ShutdownRequested:
+    t_s: float
+
+
+Event = Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | Rebooted | Tick | ShutdownRequested
+
+
+# -- intents (what the adapters should make the vehicle do) ------------------------------------------
+
+@dataclass(frozen=True)
+class PositionTarget:
+    """A moving position target in ENU, with the path's velocity and yaw for autopilots that take them."""
+
+    east_m: float
+    north_m: float
+    vel_east_m_s: float
+    vel_north_m_s: float
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class RequestControl:
+    """Select GUIDED / start Offboard."""
+
+
+@dataclass(frozen=True)
+class RequestHold:
+    """Select HOLD: hand the rover back at a standstill."""
+
+
+@dataclass(frozen=True)
+class Arm:
+    pass
+
+
+@dataclass(frozen=True)
+class Note:
+    """Something for the track log."""
+
+    t_s: float
+    kind: str
+    detail: str
+
+
+@dataclass(frozen=True)
+class Exit:
+    code: int
+
+
+Intent = PositionTarget | TurnOnSpot | Heading | RequestControl | RequestHold | Arm | Note | Exit
+MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading)
+
+
+@dataclass(frozen=True)
+class PatrolConfig:
+    speed_m_s: float
+    arm: bool
+    engage: str  # "wait" | "switch"
+    prestream: bool  # PX4: Offboard needs a setpoint stream before the switch
+    lead_s: float = 1.5
+    link_timeout_s: float = 3.0
+    retry_s: float = 2.0
+    prestream_s: float = 1.5  # PX4 wants > 1 s of > 2 Hz setpoints before Offboard
+    hold_timeout_s: float = 3.0
+    lag_slack_m: float = 2.0  # lag beyond speed * lead_s + slack slows the plan clock ...
+    lag_hold_extra_m: float = 2.0  # ... and this much further holds it
+    far_extra_m: float = 2.0  # beyond the hold distance by this much ...
+    far_s: float = 5.0  # ... for this long: re-seed from the rover's position
+    history_s: float = 30.0  # plan history kept for the planner's look-back
+
+    @classmethod
+    def from_mission(cls, mission: Mission, prestream: bool) -> "PatrolConfig":
+        return cls(mission.speed_m_s, mission.vehicle.arm, mission.vehicle.engage, prestream)
+
+    @property
+    def lag_ok_m(self) -> float:
+        return self.speed_m_s * self.lead_s + self.lag_slack_m
+
+    @property
+    def lag_hold_m(self) -> float:
+        return self.lag_ok_m + self.lag_hold_extra_m
+
+    @property
+    def far_m(self) -> float:
+        return self.lag_hold_m + self.far_extra_m
+
+
+@dataclass
+class _Vehicle:
+    """What the patrol last heard; plain bookkeeping, updated before every transition."""
+
+    heartbeat_s: float = -math.inf
+    in_control_mode: bool = False
+    mode: str = ""
+    armed: bool = False
+    fix_ok: bool = False
+    origin_known: bool = False
+    pose: Position | None = None
+
+
+@dataclass
+class Status:
+    """A snapshot for the track log."""
+
+    state: State
+    target: PositionTarget | None = None
+    cell: str = ""
+    system: str = ""
+    plan_t_s: float = 0.0
+
+
+class Patrol:
+    def __init__(self, mission: Mission, rng: np.random.Generator, config: PatrolConfig):
+        self.mission = mission
+        self.config = config
+        self.state = State.CONNECTING
+        self.view = ObstacleView.from_spec(mission.obstacles)
+        self.planner: Planner | None = None
+        self.plan_t_s = 0.0
+        self.target: PositionTarget | None = None
+        self.avoidance: Avoidance | None = None
+        self._rng = rng
+        self._v = _Vehicle()
+        self._out: list[Intent] = []
+        self._state_since_s = 0.0
+        self._last_tick_s: float | None = None
+        self._last_request_s = -math.inf
+        self._last_arm_s = -math.inf
+        self._far_since_s: float | None = None
+        self._stale_noted = False
+        self._link_back_s = -math.inf
+
+    # -- the one entry point ----------------------------------------------------------------------
+
+    def handle(self, event: Event) -> list[Intent]:
+        self._out = []
+        self._observe(event)
+        handler = TRANSITIONS.get((self.state, type(event)))
+        if handler is not None:
+            handler(self, event)
+        return self._out
+
+    @property
+    def pose(self) -> Position | None:
+        return self._v.pose
+
+    @property
+    def status(self) -> Status:
+        target = self.target if self.state is State.PATROLLING else None
+        if self.planner is None:
+            return Status(self.state, target)
+        sp = self.planner.setpoint_at(self.plan_t_s)
+        return Status(self.state, target, f"{sp.a}-{sp.b}", sp.system, self.plan_t_s)
+
+    # -- bookkeeping common to all states ----------------------------------------------------------
+
+    def _observe(self, event: Event) -> None:
+        v = self._v
+        match event:
+            case Heartbeat():
+                v.heartbeat_s = event.t_s
+                v.in_control_mode, v.mode, v.armed = event.in_control_mode, event.mode, event.armed
+            case NavStatus():
+                v.fix_ok, v.origin_known = event.fix_ok, event.origin_known
+            case Position():
+                v.pose = event
+            case DistanceSensor():
+                self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation, event.current_cm,
+                                          event.min_cm, event.max_cm, event.horizontal_fov_rad)
+            case ObstacleDistance():
+                heading = 0.0 if v.pose is None else math.pi / 2 - v.pose.yaw_rad
+                self.view.obstacle_distance(event.t_s, event.distances_cm, event.increment_deg,
+                                            event.increment_f_deg, event.angle_offset_deg, event.min_cm,
+                                            event.max_cm, event.frame, heading)
+            case Rebooted():
+                v.fix_ok = v.origin_known = False
+                v.pose = None
+
+    def _go(self, state: State, t_s: float, why: str = "") -> None:
+        self._out.append(Note(t_s, "state", f"{self.state.value} -> {state.value}" + (f": {why}" if why else "")))
+        self.state = state
+        self._state_since_s = t_s
+
+    def _emit(self, intent: Intent) -> None:
+        self._out.append(intent)
+
+    def _note(self, t_s: float, kind: str, detail: str) -> None:
+        self._out.append(Note(t_s, kind, detail))
+
+    def _link_timed_out(self, t_s: float) -> bool:
+        return t_s - self._v.heartbeat_s > self.config.link_timeout_s
+
+    def _nav_ready(self, since_s: float = -math.inf) -> bool:
+        v = self._v
+        return v.fix_ok and v.origin_known and v.pose is not None and v.pose.t_s >= since_s
+
+    # -- transitions --------------------------------------------------------------------------------
+
+    def _connecting_heartbeat(self, ev: Heartbeat) -> None:
+        self._go(State.WAITING_FIX, ev.t_s, f"autopilot found, mode {ev.mode}")
+
+    def _waiting_tick(self, ev: Tick) -> None:
+        if self._link_timed_out(ev.t_s):
+            self._go(State.LINK_LOST, ev.t_s, "no heartbeat")
+        elif self._nav_ready():
+            self._go(State.ENGAGING, ev.t_s, "position fix and EKF origin")
+
+    def _engaging_tick(self, ev: Tick) -> None:
+        c, v, t = self.config, self._v, ev.t_s
+        if self._link_timed_out(t):
+            self._go(State.LINK_LOST, t, "no heartbeat")
+            return
+        if not self._nav_ready():
+            self._go(State.WAITING_FIX, t, "position lost")
+            return
+        if v.in_control_mode and v.armed and v.pose.t_s >= self._link_back_s:
+            self._start_patrol(t)
+            return
+        if c.prestream:
+            self._emit(self._hold_here())
+        streamed_enough = not c.prestream or t - self._state_since_s >= c.prestream_s
+        if c.engage == "switch" and not v.in_control_mode and streamed_enough \
+                and t - self._last_request_s >= c.retry_s:
+            # ArduPilot answers DO_SET_MODE with FAILED until its EKF is happy: keep asking.
+            self._last_request_s = t
+            self._emit(RequestControl())
+        if c.arm and v.in_control_mode and not v.armed and t - self._last_arm_s >= c.retry_s:
+            self._last_arm_s = t
+            self._emit(Arm())
+
+    def _patrol_tick(self, ev: Tick) -> None:
+        t = ev.t_s
+        if self._link_timed_out(t):
+            self._go(State.LINK_LOST, t, "no heartbeat: commands stop")
+            self.avoidance = None
+            return
+        pose = self._v.pose
+        ahead = self.view.ahead(t)
+        dt = self._tick_dt(t)
+        if self.view.has_sensors and ahead.state is Sector.UNKNOWN:
+            # Stale range data is not "clear": stop and wait with the plan clock held.
+            if not self._stale_noted:
+                self._note(t, "range_stale", "no fresh range data ahead: stopped")
+                self._stale_noted = True
+            self._emit(STOP)
+            return
+        if self._stale_noted:
+            self._note(t, "range_fresh", "range data back")
+            self._stale_noted = False
+        if ahead.state is Sector.BLOCKED:
+            self.avoidance = Avoidance(t, self.config.speed_m_s, self._move_on_m())
+            self._go(State.AVOIDING, t, f"obstacle {ahead.nearest_m:.2f} m ahead")
+            self._note(t, "avoid_start", f"obstacle {ahead.nearest_m:.2f} m ahead at "
+                                         f"({pose.east_m:.2f}, {pose.north_m:.2f})")
+            self._emit(STOP)
+            return
+        self._advance_plan(t, dt, pose)
+
+    def _avoid_tick(self, ev: Tick) -> None:
+        t = ev.t_s
+        if self._link_timed_out(t):
+            self._go(State.LINK_LOST, t, "no heartbeat: commands stop")
+            self.avoidance = None
+            return
+        self._tick_dt(t)
+        pose = self._v.pose
+        command = self.avoidance.step(t, self.view.ahead(t), pose.east_m, pose.north_m, pose.yaw_rad,
+                                      pose.speed_m_s)
+        if command is not None:
+            self._emit(command)
+            return
+        a = self.avoidance
+        self._note(t, "avoid_end", f"after {t - a.started_s:.1f} s, {a.turns} turn(s); re-seeded at "
+                                   f"({pose.east_m:.2f}, {pose.north_m:.2f})")
+        self.avoidance = None
+        self._reseed(pose)
+        self._go(State.PATROLLING, t, "obstacle left behind")
+        self._advance_plan(t, 0.0, pose)
+
+    def _patrol_heartbeat(self, ev: Heartbeat) -> None:
+        if not ev.in_control_mode or not ev.armed:
+            self.avoidance = None
+            why = f"mode {ev.mode}" if not ev.in_control_mode else "disarmed"
+            self._go(State.PAUSED, ev.t_s, f"{why}: control taken over, commands stop")
+
+    def _paused_heartbeat(self, ev: Heartbeat) -> None:
+        if ev.in_control_mode:
+            self._go(State.ENGAGING, ev.t_s, f"mode {ev.mode} given back")
+
+    def _paused_tick(self, ev: Tick) -> None:
+        if self._link_timed_out(ev.t_s):
+            self._go(State.LINK_LOST, ev.t_s, "no heartbeat")
+
+    def _link_lost_heartbeat(self, ev: Heartbeat) -> None:
+        self._link_back_s = ev.t_s
+        if ev.in_control_mode:
+            self._go(State.ENGAGING, ev.t_s, "link back: resume from the rover's position")
+        else:
+            self._go(State.PAUSED, ev.t_s, f"link back in mode {ev.mode}")
+
+    def _rebooted(self, ev: Rebooted) -> None:
+        self.avoidance = None
+        self._go(State.WAITING_FIX, ev.t_s, "autopilot rebooted")
+
+    def _shutdown(self, ev: ShutdownRequested) -> None:
+        holding = self.state in (State.PATROLLING, State.AVOIDING, State.ENGAGING) and self._v.in_control_mode
+        if holding:
+            self._go(State.STOPPING, ev.t_s, "shutdown: hold")
+            self._last_request_s = ev.t_s
+            self._emit(RequestHold())
+        else:
+            self._finish(ev.t_s, "shutdown")
+
+    def _stopping_tick(self, ev: Tick) -> None:
+        if not self._v.in_control_mode or ev.t_s - self._state_since_s >= self.config.hold_timeout_s:
+            self._finish(ev.t_s, "hold" if not self._v.in_control_mode else "hold not confirmed")
+        elif ev.t_s - self._last_request_s >= 1.0:
+            self._last_request_s = ev.t_s
+            self._emit(RequestHold())
+
+    def _stopping_heartbeat(self, ev: Heartbeat) -> None:
+        if not ev.in_control_mode:
+            self._finish(ev.t_s, f"mode {ev.mode}")
+
+    def _finish(self, t_s: float, why: str) -> None:
+        self._go(State.STOPPED, t_s, why)
+        self._emit(Exit(0))
+
+    # -- the moving target --------------------------------------------------------------------------
+
+    def _tick_dt(self, t_s: float) -> float:
+        dt = 0.0 if self._last_tick_s is None else min(max(t_s - self._last_tick_s, 0.0), 0.5)
+        self._last_tick_s = t_s
+        return dt
+
+    def _move_on_m(self) -> float:
+        o = self.mission.obstacles
+        return o.clear_distance_m - o.trigger_distance_m
+
+    def _hold_here(self) -> PositionTarget:
+        p = self._v.pose
+        return PositionTarget(p.east_m, p.north_m, 0.0, 0.0, p.yaw_rad)
+
+    def _start_patrol(self, t_s: float) -> None:
+        pose = self._v.pose
+        if self.planner is None:
+            self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0)
+            self.plan_t_s = 0.0
+            why = "patrol starts"
+        else:
+            self._reseed(pose)
+            why = "patrol resumes from the rover's position"
+        self._last_tick_s = t_s
+        self._far_since_s = None
+        self._go(State.PATROLLING, t_s, why)
+        self._advance_plan(t_s, 0.0, pose)
+
+    def _reseed(self, pose: Position) -> None:
+        self.planner.reseed(self.plan_t_s, pose.east_m, pose.north_m)
+        self._far_since_s = None
+
+    def _advance_plan(self, t_s: float, dt_s: float, pose: Position) -> None:
+        c, planner = self.config, self.planner
+        sp = planner.setpoint_at(self.plan_t_s + c.lead_s)
+        lag_m = math.hypot(sp.east_m - pose.east_m, sp.north_m - pose.north_m)
+        rate = min(max((c.lag_hold_m - lag_m) / (c.lag_hold_m - c.lag_ok_m), 0.0), 1.0)
+        self.plan_t_s += rate * dt_s
+        if lag_m > c.far_m:
+            if self._far_since_s is None:
+                self._far_since_s = t_s
+            elif t_s - self._far_since_s >= c.far_s:
+                self._note(t_s, "far_behind", f"{lag_m:.1f} m from the target: re-seeding")
+                self._reseed(pose)
+        else:
+            self._far_since_s = None
+        sp = planner.setpoint_at(self.plan_t_s + c.lead_s)
+        for e in planner.drain_events():
+            self._note(t_s, f"plan_{e.kind}", e.detail)
+        planner.forget_before(self.plan_t_s - c.history_s)
+        self.target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate,
+                                     sp.yaw_rad)
+        self._emit(self.target)
+
+
+def _any(states, event_type, handler) -> dict:
+    return {(s, event_type): handler for s in states}
+
+
+_LIVE = (State.CONNECTING, State.WAITING_FIX, State.ENGAGING, State.PATROLLING, State.AVOIDING, State.PAUSED,
+         State.LINK_LOST)
+
+# The transition table: (state, event type) -> handler. Anything else only updates the bookkeeping.
+TRANSITIONS: dict[tuple[State, type], Callable[[Patrol, Event], None]] = {
+    (State.CONNECTING, Heartbeat): Patrol._connecting_heartbeat,
+    (State.WAITING_FIX, Tick): Patrol._waiting_tick,
+    (State.ENGAGING, Tick): Patrol._engaging_tick,
+    (State.PATROLLING, Tick): Patrol._patrol_tick,
+    (State.PATROLLING, Heartbeat): Patrol._patrol_heartbeat,
+    (State.AVOIDING, Tick): Patrol._avoid_tick,
+    (State.AVOIDING, Heartbeat): Patrol._patrol_heartbeat,
+    (State.PAUSED, Heartbeat): Patrol._paused_heartbeat,
+    (State.PAUSED, Tick): Patrol._paused_tick,
+    (State.LINK_LOST, Heartbeat): Patrol._link_lost_heartbeat,
+    (State.STOPPING, Tick): Patrol._stopping_tick,
+    (State.STOPPING, Heartbeat): Patrol._stopping_heartbeat,
+    **_any((State.WAITING_FIX, State.ENGAGING, State.PATROLLING, State.AVOIDING, State.PAUSED), Rebooted,
+           Patrol._rebooted),
+    **_any(_LIVE, ShutdownRequested, Patrol._shutdown),
+}

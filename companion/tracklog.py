@@ -1,0 +1,117 @@
+"""The track log of one run: a CSV row per control tick and per event, flushed at least once a second, and a
+JSON summary at exit (per-POI visits and longest gap, time avoiding, contacts, events).
+
+A crash loses at most the last second of rows. The summary's visits come from the rover's reported
+positions (companion.metrics.VisitCounter), not from the plan.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Callable
+
+from companion.config import Mission
+from companion.metrics import VisitCounter
+from companion.patrol import Position, PositionTarget, State
+
+COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "yaw_deg", "speed_m_s", "mode", "armed", "state", "cell",
+           "system", "sp_lat", "sp_lon", "sp_east_m", "sp_north_m", "contacts", "event")
+FLUSH_EVERY_S = 0.5  # wall-clock seconds between flushes: what a crash can lose
+
+
+class TrackLog:
+    def __init__(self, directory: str | Path, mission: Mission, contacts: Callable[[], int] | None = None,
+                 name: str = "track.csv"):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.path = self.directory / name
+        self.mission = mission
+        self._frame = mission.frame
+        self._contacts = contacts
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._fh)
+        self._csv.writerow(COLUMNS)
+        self._last_flush = time.monotonic()
+        self._visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        self._events: Counter[str] = Counter()
+        self._time_in_state: Counter[str] = Counter()
+        self._last_row_t_s: float | None = None
+        self._last_state = ""
+        self._first_t_s: float | None = None
+        self._distance_m = 0.0
+        self._last_pose: Position | None = None
+        self._setpoints = 0
+        self.rows = 0
+
+    def row(self, t_s: float, pose: Position | None, mode: str, armed: bool, state: State, cell: str, system: str,
+            target: PositionTarget | None, event: str = "") -> None:
+        if self._first_t_s is None:
+            self._first_t_s = t_s
+        if self._last_row_t_s is not None and not event:
+            self._time_in_state[self._last_state] += t_s - self._last_row_t_s
+        if not event:
+            self._last_row_t_s, self._last_state = t_s, state.value
+        lat = lon = e = n = yaw = speed = ""
+        if pose is not None:
+            la, lo, _ = self._frame.to_geodetic(pose.east_m, pose.north_m)
+            lat, lon = f"{la:.8f}", f"{lo:.8f}"
+            e, n = f"{pose.east_m:.3f}", f"{pose.north_m:.3f}"
+            yaw, speed = f"{math.degrees(pose.yaw_rad):.1f}", f"{pose.speed_m_s:.2f}"
+            if not event:
+                if self._last_pose is not None:
+                    self._distance_m += math.hypot(pose.east_m - self._last_pose.east_m,
+                                                   pose.north_m - self._last_pose.north_m)
+                self._last_pose = pose
+                self._visits.feed(t_s, pose.east_m, pose.north_m)
+        sp_lat = sp_lon = sp_e = sp_n = ""
+        if target is not None:
+            la, lo, _ = self._frame.to_geodetic(target.east_m, target.north_m)
+            sp_lat, sp_lon = f"{la:.8f}", f"{lo:.8f}"
+            sp_e, sp_n = f"{target.east_m:.3f}", f"{target.north_m:.3f}"
+        contacts = "" if self._contacts is None else str(self._contacts())
+        self._csv.writerow((f"{t_s:.2f}", lat, lon, e, n, yaw, speed, mode, int(armed), state.value, cell, system,
+                            sp_lat, sp_lon, sp_e, sp_n, contacts, event))
+        self.rows += 1
+        now = time.monotonic()
+        if now - self._last_flush >= FLUSH_EVERY_S:
+            self._fh.flush()
+            self._last_flush = now
+
+    def count_event(self, kind: str) -> None:
+        self._events[kind] += 1
+
+    def count_setpoint(self) -> None:
+        self._setpoints += 1
+
+    def summary(self, extra: dict | None = None) -> dict:
+        duration = 0.0 if self._first_t_s is None or self._last_row_t_s is None else self._last_row_t_s - self._first_t_s
+        out = {
+            "mission": self.mission.name,
+            "duration_s": round(duration, 2),
+            "distance_m": round(self._distance_m, 2),
+            "pois": {s.name: {"visits": s.visits, "longest_gap_s": round(s.longest_gap_s, 2),
+                              "first_visit_s": None if s.first_visit_s is None else round(s.first_visit_s, 2)}
+                     for s in self._visits.stats()},
+            "time_avoiding_s": round(self._time_in_state.get(State.AVOIDING.value, 0.0), 2),
+            "time_in_state_s": {k: round(v, 2) for k, v in sorted(self._time_in_state.items())},
+            "avoidance_events": self._events.get("avoid_start", 0),
+            "setpoints_sent": self._setpoints,
+            "events": dict(sorted(self._events.items())),
+            "contacts": None if self._contacts is None else self._contacts(),
+        }
+        if extra:
+            out.update(extra)
+        return out
+
+    def close(self, extra: dict | None = None) -> dict:
+        """Flush and close the CSV, write summary.json next to it; returns the summary."""
+        summary = self.summary(extra)
+        self._fh.flush()
+        self._fh.close()
+        (self.directory / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        return summary
