@@ -132,7 +132,7 @@ class _Table:
         if not isinstance(data, dict):
             raise MissionError(path, key, f"must be a table, got {_type_name(data)}")
         self.data = data
-        self.taken: set[str] = set()
+        self.known: set[str] = set()  # every key this table's reader asked about
 
     def sub(self, name: str) -> str:
         return f"{self.key}.{name}" if self.key else name
@@ -141,10 +141,11 @@ class _Table:
         return MissionError(self.path, self.sub(name), rule)
 
     def has(self, name: str) -> bool:
+        self.known.add(name)
         return name in self.data
 
     def raw(self, name: str, default: Any = ...) -> Any:
-        self.taken.add(name)
+        self.known.add(name)
         if name not in self.data:
             if default is ...:
                 raise self.error(name, "is required")
@@ -178,11 +179,12 @@ class _Table:
         return _Table(self.path, self.sub(name), self.raw(name))
 
     def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.taken)
+        unknown = sorted(set(self.data) - self.known)
         if unknown:
-            where = f"[{self.key}]" if self.key else "the top level"
-            allowed = ", ".join(sorted(self.taken))
-            raise self.error(unknown[0], f"unknown key in {where} (allowed: {allowed})")
+            allowed = ", ".join(sorted(self.known))
+            if self.key:
+                raise self.error(unknown[0], f"unknown key in [{self.key}] (allowed: {allowed})")
+            raise self.error(unknown[0], f"unknown section [{unknown[0]}] (allowed: {allowed})")
 
 
 def _type_name(value: Any) -> str:

@@ -325,7 +325,7 @@ class Planner:
             self._event("fence_steer", "stepped back inside")
             return
         ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
-        z = self._rng.uniform(0.0, 2.0 * self._system.z_star, STEER_CANDIDATES)
+        z = self._rng.uniform(0.25 * self._system.z_star, 1.75 * self._system.z_star, STEER_CANDIDATES)
         vx, vy = ux + z * wx, uy + z * wy
         cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
         good = np.flatnonzero(cos > STEER_MIN_COS)
