@@ -1,0 +1,113 @@
+"""Simulated GPS and range sensors. Pure: they take now_s, the true state and a seeded Generator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import RoverConfig
+from .world import World
+
+PROXIMITY_RAYS = 72  # one ray per 5 degrees; ArduPilot's 8 sectors take the minimum of 9 rays each
+RANGEFINDER_RAYS = 5
+
+
+class Gps:
+    """A 5 Hz receiver: Gauss-Markov position error (what the EKF reports) plus white noise on the raw fix.
+
+    Dropouts come from the config (random, seeded) or from faults (`lost_until_s`).
+    """
+
+    RATE_HZ = 5.0
+
+    def __init__(self, config: RoverConfig, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.bias_e_m = 0.0
+        self.bias_n_m = 0.0
+        self.raw_noise_e_m = 0.0
+        self.raw_noise_n_m = 0.0
+        self.lost_until_s = -math.inf
+        self._next_sample_s = 0.0
+        self._next_dropout_s = self._draw_dropout(0.0)
+
+    def _draw_dropout(self, now_s: float) -> float:
+        every = self.config.gps_dropout_every_s
+        return math.inf if every is None else now_s + float(self.rng.exponential(every))
+
+    def update(self, now_s: float) -> None:
+        if now_s < self._next_sample_s:
+            return
+        dt = 1.0 / self.RATE_HZ
+        self._next_sample_s = now_s + dt
+        c = self.config
+        if now_s >= self._next_dropout_s:
+            self.lost_until_s = max(self.lost_until_s, now_s + c.gps_dropout_duration_s)
+            self._next_dropout_s = self._draw_dropout(now_s + c.gps_dropout_duration_s)
+        a = math.exp(-dt / c.gps_bias_tau_s)
+        q = c.gps_bias_sigma_m * math.sqrt(1 - a * a)
+        w = self.rng.normal(0.0, 1.0, 4)
+        self.bias_e_m = a * self.bias_e_m + q * w[0]
+        self.bias_n_m = a * self.bias_n_m + q * w[1]
+        self.raw_noise_e_m = c.gps_raw_noise_m * w[2]
+        self.raw_noise_n_m = c.gps_raw_noise_m * w[3]
+
+    def has_fix(self, now_s: float, since_boot_s: float) -> bool:
+        return since_boot_s >= self.config.gps_fix_delay_s and now_s >= self.lost_until_s
+
+
+@dataclass(frozen=True)
+class RangeReadings:
+    """One sweep. Distances in metres, inf where nothing is within range."""
+
+    forward_m: float
+    proximity_m: np.ndarray  # PROXIMITY_RAYS values, ray i at i*5 degrees clockwise from the nose
+
+    def sectors_45_m(self) -> np.ndarray:
+        """ArduPilot's 8 proximity sectors (orientation 0..7 = 0, 45, .. 315 deg cw): min over +-22.5 deg."""
+        rays = np.roll(self.proximity_m, 4)  # sector 0 spans rays -4..+4
+        return np.array([rays[9 * k : 9 * k + 9].min() for k in range(8)])
+
+
+class RangeSensors:
+    """Forward rangefinder and a 360 degree proximity sensor, ray cast against the world.
+
+    Faults: `stuck` freezes the last sweep, `dead` makes the sensor silent (no messages).
+    """
+
+    def __init__(self, config: RoverConfig, world: World, rng: np.random.Generator):
+        self.config = config
+        self.world = world
+        self.rng = rng
+        half = math.radians(config.rangefinder_fov_deg) / 2
+        self._fwd_offsets = np.linspace(-half, half, RANGEFINDER_RAYS)
+        self._prox_offsets = np.radians(np.arange(PROXIMITY_RAYS) * (360.0 / PROXIMITY_RAYS))
+        self._last: RangeReadings | None = None
+        self._last_t_s = -math.inf
+        self.stuck = {"rangefinder": False, "proximity": False}
+        self.dead = {"rangefinder": False, "proximity": False}
+
+    def sweep(self, now_s: float, east_m: float, north_m: float, yaw_rad: float) -> RangeReadings:
+        """Readings at now_s; cached so every link sending in the same instant sees the same sweep."""
+        if self._last is not None and now_s == self._last_t_s:
+            return self._last
+        c = self.config
+        # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east.
+        fwd = self.world.raycast(east_m, north_m, yaw_rad - self._fwd_offsets, c.rangefinder_max_m).min()
+        prox = self.world.raycast(east_m, north_m, yaw_rad - self._prox_offsets, c.proximity_max_m)
+        if c.range_noise_m > 0:
+            noise = self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS + 1)
+            fwd = fwd + noise[0] if math.isfinite(fwd) else fwd
+            prox = np.where(np.isfinite(prox), prox + noise[1:], prox)
+        fwd = max(fwd, c.rangefinder_min_m)
+        prox = np.maximum(prox, c.proximity_min_m)
+        new = RangeReadings(float(fwd), prox)
+        if self._last is not None:
+            new = RangeReadings(
+                self._last.forward_m if self.stuck["rangefinder"] else new.forward_m,
+                self._last.proximity_m if self.stuck["proximity"] else new.proximity_m,
+            )
+        self._last, self._last_t_s = new, now_s
+        return new

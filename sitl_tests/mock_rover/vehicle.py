@@ -1,0 +1,167 @@
+"""Rover kinematics (skid-steer or Ackermann) and the guided-mode controller that drives it.
+
+ENU throughout: yaw_rad is measured from east, counter-clockwise. The controller follows the shape of
+ArduPilot's AR_PosControl: position error -> desired velocity (with the target's own velocity as
+feed-forward), desired velocity -> heading and speed, heading error -> turn rate, with pivot turns for
+skid-steer vehicles when the heading error is large (WP_PIVOT_ANGLE / WP_PIVOT_RATE).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .config import RoverConfig
+from .world import World
+
+
+def wrap_pi(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Brake to a standstill and stay there."""
+
+
+@dataclass(frozen=True)
+class PositionTarget:
+    east_m: float
+    north_m: float
+    ff_east_m_s: float = 0.0  # the target's own velocity, estimated from successive targets
+    ff_north_m_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class HeadingSpeedTarget:
+    yaw_rad: float
+    speed_m_s: float
+
+
+@dataclass(frozen=True)
+class TurnRateSpeedTarget:
+    yaw_rate_rad_s: float
+    speed_m_s: float
+
+
+Target = Stop | PositionTarget | HeadingSpeedTarget | TurnRateSpeedTarget
+
+
+@dataclass(frozen=True)
+class NavParams:
+    speed_max_m_s: float  # WP_SPEED (ArduPilot) / RO_SPEED_LIM (PX4)
+    pivot_angle_rad: float = math.radians(60)  # WP_PIVOT_ANGLE; 0 disables pivot turns
+    pivot_rate_rad_s: float = math.radians(60)  # WP_PIVOT_RATE
+    pos_p_1_s: float = 1.0  # position error -> velocity gain (PSC_POS_P)
+    heading_p_1_s: float = 3.0
+    arrive_radius_m: float = 0.15
+
+
+@dataclass
+class VehicleState:
+    east_m: float
+    north_m: float
+    yaw_rad: float
+    speed_m_s: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+
+
+class Controller:
+    """Turns a guided target into (speed, turn rate) demands. Holds only the pivot-turn latch."""
+
+    PIVOT_DONE_RAD = math.radians(10)  # AR_PivotTurn finishes once the heading error is this small
+
+    def __init__(self, skid_steer: bool):
+        self.skid_steer = skid_steer
+        self._pivoting = False
+
+    def demand(self, state: VehicleState, target: Target, nav: NavParams) -> tuple[float, float]:
+        if isinstance(target, PositionTarget):
+            return self._position(state, target, nav)
+        if isinstance(target, HeadingSpeedTarget):
+            return self._heading(state, target.yaw_rad, target.speed_m_s, nav)
+        if isinstance(target, TurnRateSpeedTarget):
+            return max(-nav.speed_max_m_s, min(nav.speed_max_m_s, target.speed_m_s)), target.yaw_rate_rad_s
+        self._pivoting = False
+        return 0.0, 0.0
+
+    def _position(self, state, target, nav):
+        err_e = target.east_m - state.east_m
+        err_n = target.north_m - state.north_m
+        dist = math.hypot(err_e, err_n)
+        ff = math.hypot(target.ff_east_m_s, target.ff_north_m_s)
+        if dist < nav.arrive_radius_m and ff < 0.05:
+            self._pivoting = False
+            return 0.0, 0.0
+        # Velocity demand: target velocity + P on position, the P part capped by what braking allows.
+        p_speed = min(nav.pos_p_1_s * dist, math.sqrt(2 * 1.0 * dist))
+        ve = target.ff_east_m_s + (p_speed * err_e / dist if dist > 1e-9 else 0.0)
+        vn = target.ff_north_m_s + (p_speed * err_n / dist if dist > 1e-9 else 0.0)
+        speed = min(math.hypot(ve, vn), nav.speed_max_m_s)
+        if speed < 0.05:
+            return 0.0, 0.0
+        return self._heading(state, math.atan2(vn, ve), speed, nav)
+
+    def _heading(self, state, yaw_rad, speed_m_s, nav):
+        reverse = speed_m_s < 0
+        # Driving backwards points the tail at the demanded heading.
+        err = wrap_pi(yaw_rad + (math.pi if reverse else 0.0) - state.yaw_rad)
+        if self.skid_steer and nav.pivot_angle_rad > 0:
+            if abs(err) > nav.pivot_angle_rad:
+                self._pivoting = True
+            elif abs(err) < self.PIVOT_DONE_RAD:
+                self._pivoting = False
+            if self._pivoting:
+                return 0.0, math.copysign(nav.pivot_rate_rad_s, err)
+        yaw_rate = nav.heading_p_1_s * err
+        # Slow down while pointing the wrong way; a car keeps a crawl so it can still turn.
+        scale = max(math.cos(err), 0.0 if self.skid_steer else 0.3)
+        return speed_m_s * scale, yaw_rate
+
+
+class Kinematics:
+    """Integrates speed and turn rate under acceleration, turn-rate and steering limits; stops at contact."""
+
+    def __init__(self, config: RoverConfig, state: VehicleState):
+        self.config = config
+        self.state = state
+        self.in_contact = False
+        self.contacts = 0
+
+    def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
+        """Advance dt_s; returns True when this step started a new contact with an obstacle."""
+        c, s = self.config, self.state
+        speed_des = max(-c.speed_max_m_s, min(c.speed_max_m_s, speed_des_m_s))
+        # Braking (towards zero) may use the larger deceleration limit.
+        braking = abs(speed_des) < abs(s.speed_m_s) or speed_des * s.speed_m_s < 0
+        dv_max = (c.decel_max_m_s2 if braking else c.accel_max_m_s2) * dt_s
+        s.speed_m_s += max(-dv_max, min(dv_max, speed_des - s.speed_m_s))
+        rate_limit = c.turn_rate_max_rad_s
+        if abs(s.speed_m_s) > 0.05:
+            rate_limit = min(rate_limit, c.lat_accel_max_m_s2 / abs(s.speed_m_s))
+        if c.frame == "ackermann":
+            # A car turns only while rolling: yaw rate = v * tan(steer) / wheelbase.
+            rate_limit = min(rate_limit, abs(s.speed_m_s) * math.tan(c.steer_max_rad) / c.wheelbase_m)
+        rate_des = max(-rate_limit, min(rate_limit, yaw_rate_des_rad_s))
+        dr_max = c.yaw_accel_max_rad_s2 * dt_s
+        s.yaw_rate_rad_s += max(-dr_max, min(dr_max, rate_des - s.yaw_rate_rad_s))
+        s.yaw_rate_rad_s = max(-rate_limit, min(rate_limit, s.yaw_rate_rad_s))
+        yaw_mid = s.yaw_rad + 0.5 * s.yaw_rate_rad_s * dt_s
+        new_e = s.east_m + s.speed_m_s * math.cos(yaw_mid) * dt_s
+        new_n = s.north_m + s.speed_m_s * math.sin(yaw_mid) * dt_s
+        s.yaw_rad = wrap_pi(s.yaw_rad + s.yaw_rate_rad_s * dt_s)
+        started = False
+        if world.obstacles and s.speed_m_s != 0.0:
+            new_clear = world.clearance_m(new_e, new_n)
+            if new_clear < c.body_radius_m and new_clear < world.clearance_m(s.east_m, s.north_m):
+                # The bumper is against an obstacle: the rover stays put and its wheels stop.
+                started = not self.in_contact
+                if started:
+                    self.contacts += 1
+                self.in_contact = True
+                s.speed_m_s = 0.0
+                return started
+        if s.speed_m_s != 0.0:
+            self.in_contact = False
+        s.east_m, s.north_m = new_e, new_n
+        return started

@@ -1,0 +1,160 @@
+"""The world the mock rover drives in: obstacle polygons and circles in ENU metres about home.
+
+Ray casting and contact are vectorised over all obstacle edges at once, because the sensors cast dozens
+of rays many times a simulated second and a one-hour lockstep run must stay fast.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from geo.enu import GeoPoint
+
+
+@dataclass(frozen=True)
+class Polygon:
+    vertices_enu: tuple[tuple[float, float], ...]
+
+    def __init__(self, vertices_enu):
+        vertices = tuple((float(e), float(n)) for e, n in vertices_enu)
+        if len(vertices) < 3:
+            raise ValueError("a polygon needs at least 3 vertices")
+        if not shapely.Polygon(vertices).is_valid:
+            raise ValueError(f"polygon {vertices} is not a valid simple polygon")
+        object.__setattr__(self, "vertices_enu", vertices)
+
+
+@dataclass(frozen=True)
+class Circle:
+    east_m: float
+    north_m: float
+    radius_m: float
+
+    def __post_init__(self):
+        if not self.radius_m > 0:
+            raise ValueError(f"circle radius must be positive, not {self.radius_m}")
+
+
+class World:
+    """Static obstacles; answers ray casts and 'does a disc of this radius touch anything'."""
+
+    def __init__(self, obstacles=(), home: GeoPoint | None = None):
+        self.obstacles = tuple(obstacles)
+        self.home = home
+        polygons = [o for o in self.obstacles if isinstance(o, Polygon)]
+        circles = [o for o in self.obstacles if isinstance(o, Circle)]
+        if len(polygons) + len(circles) != len(self.obstacles):
+            raise TypeError("obstacles must be Polygon or Circle")
+        starts, ends = [], []
+        for poly in polygons:
+            v = np.asarray(poly.vertices_enu)
+            starts.append(v)
+            ends.append(np.roll(v, -1, axis=0))
+        self._seg_a = np.concatenate(starts) if starts else np.zeros((0, 2))
+        self._seg_ab = (np.concatenate(ends) if ends else np.zeros((0, 2))) - self._seg_a
+        self._seg_len2 = np.maximum(np.einsum("ij,ij->i", self._seg_ab, self._seg_ab), 1e-12)
+        self._circle_c = np.array([(c.east_m, c.north_m) for c in circles]).reshape(-1, 2)
+        self._circle_r = np.array([c.radius_m for c in circles])
+        self._solid = shapely.union_all([shapely.Polygon(p.vertices_enu) for p in polygons]) if polygons else None
+        if self._solid is not None:
+            shapely.prepare(self._solid)
+
+    @classmethod
+    def from_sim_table(cls, table: dict) -> "World":
+        """Build from a mission file's [sim] table: {home={lat,lon[,alt]}, obstacles=[{polygon_enu=..}|{circle_enu=..}]}."""
+        if not isinstance(table, dict):
+            raise ValueError("sim: expected a table")
+        home = None
+        if "home" in table:
+            h = table["home"]
+            if not isinstance(h, dict) or "lat" not in h or "lon" not in h:
+                raise ValueError("sim.home: expected a table with lat and lon")
+            try:
+                home = GeoPoint(float(h["lat"]), float(h["lon"]), float(h.get("alt", 0.0)))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"sim.home: lat/lon/alt must be numbers ({exc})") from None
+            if not (-90 <= home.lat_deg <= 90 and -180 <= home.lon_deg <= 180):
+                raise ValueError("sim.home: lat/lon out of range")
+        raw = table.get("obstacles", [])
+        if not isinstance(raw, list):
+            raise ValueError("sim.obstacles: expected an array of tables")
+        obstacles = []
+        for i, item in enumerate(raw):
+            where = f"sim.obstacles[{i}]"
+            if not isinstance(item, dict) or len({"polygon_enu", "circle_enu"} & item.keys()) != 1:
+                raise ValueError(f"{where}: expected exactly one of polygon_enu or circle_enu")
+            try:
+                if "polygon_enu" in item:
+                    pts = item["polygon_enu"]
+                    if not all(isinstance(p, list) and len(p) == 2 for p in pts):
+                        raise ValueError("each vertex must be [east, north]")
+                    obstacles.append(Polygon(pts))
+                else:
+                    c = item["circle_enu"]
+                    if not (isinstance(c, list) and len(c) == 3):
+                        raise ValueError("expected [east, north, radius]")
+                    obstacles.append(Circle(float(c[0]), float(c[1]), float(c[2])))
+            except (TypeError, ValueError) as exc:
+                key = "polygon_enu" if "polygon_enu" in item else "circle_enu"
+                raise ValueError(f"{where}.{key}: {exc}") from None
+        return cls(obstacles, home=home)
+
+    @classmethod
+    def from_toml_file(cls, path: str | Path) -> "World":
+        """A mission file (its [sim] table is used) or a file with the same keys at top level."""
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+        return cls.from_sim_table(data["sim"] if "sim" in data else data)
+
+    def raycast(self, east_m: float, north_m: float, angles_rad, max_range_m: float) -> np.ndarray:
+        """Distance along each ENU angle (from east, CCW) to the first obstacle; inf beyond max_range_m."""
+        angles = np.atleast_1d(np.asarray(angles_rad, dtype=float))
+        d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (N, 2)
+        best = np.full(len(angles), np.inf)
+        p = np.array([east_m, north_m])
+        if len(self._seg_a):
+            ap = self._seg_a - p  # (M, 2)
+            e = self._seg_ab
+            denom = d[:, :1] * e[:, 1] - d[:, 1:] * e[:, 0]  # cross(d, e): (N, M)
+            cross_ap_e = ap[:, 0] * e[:, 1] - ap[:, 1] * e[:, 0]  # (M,)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = cross_ap_e / denom
+                s = (ap[:, 0] * d[:, 1:] - ap[:, 1] * d[:, :1]) / denom
+            hit = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
+            best = np.minimum(best, np.where(hit, t, np.inf).min(axis=1))
+        if len(self._circle_r):
+            cp = self._circle_c - p  # (K, 2)
+            b = d @ cp.T  # (N, K)
+            c0 = np.einsum("ij,ij->i", cp, cp) - self._circle_r**2  # (K,)
+            disc = b**2 - c0
+            with np.errstate(invalid="ignore"):
+                root = np.sqrt(disc)
+            t1 = b - root
+            t = np.where(c0 < 0, 0.0, np.where((disc >= 0) & (t1 >= 0), t1, np.inf))
+            best = np.minimum(best, t.min(axis=1))
+        best[best > max_range_m] = np.inf
+        return best
+
+    def clearance_m(self, east_m: float, north_m: float) -> float:
+        """Distance from a point to the nearest obstacle surface (0 inside an obstacle)."""
+        if self._solid is not None and shapely.contains_xy(self._solid, east_m, north_m):
+            return 0.0
+        best = np.inf
+        p = np.array([east_m, north_m])
+        if len(self._seg_a):
+            ap = p - self._seg_a
+            s = np.clip(np.einsum("ij,ij->i", ap, self._seg_ab) / self._seg_len2, 0.0, 1.0)
+            closest = self._seg_a + s[:, None] * self._seg_ab
+            best = min(best, float(np.sqrt(((closest - p) ** 2).sum(axis=1)).min()))
+        if len(self._circle_r):
+            dist = np.sqrt(((self._circle_c - p) ** 2).sum(axis=1)) - self._circle_r
+            best = min(best, max(0.0, float(dist.min())))
+        return best
+
+    def touches(self, east_m: float, north_m: float, radius_m: float) -> bool:
+        return self.clearance_m(east_m, north_m) < radius_m

@@ -1,0 +1,165 @@
+"""Lockstep tests of the ArduPilot personality against the facts in DESIGN.md (memory ports, no sockets)."""
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as M
+
+from sitl_tests.mock_rover import MockRover, RoverConfig
+from sitl_tests.mock_rover.client import LockstepClient
+
+GUIDED, HOLD, MANUAL = 15, 4, 0
+
+
+def booted(**kw):
+    rover = MockRover(RoverConfig(personality="ardupilot", **kw))
+    client = LockstepClient(rover)
+    client.run(6.0)
+    return rover, client
+
+
+def guided_armed(**kw):
+    rover, client = booted(**kw)
+    assert client.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == M.MAV_RESULT_ACCEPTED
+    assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    return rover, client
+
+
+def global_target(client, east_m, north_m, type_mask=0x0DFC):
+    lat, lon, _ = client.rover.frame.to_geodetic(east_m, north_m)
+    client.send(client.mav.set_position_target_global_int_encode(
+        0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, type_mask, int(round(lat * 1e7)), int(round(lon * 1e7)),
+        0, 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def test_heartbeat_identity_and_rate():
+    rover, client = booted()
+    hbs = [m for t, m in client.log if m.get_type() == "HEARTBEAT"]
+    assert 5 <= len(hbs) <= 7  # 1 Hz over 6 s
+    hb = hbs[-1]
+    assert hb.type == M.MAV_TYPE_GROUND_ROVER and hb.autopilot == M.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert hb.custom_mode == MANUAL and hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert hb.base_mode & M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert hbs[0].custom_mode == 16  # INITIALISING right after boot
+    assert hb.get_srcComponent() == 1
+
+
+def test_guided_refused_until_ekf_has_position():
+    rover = MockRover(RoverConfig(ekf_settle_s=5.0))
+    client = LockstepClient(rover)
+    client.run(2.0)
+    ack = client.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED)
+    assert ack.result == M.MAV_RESULT_FAILED
+    assert any("requires position" in m.text for m in client.received["STATUSTEXT"])
+    client.run(4.0)
+    assert client.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == M.MAV_RESULT_ACCEPTED
+    client.run(1.1)
+    assert client.last("HEARTBEAT").custom_mode == GUIDED
+    assert client.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_GUIDED_ENABLED
+
+
+def test_set_mode_message_is_acked_with_command_11():
+    rover, client = booted()
+    client.send(client.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD))
+    client.run(0.1)
+    ack = client.last("COMMAND_ACK")
+    assert ack.command == 11 and ack.result == M.MAV_RESULT_ACCEPTED
+    assert rover.truth.mode == "HOLD"
+
+
+def test_arming_needs_a_gps_fix():
+    rover = MockRover(RoverConfig(gps_fix_delay_s=3.0))
+    client = LockstepClient(rover)
+    client.run(1.5)
+    assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_FAILED
+    assert any(m.text.startswith("PreArm") for m in client.received["STATUSTEXT"])
+    client.run(5.0)
+    assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
+    client.run(1.1)
+    assert client.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert rover.truth.armed
+
+
+def test_position_target_drives_there_and_never_times_out():
+    rover, client = guided_armed()
+    global_target(client, 8.0, 6.0)
+    client.run(20.0)  # far beyond GUID_TIMEOUT: position targets do not expire
+    t = rover.truth
+    assert math.hypot(t.east_m - 8.0, t.north_m - 6.0) < 0.6
+    assert abs(t.speed_m_s) < 0.05
+    assert len(client.received["MISSION_ITEM_REACHED"]) == 1
+
+
+def test_targets_dropped_outside_guided():
+    rover, client = booted()
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    seen = len(client.log)
+    for _ in range(30):
+        global_target(client, 10.0, 0.0)
+        client.run(0.1)
+    assert rover.truth.armed and rover.truth.mode == "MANUAL"
+    assert math.hypot(rover.truth.east_m, rover.truth.north_m) < 0.01
+    assert "COMMAND_ACK" not in {m.get_type() for _, m in client.log[seen:]}  # no ack for setpoints
+
+
+def test_local_ned_dropped_until_ekf_origin_set():
+    rover = MockRover(RoverConfig(ekf_settle_s=60.0))
+    client = LockstepClient(rover)
+    client.run(3.0)
+    assert not rover.ekf_origin_set
+    # GUIDED needs the EKF too, so force-arm in MANUAL and check the target has no effect either way.
+    rover.mode = "GUIDED"  # as if the origin were set by hand: only the origin rule is under test
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196)
+    for _ in range(20):
+        client.send(client.mav.set_position_target_local_ned_encode(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0DFC,
+                                                                     5, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        client.run(0.1)
+    assert rover.guided.kind == "stop"
+
+
+def test_velocity_target_stops_after_guid_timeout():
+    rover, client = guided_armed()
+    vel_only = 0x0DC7  # velocity used, position/accel/yaw ignored
+    client.send(client.mav.set_position_target_global_int_encode(0, 1, 1, M.MAV_FRAME_GLOBAL_INT, vel_only,
+                                                                 0, 0, 0, 1.0, 0.0, 0, 0, 0, 0, 0, 0))
+    client.run(2.0)
+    assert rover.truth.speed_m_s > 0.5
+    client.run(3.0)
+    assert abs(rover.truth.speed_m_s) < 0.05
+    assert any("target not received" in m.text for m in client.received["STATUSTEXT"])
+
+
+def test_acceleration_bits_reject_the_target_with_statustext():
+    rover, client = guided_armed()
+    global_target(client, 10.0, 0.0, type_mask=0x0D3C)  # accel x/y not ignored
+    client.run(2.0)
+    assert rover.guided.kind == "stop"
+    assert any("acceleration" in m.text for m in client.received["STATUSTEXT"])
+
+
+def test_default_stream_rates_are_1hz_and_changeable():
+    rover, client = booted()
+    start = rover.now_s
+    client.run(5.0)
+    n = sum(1 for t, m in client.log if t > start and m.get_type() == "GLOBAL_POSITION_INT")
+    assert 4 <= n <= 6
+    ack = client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 100_000)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    start = rover.now_s
+    client.run(2.0)
+    n = sum(1 for t, m in client.log if t > start and m.get_type() == "GLOBAL_POSITION_INT")
+    assert 19 <= n <= 21
+    assert client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE, 100_000).result \
+        == M.MAV_RESULT_FAILED  # ArduPilot consumes OBSTACLE_DISTANCE, never sends it
+
+
+def test_lockstep_is_deterministic():
+    def run():
+        rover, client = guided_armed(seed=7, gps_bias_sigma_m=0.5)
+        for k in range(50):
+            global_target(client, 0.2 * k, 0.1 * k)
+            client.run(0.1)
+        return rover.truth, [m.get_msgbuf() for _, m in client.log]
+
+    assert run() == run()
