@@ -140,12 +140,16 @@ class Planner:
         return Setpoint(t_s, east, north, ve, vn, yaw, cell.index, cell.a.name, cell.b.name, k.system[i],
                         lin(k.tau), lin(k.x), lin(k.y), lin(k.z))
 
-    def reseed(self, t_s: float, east_m: float, north_m: float) -> None:
-        """Restart the chaotic system from the rover's real position at t_s (section 4.2); zhat carries over.
+    def reseed(self, t_s: float, east_m: float, north_m: float, zhat: float | None = None) -> None:
+        """Restart the chaotic system from the rover's real position at t_s (section 4.2).
 
+        zhat, the coordinate the rover does not show, carries over unless given (say, restored from a log).
         The path planned after t_s was never driven: it is dropped, and so is what the periodicity
         detector had seen of it."""
-        z = self.setpoint_at(t_s).zhat if self._knots.t[-1] >= t_s else self._state[2]
+        if zhat is not None:
+            z = zhat
+        else:
+            z = self.setpoint_at(t_s).zhat if self._knots.t[-1] >= t_s else self._state[2]
         self._knots.truncate_after(t_s)
         self._detector.truncate_after(t_s)
         self._t_s = max(t_s, self._knots.t[-1]) if self._knots.t else t_s
