@@ -15,7 +15,7 @@ from typing import Any
 
 import shapely
 
-from companion.cells import build_cells, min_cell_time_s
+from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
 from geo.enu import GeoPoint, LocalFrame
 
@@ -481,7 +481,17 @@ def _read_sim(doc: _Table, origin: GeoPoint) -> SimSpec | None:
 
 
 def _check_cells(mission: Mission) -> None:
-    """Cell-time rule of eq. (2.8), checked against the cells the schedule will really use."""
+    """Cell-time rule of eq. (2.8), checked against the cells the schedule will really use, and room in the
+    fence for the synthetic partner of a lone POI."""
+    if needs_auto_synthetic(mission) and mission.fence:
+        poi = shapely.Point(mission.pois[0].east_m, mission.pois[0].north_m)
+        low, high = mission.schedule.synthetic_distance_m
+        ring = poi.buffer(high).difference(poi.buffer(low))
+        inner = shapely.Polygon(mission.fence.polygon_enu).buffer(-mission.fence.margin_m)
+        if ring.intersection(inner).area < 1e-6:
+            raise MissionError(mission.path, "schedule.synthetic_distance_m",
+                               f"no point {low:g}-{high:g} m from {mission.pois[0].name!r} lies inside the fence "
+                               f"shrunk by its margin")
     if mission.schedule.cell_time_s is None:
         return
     for a, b in build_cells(mission):

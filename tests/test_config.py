@@ -91,6 +91,11 @@ BAD = [
     ("POI with both", BASE.replace('east_m = -5.0', 'east_m = -5.0\nlat = 44.0\nlon = 26.0'), "poi[0].lat",
      "either lat and lon, or east_m and north_m"),
     ("not toml", "[mission\nname=", "-", "not valid TOML"),
+    ("no room for the synthetic partner",
+     "[mission]\nname = 't'\nspeed_m_s = 1.0\norigin = { lat = 1.0, lon = 2.0 }\n"
+     "[[poi]]\nname = 'P'\neast_m = 0.0\nnorth_m = 0.0\n"
+     "[fence]\npolygon_enu = [[-5, -5], [5, -5], [5, 5], [-5, 5]]\nmargin_m = 1.0\n",
+     "schedule.synthetic_distance_m", "no point 8-15 m from 'P' lies inside the fence"),
 ]
 
 
