@@ -18,6 +18,7 @@ from companion.obstacles import Sector, SectorView
 
 STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
+STUCK_S = 3.0  # moving on without getting anywhere for this long (pushing against something): turn again
 TURN_RATE_RAD_S = math.radians(45.0)
 FULL_TURN_RAD = 2 * math.pi
 
@@ -64,6 +65,7 @@ class Avoidance:
         self._last_yaw_rad: float | None = None
         self._heading_rad = 0.0
         self._from: tuple[float, float] = (0.0, 0.0)
+        self._moving_s = now_s  # last time the rover was seen moving while moving on
         self.turns = 0  # stop-turn cycles, for the log
 
     def _enter(self, phase: Phase, now_s: float) -> None:
@@ -92,6 +94,7 @@ class Avoidance:
             if not good_enough:
                 return TurnOnSpot(TURN_RATE_RAD_S)
             self._enter(Phase.MOVING_ON, now_s)
+            self._moving_s = now_s
             self._heading_rad = yaw_rad
             self._from = (east_m, north_m)
         if self.phase is Phase.MOVING_ON:
@@ -101,6 +104,11 @@ class Avoidance:
             if ahead.state is Sector.UNKNOWN:
                 return STOP
             if math.hypot(east_m - self._from[0], north_m - self._from[1]) < self._move_on_m:
+                if abs(speed_m_s) >= STOPPED_SPEED_M_S:
+                    self._moving_s = now_s
+                elif now_s - self._moving_s >= STUCK_S:
+                    self._enter(Phase.STOPPING, now_s)
+                    return STOP
                 return Heading(self._heading_rad, self._speed_m_s)
             self._enter(Phase.DONE, now_s)
         return None

@@ -107,6 +107,8 @@ class ObstacleView:
         nearest = math.inf
         seen = False
         for beams in self._sources.values():
+            # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it
+            # may hold the return, and a contact costs more than a needless turn.
             overlap = np.abs(beams.centre_rad) - beams.half_width_rad < self.half_sector_rad
             overlap &= ~np.isnan(beams.distance_m)
             if not overlap.any():

@@ -1,0 +1,153 @@
+"""`chaos-patrol sim MISSION --duration S [--speedup K] [--personality ardupilot|px4] --out DIR`.
+
+Starts the mock rover in the mission's [sim] world behind loopback sockets and runs the real daemon against
+it, as it would run against an autopilot; then writes DIR/track.csv, DIR/track.png and DIR/summary.json.
+There is no pilot in a simulation, so the daemon selects GUIDED/Offboard and arms by itself.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import csv
+import dataclasses
+import socket
+import sys
+from pathlib import Path
+
+from companion.config import AUTOPILOTS, Mission, load_mission
+from companion.errors import MissionError
+from companion.runtime import serve
+from companion.runtime.clock import ScaledClock
+from companion.seeding import make_rng
+from companion.tracklog import TrackLog
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("sim", help="run the daemon against the mock rover in the mission's [sim] world")
+    p.add_argument("mission", help="mission file (TOML) with a [sim] section")
+    p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated seconds of patrol")
+    p.add_argument("--speedup", type=float, default=1.0, metavar="K", help="simulated seconds per wall second "
+                   "(default 1)")
+    p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    return p
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
+    """The mission as the simulation flies it: the chosen autopilot, engaging and arming by itself."""
+    vehicle = dataclasses.replace(mission.vehicle, autopilot=personality, engage="switch", arm=True, log_dir=str(out))
+    return dataclasses.replace(mission, vehicle=vehicle)
+
+
+def make_rover(mission: Mission, personality: str):
+    from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
+
+    world = World([Polygon(p) for p in mission.sim.polygons_enu] + [Circle(*c) for c in mission.sim.circles_enu],
+                  home=mission.sim.home)
+    seed = 1 if mission.seed is None else mission.seed
+    return MockRover(RoverConfig(personality=personality, home=mission.sim.home, seed=seed), world=world)
+
+
+def run(args: argparse.Namespace) -> int:
+    for name, value in (("--duration", args.duration), ("--speedup", args.speedup)):
+        if not value > 0:
+            print(f"chaos-patrol: sim: {name}: must be > 0, got {value:g}", file=sys.stderr)
+            return 2
+    mission = load_mission(args.mission)
+    if mission.sim is None:
+        raise MissionError(mission.path, "sim", "a [sim] section (home, obstacles) is required by `chaos-patrol sim`")
+    from sitl_tests.mock_rover import MockRoverServer
+
+    personality = args.personality or mission.vehicle.autopilot
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mission = sim_mission(mission, personality, out)
+    rover = make_rover(mission, personality)
+    if personality == "px4":
+        port = _free_udp_port()
+        server = MockRoverServer(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=args.speedup)
+        url = f"udpin://127.0.0.1:{port}"
+    else:
+        server = MockRoverServer(rover, urls=["udpin:127.0.0.1:0"], speedup=args.speedup)
+        url = f"udpout:127.0.0.1:{server.addresses['udpin:127.0.0.1:0'][1]}"
+
+    def contacts() -> int:
+        with server.lock:
+            return rover.truth.contacts
+
+    rng, seed = make_rng(mission.seed)
+    log = TrackLog(out, mission, contacts=contacts)
+    print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} rover at "
+          f"x{args.speedup:g}, seed {seed}", file=sys.stderr)
+    code = 1
+    with server:
+        try:
+            code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(args.speedup),
+                                     duration_s=args.duration))
+        finally:
+            summary = log.close({"seed": seed, "personality": personality, "speedup": args.speedup,
+                                 "exit_code": code})
+    if server.error is not None:
+        raise server.error
+    plot_track(out / "track.png", mission, out / "track.csv", summary)
+    visits = ", ".join(f"{name} {p['visits']} (longest gap {p['longest_gap_s']:.0f} s)"
+                       for name, p in summary["pois"].items())
+    print(f"chaos-patrol: visits {visits}; {summary['avoidance_events']} avoidance(s), "
+          f"{summary['time_avoiding_s']:.0f} s avoiding, {summary['contacts']} contact(s); wrote {out}/track.csv, "
+          f"track.png, summary.json", file=sys.stderr)
+    return code
+
+
+def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> None:
+    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import LineCollection
+
+    from companion.plot import SYSTEM_COLOURS, draw_map
+
+    path_rows, avoid, sp = [], [], []
+    with open(track_csv, newline="", encoding="utf-8") as fh:
+        for r in csv.DictReader(fh):
+            if not r["east_m"]:
+                continue
+            e, n = float(r["east_m"]), float(r["north_m"])
+            if r["event"].startswith("avoid_start"):
+                avoid.append((e, n))
+            elif not r["event"]:
+                path_rows.append((e, n, r["system"], r["state"]))
+                if r["sp_east_m"]:
+                    sp.append((float(r["sp_east_m"]), float(r["sp_north_m"])))
+    fig, ax = plt.subplots(figsize=(9, 9))
+    if sp:
+        ax.plot(*np.array(sp).T, color="#bbbbbb", lw=0.4, label="setpoints", zorder=1)
+    pieces: dict[str, list] = {}
+    for (e0, n0, s0, st0), (e1, n1, _, _) in zip(path_rows, path_rows[1:]):
+        key = "avoiding" if st0 == "avoiding" else (s0 or "engaging")
+        pieces.setdefault(key, []).append([(e0, n0), (e1, n1)])
+    colours = dict(SYSTEM_COLOURS, avoiding="#d62728", engaging="#2ca02c")
+    for key, segs in pieces.items():
+        ax.add_collection(LineCollection(segs, colors=colours.get(key, "black"), linewidths=0.8,
+                                         label=f"rover ({key})", zorder=4))
+    if avoid:
+        ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
+    draw_map(ax, mission)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    visits = ", ".join(f"{k}: {v['visits']}" for k, v in summary["pois"].items())
+    ax.set_title(f"{mission.name}: {summary['duration_s']:.0f} s, {summary['distance_m']:.0f} m driven; visits "
+                 f"{visits}; {summary['avoidance_events']} avoidances, contacts {summary['contacts']}", fontsize=9)
+    ax.grid(True, lw=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,147 @@
+"""Byte transports for MAVLink: udpin, udpout, tcp and serial, behind one small asyncio interface.
+
+    udpin:HOST:PORT      listen (as beside mavlink-router or MAVProxy --out); replies go to the last sender
+    udpout:HOST:PORT     send to HOST:PORT from an ephemeral port (the autopilot replies there)
+    tcp:HOST:PORT        connect as a client; reconnects after the peer goes away
+    serial:DEVICE:BAUD   a UART (e.g. serial:/dev/ttyAMA0:921600), read in a worker thread
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+from dataclasses import dataclass
+
+RECONNECT_S = 1.0
+
+
+class TransportError(ValueError):
+    """A connection URL that cannot work, with the rule it breaks."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    kind: str
+    host: str
+    port: int  # the baud rate for serial
+
+
+def parse_url(url: str) -> Endpoint:
+    kind, sep, rest = url.partition(":")
+    if not sep:
+        raise TransportError(f"{url!r} is not KIND:ADDRESS (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                             "serial:DEVICE:BAUD)")
+    if kind not in ("udpin", "udpout", "tcp", "serial"):
+        raise TransportError(f"unknown link kind {kind!r} in {url!r} (udpin, udpout, tcp or serial)")
+    host, sep, num = rest.rpartition(":")
+    if not sep or not host or not num.isdigit():
+        what = "DEVICE:BAUD" if kind == "serial" else "HOST:PORT"
+        raise TransportError(f"{url!r} needs {kind}:{what}")
+    value = int(num)
+    if kind != "serial" and not 0 < value < 65536:
+        raise TransportError(f"port {value} in {url!r} is not in 1..65535")
+    return Endpoint(kind, host, value)
+
+
+class _UdpProtocol(asyncio.DatagramProtocol):
+    def __init__(self, queue: asyncio.Queue):
+        self.queue = queue
+        self.peer = None
+
+    def datagram_received(self, data, addr):
+        self.peer = addr
+        self.queue.put_nowait(data)
+
+    def error_received(self, exc):
+        # An ICMP "port unreachable" while the autopilot is not up yet: keep going.
+        pass
+
+
+class Transport:
+    """recv() waits for the next chunk of bytes; send() never blocks (drops when there is no peer yet)."""
+
+    def __init__(self, endpoint: Endpoint):
+        self.endpoint = endpoint
+        self._queue: asyncio.Queue = asyncio.Queue()
+        self._udp = None
+        self._udp_proto: _UdpProtocol | None = None
+        self._fixed_peer = None
+        self._writer: asyncio.StreamWriter | None = None
+        self._tcp_task: asyncio.Task | None = None
+        self._serial = None
+        self._serial_task = None
+        self._closed = False
+
+    async def open(self) -> "Transport":
+        loop = asyncio.get_running_loop()
+        e = self.endpoint
+        if e.kind in ("udpin", "udpout"):
+            self._udp_proto = _UdpProtocol(self._queue)
+            if e.kind == "udpin":
+                self._udp, _ = await loop.create_datagram_endpoint(lambda: self._udp_proto, local_addr=(e.host, e.port))
+            else:
+                self._fixed_peer = (socket.gethostbyname(e.host), e.port)
+                self._udp, _ = await loop.create_datagram_endpoint(lambda: self._udp_proto, local_addr=("0.0.0.0", 0))
+        elif e.kind == "tcp":
+            self._tcp_task = asyncio.create_task(self._tcp_loop())
+        else:
+            import serial  # pyserial comes with pymavlink's users; imported only for serial links
+
+            self._serial = serial.Serial(e.host, e.port, timeout=0.1)
+            self._serial_task = asyncio.create_task(self._serial_loop())
+        return self
+
+    async def _tcp_loop(self) -> None:
+        e = self.endpoint
+        while not self._closed:
+            try:
+                reader, self._writer = await asyncio.open_connection(e.host, e.port)
+            except OSError:
+                await asyncio.sleep(RECONNECT_S)
+                continue
+            try:
+                while data := await reader.read(4096):
+                    self._queue.put_nowait(data)
+            except OSError:
+                pass
+            self._writer = None
+            await asyncio.sleep(RECONNECT_S)
+
+    async def _serial_loop(self) -> None:
+        loop = asyncio.get_running_loop()
+        while not self._closed:
+            data = await loop.run_in_executor(None, self._serial.read, 4096)
+            if data:
+                self._queue.put_nowait(data)
+
+    async def recv(self) -> bytes:
+        return await self._queue.get()
+
+    def send(self, data: bytes) -> None:
+        if not data:
+            return
+        if self._udp is not None:
+            peer = self._fixed_peer or self._udp_proto.peer
+            if peer is not None:
+                self._udp.sendto(data, peer)
+        elif self._writer is not None:
+            self._writer.write(data)
+        elif self._serial is not None:
+            self._serial.write(data)
+
+    async def close(self) -> None:
+        self._closed = True
+        if self._udp is not None:
+            self._udp.close()
+        if self._tcp_task is not None:
+            self._tcp_task.cancel()
+        if self._writer is not None:
+            self._writer.close()
+        if self._serial_task is not None:
+            self._serial_task.cancel()
+        if self._serial is not None:
+            self._serial.close()
+
+
+async def open_transport(url: str) -> Transport:
+    return await Transport(parse_url(url)).open()
