@@ -523,7 +523,7 @@ class MockRover:
     def _command(self, port: Port, msg, command: int, p: tuple, via_int: bool) -> None:
         follow_up = []
         if command == M.MAV_CMD_DO_SET_MODE:
-            name = self.personality.mode_from_command(p[0], p[1], p[2])
+            name = self.personality.mode_from_command(_int(p[0]), _int(p[1], -1), _int(p[2]))
             if name is None:
                 result = FAILED
             else:
@@ -531,16 +531,16 @@ class MockRover:
                 result = ACCEPTED if ok else (FAILED if self.config.personality == "ardupilot"
                                               else M.MAV_RESULT_TEMPORARILY_REJECTED)
         elif command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = self._arm_disarm(p[0] > 0.5, int(round(p[1])) == 21196)
+            result = self._arm_disarm(p[0] > 0.5, _int(p[1]) == 21196)
         elif command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(port, int(p[0]), p[1])
+            result = self._set_interval(port, _int(p[0], -1), p[1])
         elif command == M.MAV_CMD_GET_MESSAGE_INTERVAL:
-            name = M.mavlink_map[int(p[0])].msgname if int(p[0]) in M.mavlink_map else None
+            name = M.mavlink_map[_int(p[0], -1)].msgname if _int(p[0], -1) in M.mavlink_map else None
             interval = port.intervals_s.get(name) if name else None
             interval_us = -1 if interval is None else int(interval * 1e6)
             if name == "HEARTBEAT":
                 interval_us = 1_000_000
-            follow_up.append(M.MAVLink_message_interval_message(int(p[0]), interval_us))
+            follow_up.append(M.MAVLink_message_interval_message(_int(p[0]), interval_us))
             result = ACCEPTED
         elif command in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
                          M.MAV_CMD_GET_HOME_POSITION, M.MAV_CMD_REQUEST_PROTOCOL_VERSION):
@@ -548,18 +548,18 @@ class MockRover:
                     M.MAV_CMD_GET_HOME_POSITION: "HOME_POSITION",
                     M.MAV_CMD_REQUEST_PROTOCOL_VERSION: "PROTOCOL_VERSION"}.get(command)
             if name is None:
-                msg_id = int(p[0])
+                msg_id = _int(p[0], -1)
                 name = M.mavlink_map[msg_id].msgname if msg_id in M.mavlink_map else ""
             follow_up = self._build_all(name) if name else []
             if name == "AUTOPILOT_VERSION" or name == "PROTOCOL_VERSION":
                 follow_up = [self._build(name)]
             result = ACCEPTED if follow_up else self.personality.result_unknown_message
         elif command == M.MAV_CMD_DO_REPOSITION and self.personality.handles_reposition(via_int):
-            lat, lon = (p[4], p[5]) if via_int else (p[4], p[5])
-            result = self.personality.reposition(self, lat, lon, p[0], p[1])
+            lat, lon = p[4], p[5]  # COMMAND_INT x/y were scaled to degrees above
+            result = self.personality.reposition(self, lat, lon, p[0], _int(p[1]))
         elif command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             result = ACCEPTED if self.change_mode("RTL") else FAILED
-        elif command == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and int(p[0]) == 1:
+        elif command == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and _int(p[0]) == 1:
             result = DENIED if self.armed else ACCEPTED
             if result == ACCEPTED:
                 self._ack(port, msg, command, result)
@@ -604,6 +604,11 @@ class MockRover:
             port.intervals_s[name] = max(interval_us * 1e-6, 0.001)
         port.next_due_s[name] = self.now_s
         return ACCEPTED
+
+
+def _int(value: float, default: int = 0) -> int:
+    """Command params are floats and clients send NaN for 'unused'."""
+    return int(round(value)) if math.isfinite(value) else default
 
 
 def _param_id(raw) -> str:
