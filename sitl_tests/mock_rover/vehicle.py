@@ -122,11 +122,14 @@ class Controller:
 class Kinematics:
     """Integrates speed and turn rate under acceleration, turn-rate and steering limits; stops at contact."""
 
+    CONTACT_RELEASE_M = 0.05
+
     def __init__(self, config: RoverConfig, state: VehicleState):
         self.config = config
         self.state = state
         self.in_contact = False
         self.contacts = 0
+        self._free_m = 0.0  # distance the rover can travel before it could touch anything
 
     def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
         """Advance dt_s; returns True when this step started a new contact with an obstacle."""
@@ -152,16 +155,23 @@ class Kinematics:
         s.yaw_rad = wrap_pi(s.yaw_rad + s.yaw_rate_rad_s * dt_s)
         started = False
         if world.obstacles and s.speed_m_s != 0.0:
-            new_clear = world.clearance_m(new_e, new_n)
-            if new_clear < c.body_radius_m and new_clear < world.clearance_m(s.east_m, s.north_m):
-                # The bumper is against an obstacle: the rover stays put and its wheels stop.
-                started = not self.in_contact
-                if started:
-                    self.contacts += 1
-                self.in_contact = True
-                s.speed_m_s = 0.0
-                return started
-        if s.speed_m_s != 0.0:
-            self.in_contact = False
+            step_m = math.hypot(new_e - s.east_m, new_n - s.north_m)
+            # Clearance is only recomputed once the rover may have used up its free distance.
+            self._free_m -= step_m
+            if self._free_m <= 0.0:
+                new_clear = world.clearance_m(new_e, new_n)
+                old_clear = world.clearance_m(s.east_m, s.north_m)
+                if new_clear < c.body_radius_m and new_clear < old_clear:
+                    # The bumper is against an obstacle: the rover stays put and its wheels stop.
+                    started = not self.in_contact
+                    if started:
+                        self.contacts += 1
+                    self.in_contact = True
+                    s.speed_m_s = 0.0
+                    self._free_m = 0.0
+                    return started
+                if new_clear > c.body_radius_m + self.CONTACT_RELEASE_M:
+                    self.in_contact = False  # clearly backed off: the next touch is a new contact
+                self._free_m = new_clear - c.body_radius_m
         s.east_m, s.north_m = new_e, new_n
         return started
