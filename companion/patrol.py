@@ -10,14 +10,16 @@ decide nothing. This module decides everything and never reads a clock: every ev
 daemon's time. Ticks come at the setpoint rate; the patrol answers each with at most one motion intent.
 
 The reference is tied to the rover's progress: the target sent is the planner's setpoint `lead_s` ahead of
-the plan clock, and the plan clock runs at full speed only while the rover is close to that target; it slows
-down and holds as the rover falls behind (blocked, slow in turns), so the target never runs away. A rover
-still far from the target after a while is re-seeded from where it is.
+the plan clock; the rover's progress is the plan time of the sent path point nearest to it, and the plan
+clock runs at full speed only while it is at most `lag_ok_s` ahead of that progress. It slows down and holds
+as the rover falls behind (blocked, slow in turns), so the target never runs away. A rover held back or off
+the path for `far_s` is re-seeded from where it is.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 from typing import Callable
@@ -28,6 +30,9 @@ from companion.avoidance import STOP, Avoidance, Heading, TurnOnSpot
 from companion.config import Mission
 from companion.obstacles import ObstacleView, Sector
 from companion.planner import Planner
+
+
+HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
 
 
 class State(Enum):
@@ -166,28 +171,15 @@ class PatrolConfig:
     retry_s: float = 2.0
     prestream_s: float = 1.5  # PX4 wants > 1 s of > 2 Hz setpoints before Offboard
     hold_timeout_s: float = 3.0
-    lag_slack_m: float = 2.0  # lag beyond speed * lead_s + slack slows the plan clock ...
-    lag_hold_extra_m: float = 2.0  # ... and this much further holds it
-    far_extra_m: float = 2.0  # beyond the hold distance by this much ...
-    far_s: float = 5.0  # ... for this long: re-seed from the rover's position
+    lag_ok_s: float = 1.0  # the plan clock runs at full speed while at most this far ahead of the rover ...
+    lag_hold_s: float = 3.0  # ... slows down beyond, and holds this far ahead
+    far_m: float = 3.0  # the rover this far from the path it is credited with ...
+    far_s: float = 8.0  # ... or held back this long: re-seed from where it is
     history_s: float = 30.0  # plan history kept for the planner's look-back
 
     @classmethod
     def from_mission(cls, mission: Mission, prestream: bool) -> "PatrolConfig":
         return cls(mission.speed_m_s, mission.vehicle.arm, mission.vehicle.engage, prestream)
-
-    @property
-    def lag_ok_m(self) -> float:
-        return self.speed_m_s * self.lead_s + self.lag_slack_m
-
-    @property
-    def lag_hold_m(self) -> float:
-        return self.lag_ok_m + self.lag_hold_extra_m
-
-    @property
-    def far_m(self) -> float:
-        return self.lag_hold_m + self.far_extra_m
-
 
 @dataclass
 class _Vehicle:
@@ -231,6 +223,8 @@ class Patrol:
         self._last_request_s = -math.inf
         self._last_arm_s = -math.inf
         self._far_since_s: float | None = None
+        self._progress_t_s = 0.0  # plan time the rover has really reached
+        self._path: deque = deque()  # (plan t_s, east_m, north_m) sent and not yet passed
         self._stale_noted = False
         self._link_back_s = -math.inf
 
@@ -455,25 +449,46 @@ class Patrol:
             self._reseed(pose)
             why = "patrol resumes from the rover's position"
         self._last_tick_s = t_s
-        self._far_since_s = None
+        self._restart_progress(pose)
         self._go(State.PATROLLING, t_s, why)
         self._advance_plan(t_s, 0.0, pose)
 
     def _reseed(self, pose: Position) -> None:
         self.planner.reseed(self.plan_t_s, pose.east_m, pose.north_m)
+        self._restart_progress(pose)
+
+    def _restart_progress(self, pose: Position) -> None:
         self._far_since_s = None
+        self._progress_t_s = self.plan_t_s
+        self._path = deque([(self.plan_t_s, pose.east_m, pose.north_m)])
+
+    def _progress(self, pose: Position) -> float:
+        """Plan time of the path point nearest the rover, searched forward from its last progress; returns
+        the rover's distance from that point. The path is what was sent, so a blocked rover is credited
+        with nothing however the path winds around it later."""
+        path = self._path
+        best_i, best_d2 = 0, math.inf
+        for i, (_, e, n) in enumerate(path):
+            d2 = (e - pose.east_m) ** 2 + (n - pose.north_m) ** 2
+            if d2 < best_d2:
+                best_i, best_d2 = i, d2
+        for _ in range(best_i):
+            path.popleft()
+        self._progress_t_s = max(self._progress_t_s, path[0][0])
+        return math.sqrt(best_d2)
 
     def _advance_plan(self, t_s: float, dt_s: float, pose: Position) -> None:
         c, planner = self.config, self.planner
-        sp = planner.setpoint_at(self.plan_t_s + c.lead_s)
-        lag_m = math.hypot(sp.east_m - pose.east_m, sp.north_m - pose.north_m)
-        rate = min(max((c.lag_hold_m - lag_m) / (c.lag_hold_m - c.lag_ok_m), 0.0), 1.0)
+        off_path_m = self._progress(pose)
+        lag_s = self.plan_t_s - self._progress_t_s
+        rate = min(max((c.lag_hold_s - lag_s) / (c.lag_hold_s - c.lag_ok_s), 0.0), 1.0)
         self.plan_t_s += rate * dt_s
-        if lag_m > c.far_m:
+        if off_path_m > c.far_m or rate < HELD_RATE:
             if self._far_since_s is None:
                 self._far_since_s = t_s
             elif t_s - self._far_since_s >= c.far_s:
-                self._note(t_s, "far_behind", f"{lag_m:.1f} m from the target: re-seeding")
+                why = f"{off_path_m:.1f} m off the path" if off_path_m > c.far_m else f"held for {c.far_s:g} s"
+                self._note(t_s, "far_behind", f"{why}: re-seeding from the rover's position")
                 self._reseed(pose)
         else:
             self._far_since_s = None
@@ -481,6 +496,7 @@ class Patrol:
         for e in planner.drain_events():
             self._note(t_s, f"plan_{e.kind}", e.detail)
         planner.forget_before(self.plan_t_s - c.history_s)
+        self._path.append((sp.t_s, sp.east_m, sp.north_m))
         self.target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate,
                                      sp.yaw_rad)
         self._emit(self.target)

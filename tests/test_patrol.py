@@ -1,0 +1,242 @@
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from companion.avoidance import Heading, TurnOnSpot
+from companion.config import load_mission
+from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Heartbeat, NavStatus, Note, Patrol,
+                              PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
+                              ShutdownRequested, State, Tick)
+
+MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
+
+
+def make(engage="switch", arm=True, prestream=False):
+    vehicle = dataclasses.replace(MISSION.vehicle, engage=engage, arm=arm)
+    mission = dataclasses.replace(MISSION, vehicle=vehicle)
+    return Patrol(mission, np.random.default_rng(1), PatrolConfig.from_mission(mission, prestream))
+
+
+def of(intents, kind):
+    return [i for i in intents if isinstance(i, kind)]
+
+
+class Rover:
+    """Feeds a patrol the events a rover would produce."""
+
+    def __init__(self, patrol):
+        self.p = patrol
+        self.t = 0.0
+        self.mode, self.armed = "MANUAL", False
+        self.e, self.n = -3.0, 1.0  # off the midpoint of A and B, where Lorenz has its middle equilibrium
+        self.yaw = 0.0
+        self.speed = 0.0
+        self.range_cm = 1000
+
+    def tick(self, dt=0.1, heartbeat=True, follow=False):
+        self.t += dt
+        out = []
+        if heartbeat:
+            out += self.p.handle(Heartbeat(self.t, self.mode == "GUIDED", self.mode, self.armed))
+        out += self.p.handle(NavStatus(self.t, True, True))
+        out += self.p.handle(Position(self.t, self.e, self.n, self.yaw, self.speed))
+        out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
+        out += self.p.handle(Tick(self.t))
+        if follow:
+            for i in of(out, PositionTarget):
+                self.e, self.n = i.east_m, i.north_m
+        return out
+
+    def run(self, seconds, **kw):
+        out = []
+        for _ in range(int(round(seconds / 0.1))):
+            out += self.tick(**kw)
+        return out
+
+
+def engaged(engage="switch", arm=True, prestream=False):
+    r = Rover(make(engage, arm, prestream))
+    r.mode, r.armed = "GUIDED", True
+    r.run(0.3)
+    assert r.p.state is State.PATROLLING
+    return r
+
+
+def test_the_table_has_one_handler_per_state_and_event():
+    assert all(isinstance(k[0], State) for k in TRANSITIONS)
+    assert (State.STOPPED, Tick) not in TRANSITIONS
+
+
+def test_switch_requests_guided_retries_then_arms_then_patrols():
+    r = Rover(make("switch", arm=True))
+    out = r.run(0.2)
+    assert r.p.state is State.ENGAGING
+    out += r.run(5.0)
+    # ArduPilot answers FAILED until its EKF is happy: the request is repeated, not given up.
+    assert len(of(out, RequestControl)) >= 2
+    assert not of(out, PositionTarget) and not of(out, Arm)
+    r.mode = "GUIDED"
+    out = r.run(2.5)
+    assert of(out, Arm) and r.p.state is State.ENGAGING
+    r.armed = True
+    out = r.tick()
+    assert r.p.state is State.PATROLLING
+    assert of(out, PositionTarget)
+
+
+def test_wait_mode_never_requests_the_mode_or_arms_without_being_asked():
+    r = Rover(make("wait", arm=False))
+    out = r.run(10.0)
+    assert not of(out, RequestControl) and not of(out, Arm) and not of(out, PositionTarget)
+    r.mode = "GUIDED"
+    out = r.run(1.0)
+    assert not of(out, Arm) and r.p.state is State.ENGAGING
+    r.armed = True
+    r.run(0.2)
+    assert r.p.state is State.PATROLLING
+
+
+def test_px4_prestreams_setpoints_before_asking_for_offboard():
+    r = Rover(make("switch", arm=True, prestream=True))
+    out = r.run(1.0)
+    assert len(of(out, PositionTarget)) >= 8 and not of(out, RequestControl)
+    out = r.run(1.0)
+    assert of(out, RequestControl)
+
+
+def test_setpoints_are_a_moving_target_ahead_of_the_rover():
+    r = engaged()
+    targets = of(r.run(3.0, follow=True), PositionTarget)
+    assert len(targets) == 30
+    moved = math.hypot(targets[-1].east_m - targets[0].east_m, targets[-1].north_m - targets[0].north_m)
+    assert moved > 1.5  # a point moving along the path at about speed_m_s, not one point re-sent
+
+
+def test_blocked_rover_holds_the_reference_then_is_reseeded():
+    r = engaged()
+    c = r.p.config
+    targets = of(r.run(c.far_s - 1.0), PositionTarget)  # the rover never moves
+    assert r.p.plan_t_s == pytest.approx(c.lag_hold_s, abs=0.3)
+    for target in targets:
+        assert math.hypot(target.east_m - r.e, target.north_m - r.n) <= (c.lead_s + c.lag_hold_s) * 1.5
+    out = r.run(c.far_s)
+    assert any(isinstance(i, Note) and i.kind == "far_behind" for i in out)
+
+
+def test_a_following_rover_keeps_the_plan_clock_running():
+    r = engaged()
+    r.run(30.0, follow=True)
+    assert r.p.plan_t_s > 29.0
+
+
+def test_far_behind_is_reseeded_from_the_rover():
+    r = engaged()
+    r.run(20.0, follow=True)
+    # Pushed far away inside the fence (a wheel slipped, the rover was carried).
+    r.e, r.n = (-15.0, -10.0) if math.hypot(r.e + 15.0, r.n + 10.0) > 10.0 else (15.0, 10.0)
+    out = r.run(r.p.config.far_s + 1.0)
+    assert any(isinstance(i, Note) and i.kind == "far_behind" for i in out)
+    target = of(out, PositionTarget)[-1]
+    assert math.hypot(target.east_m - r.e, target.north_m - r.n) < 3.0
+
+
+def test_pilot_takeover_stops_every_command_until_guided_again():
+    r = engaged()
+    r.run(5.0, follow=True)
+    r.mode = "MANUAL"
+    out = r.run(10.0)
+    assert r.p.state is State.PAUSED
+    assert not [i for i in out if not isinstance(i, Note)]
+    r.mode = "GUIDED"
+    out = r.run(0.3)
+    assert r.p.state is State.PATROLLING and of(out, PositionTarget)
+    assert any(isinstance(i, Note) and i.kind == "plan_reseed" for i in out)
+
+
+def test_link_lost_stops_commands_and_resumes_from_the_real_position():
+    r = engaged()
+    r.run(5.0, follow=True)
+    out = r.run(10.0, heartbeat=False)
+    assert r.p.state is State.LINK_LOST
+    after = out[[i for i, x in enumerate(out) if isinstance(x, Note) and "link_lost" in x.detail][0]:]
+    assert not of(after, PositionTarget)
+    r.e, r.n = 3.0, -2.0
+    out = r.run(0.5)
+    assert r.p.state is State.PATROLLING
+    first = of(out, PositionTarget)[0]
+    assert math.hypot(first.east_m - 3.0, first.north_m + 2.0) < 2.5
+
+
+def test_obstacle_ahead_triggers_figure_11_then_reseeds():
+    r = engaged()
+    r.run(2.0, follow=True)
+    r.range_cm = 150
+    out = r.tick()
+    assert r.p.state is State.AVOIDING
+    assert any(isinstance(i, Note) and i.kind == "avoid_start" for i in out)
+    out = r.run(1.0)
+    assert of(out, TurnOnSpot)[-1].yaw_rate_rad_s > 0  # turning left
+    r.range_cm = 1000
+    out = r.run(0.2)
+    assert of(out, Heading)
+    heading = of(out, Heading)[-1]
+    for _ in range(40):
+        r.e += 0.1 * math.cos(heading.yaw_rad)
+        r.n += 0.1 * math.sin(heading.yaw_rad)
+        out = r.tick()
+        if r.p.state is State.PATROLLING:
+            break
+    assert r.p.state is State.PATROLLING
+    assert any(isinstance(i, Note) and i.kind == "plan_reseed" for i in out)
+
+
+def test_stale_range_data_stops_the_rover():
+    r = engaged()
+    r.run(1.0, follow=True)
+    out = []
+    for _ in range(20):  # range data stops arriving
+        r.t += 0.1
+        out += r.p.handle(Heartbeat(r.t, True, "GUIDED", True))
+        out += r.p.handle(Position(r.t, r.e, r.n, 0.0, 0.0))
+        out += r.p.handle(Tick(r.t))
+    assert of(out, TurnOnSpot)[-1] == TurnOnSpot(0.0)
+    assert any(isinstance(i, Note) and i.kind == "range_stale" for i in out)
+
+
+def test_shutdown_holds_then_exits_zero():
+    r = engaged()
+    out = r.p.handle(ShutdownRequested(r.t))
+    assert of(out, RequestHold) and r.p.state is State.STOPPING
+    r.mode = "HOLD"
+    out = r.tick()
+    assert of(out, Exit) == [Exit(0)] and r.p.state is State.STOPPED
+    assert not of(r.tick(), PositionTarget)
+
+
+def test_shutdown_without_control_exits_at_once_without_hold():
+    r = Rover(make())
+    r.run(0.5)
+    out = r.p.handle(ShutdownRequested(r.t))
+    assert of(out, Exit) == [Exit(0)] and not of(out, RequestHold)
+
+
+def test_shutdown_gives_up_waiting_for_hold():
+    r = engaged()
+    r.p.handle(ShutdownRequested(r.t))
+    out = r.run(r.p.config.hold_timeout_s + 0.2)
+    assert len(of(out, RequestHold)) >= 2 and of(out, Exit) == [Exit(0)]
+
+
+def test_reboot_waits_for_a_fix_again():
+    r = engaged()
+    r.p.handle(Rebooted(r.t))
+    assert r.p.state is State.WAITING_FIX
+    assert r.p.pose is None
+
+
+@pytest.mark.parametrize("seconds", [0.0, 1.0])
+def test_no_setpoints_before_engaged(seconds):
+    r = Rover(make("wait", arm=False))
+    assert not of(r.run(seconds + 0.1), PositionTarget)
