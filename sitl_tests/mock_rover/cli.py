@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import signal
 import sys
 import threading
@@ -40,8 +41,6 @@ def _url(text: str) -> str:
 
 
 def _key(text: str) -> bytes:
-    import hashlib
-
     # The same derivation as MAVProxy's `signing setup PASSPHRASE`: SHA-256 of the passphrase.
     return hashlib.sha256(text.encode()).digest()
 
