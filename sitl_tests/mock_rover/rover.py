@@ -324,7 +324,9 @@ class MockRover:
     def _build_all(self, name: str) -> list:
         if name in self.personality.range_streams:
             s = self.state
-            readings = self.range_sensors.sweep(self.now_s, s.east_m, s.north_m, s.yaw_rad)
+            # PX4's DISTANCE_SENSOR is the rangefinder alone; everything else needs the 360 degree ring.
+            ring = not (name == "DISTANCE_SENSOR" and isinstance(self.personality, PX4Rover))
+            readings = self.range_sensors.sweep(self.now_s, s.east_m, s.north_m, s.yaw_rad, proximity=ring)
             return self.personality.range_messages(self, readings, name)
         msg = self._build(name)
         return [] if msg is None else [msg]
@@ -334,8 +336,6 @@ class MockRover:
         s, c = self.state, self.config
         est_e, est_n = self.estimated_enu()
         have_pos = self.ekf_position_ok
-        lat, lon, _ = self.frame.to_geodetic(est_e, est_n)
-        lat_i, lon_i = int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
         alt_mm = int(round(c.home.alt_m * 1000))
         v_n, v_e = s.speed_m_s * math.sin(s.yaw_rad), s.speed_m_s * math.cos(s.yaw_rad)
         yaw_ned = (math.pi / 2 - s.yaw_rad) % (2 * math.pi)
@@ -345,10 +345,12 @@ class MockRover:
             return M.MAVLink_heartbeat_message(self.personality.mav_type, self.personality.autopilot,
                                                base, custom, status, 3)
         if name == "GLOBAL_POSITION_INT":
-            if not have_pos:
-                if isinstance(self.personality, PX4Rover):
-                    return None
-                lat_i = lon_i = 0
+            lat_i = lon_i = 0
+            if have_pos:
+                lat, lon, _ = self.frame.to_geodetic(est_e, est_n)
+                lat_i, lon_i = int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
+            elif isinstance(self.personality, PX4Rover):
+                return None
             return M.MAVLink_global_position_int_message(
                 self.time_boot_ms, lat_i, lon_i, alt_mm, 0, int(round(v_n * 100)), int(round(v_e * 100)), 0,
                 int(round(hdg_deg * 100)) % 36000)

@@ -86,28 +86,36 @@ class RangeSensors:
         self._prox_offsets = np.radians(np.arange(PROXIMITY_RAYS) * (360.0 / PROXIMITY_RAYS))
         self._last: RangeReadings | None = None
         self._last_t_s = -math.inf
+        self._last_has_prox = False
         self.stuck = {"rangefinder": False, "proximity": False}
         self.dead = {"rangefinder": False, "proximity": False}
 
-    def sweep(self, now_s: float, east_m: float, north_m: float, yaw_rad: float) -> RangeReadings:
-        """Readings at now_s; cached so every link sending in the same instant sees the same sweep."""
-        if self._last is not None and now_s == self._last_t_s:
+    def sweep(self, now_s: float, east_m: float, north_m: float, yaw_rad: float,
+              proximity: bool = True) -> RangeReadings:
+        """Readings at now_s, cached so every link sending in the same instant sees the same sweep.
+
+        proximity=False casts only the rangefinder's rays (the 360 degree ring then repeats its last value).
+        """
+        if self._last is not None and now_s == self._last_t_s and (self._last_has_prox or not proximity):
             return self._last
         c = self.config
         # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east.
         fwd = self.world.raycast(east_m, north_m, yaw_rad - self._fwd_offsets, c.rangefinder_max_m).min()
-        prox = self.world.raycast(east_m, north_m, yaw_rad - self._prox_offsets, c.proximity_max_m)
-        if c.range_noise_m > 0:
-            noise = self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS + 1)
-            fwd = fwd + noise[0] if math.isfinite(fwd) else fwd
-            prox = np.where(np.isfinite(prox), prox + noise[1:], prox)
+        if c.range_noise_m > 0 and math.isfinite(fwd):
+            fwd += self.rng.normal(0.0, c.range_noise_m)
         fwd = max(fwd, c.rangefinder_min_m)
-        prox = np.maximum(prox, c.proximity_min_m)
+        if proximity:
+            prox = self.world.raycast(east_m, north_m, yaw_rad - self._prox_offsets, c.proximity_max_m)
+            if c.range_noise_m > 0:
+                prox = np.where(np.isfinite(prox), prox + self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS), prox)
+            prox = np.maximum(prox, c.proximity_min_m)
+        else:
+            prox = self._last.proximity_m if self._last is not None else np.full(PROXIMITY_RAYS, np.inf)
         new = RangeReadings(float(fwd), prox)
         if self._last is not None:
             new = RangeReadings(
                 self._last.forward_m if self.stuck["rangefinder"] else new.forward_m,
                 self._last.proximity_m if self.stuck["proximity"] else new.proximity_m,
             )
-        self._last, self._last_t_s = new, now_s
+        self._last, self._last_t_s, self._last_has_prox = new, now_s, proximity
         return new
