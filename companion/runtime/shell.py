@@ -76,6 +76,7 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
     async def stop_after(seconds: float) -> None:
         await clock.sleep(seconds)
         stop()
+        await asyncio.Event().wait()  # the patrol decides when it has stopped
 
     if handle_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -98,4 +99,4 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
             for sig in (signal.SIGINT, signal.SIGTERM):
                 loop.remove_signal_handler(sig)
         await link.close()
-    return daemon.exit_code
+    return daemon.exit_code if daemon.exit_code is not None else 1

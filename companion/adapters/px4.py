@@ -1,0 +1,238 @@
+"""PX4 through mavsdk (the native ctypes binding, mavsdk 4.x): Offboard setpoints, actions, raw telemetry.
+
+How the messages reach us: everything the patrol reads - HEARTBEAT (mode, armed, link liveness),
+GLOBAL_POSITION_INT, ATTITUDE, GPS_RAW_INT, HOME_POSITION / GPS_GLOBAL_ORIGIN and the range messages
+DISTANCE_SENSOR and OBSTACLE_DISTANCE (72 sectors) - comes through mavsdk's MavlinkDirect plugin
+(`mavsdk.asyncio.plugins.mavlink_direct`), on the same mavsdk connection as Offboard. MavlinkDirect hands
+over every field as JSON, so there is no second MAVLink endpoint to route and no second parser to keep in
+step; mavsdk's Telemetry plugin would drop the sensor id and has no OBSTACLE_DISTANCE at all.
+
+What it relies on from PX4 and mavsdk:
+- mavsdk identifies itself as a companion computer; the component id is set to 191;
+- mavsdk's Offboard plugin re-sends the last setpoint at 20 Hz once one is set, which is the > 2 Hz
+  stream PX4 needs before (and, COM_OF_LOSS_T, during) Offboard; `start()` switches to Offboard and
+  fails while PX4 refuses; mavsdk stops streaming by itself 3 s after the vehicle left Offboard;
+- PX4 rovers take position and velocity setpoints only (no yaw-rate-only target): a turn on the spot is
+  a slow velocity pointing 75 degrees to the side, which a differential rover pivots towards, and a stop
+  is a position setpoint where the rover is;
+- HOLD is `action.hold()` (custom_mode 0x03040000, AUTO/LOITER).
+This module translates only; when to start Offboard, arm or hold comes from the patrol.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+
+from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
+from companion.avoidance import Heading, TurnOnSpot
+from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
+                              PositionTarget, Rebooted, RequestControl, RequestHold)
+from geo.enu import LocalFrame
+
+OFFBOARD_MAIN = 6
+MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAKEOFF", (4, 3): "HOLD",
+              (4, 4): "MISSION", (4, 5): "RTL", (4, 6): "LAND", (5, 0): "ACRO", (6, 0): "OFFBOARD",
+              (7, 0): "STABILIZED"}
+MESSAGES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN",
+            "DISTANCE_SENSOR", "OBSTACLE_DISTANCE", "STATUSTEXT")
+STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000, 242: 1_000_000}
+TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
+TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
+REBOOT_BACKSTEP_MS = 2_000
+AUTOPILOT_WAIT_S = 2.0
+
+
+class Px4Link:
+    """The mavsdk side of the daemon; offers what the asyncio shell drives (next_events, flush, heartbeat)."""
+
+    def __init__(self, url: str, frame: LocalFrame, clock):
+        self.url = url
+        self.frame = frame
+        self.clock = clock
+        self._events: asyncio.Queue = asyncio.Queue()
+        self._intents: asyncio.Queue = asyncio.Queue()
+        self._tasks: list[asyncio.Task] = []
+        self._mavsdk = None
+        self._system = None
+        self._offboard = self._action = self._direct = None
+        self._target_system: int | None = None
+        self._yaw_ned_rad: float | None = None
+        self._pose: Position | None = None
+        self._stop_at: Position | None = None
+        self._fix_ok = self._origin_known = False
+        self._boot_ms = -1
+
+    @classmethod
+    async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
+        from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+        from mavsdk.logging import LogLevel, log_subscribe
+
+        # mavsdk's own debug and info lines would swamp the daemon's stderr; warnings and errors stay.
+        log_subscribe(lambda level, message, file, line: level < LogLevel.WARN)
+        link = cls(url, frame, clock)
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        config.component_id = COMPANION_COMPONENT_ID
+        link._mavsdk = Mavsdk(config)
+        await link._mavsdk.add_any_connection(url)
+        link._tasks.append(asyncio.create_task(link._attach()))
+        return link
+
+    async def _attach(self) -> None:
+        from mavsdk.asyncio.plugins.action import ActionAsync
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+        from mavsdk.asyncio.plugins.offboard import OffboardAsync
+
+        while self._system is None:
+            self._system = await self._mavsdk.first_autopilot(timeout_s=AUTOPILOT_WAIT_S)
+        self._target_system = await self._system.get_system_id()
+        self._offboard = OffboardAsync(self._system)
+        self._action = ActionAsync(self._system)
+        self._direct = MavlinkDirectAsync(self._system)
+        for name in MESSAGES:
+            self._tasks.append(asyncio.create_task(self._listen(name)))
+        self._tasks.append(asyncio.create_task(self._perform_intents()))
+        await self._request_streams()
+
+    # -- inbound ------------------------------------------------------------------------------------
+
+    async def _listen(self, name: str) -> None:
+        async for message in self._direct.subscribe_message(name):
+            if message.system_id != self._target_system or message.component_id != 1:
+                continue
+            events = self._decode(name, json.loads(message.fields_json), self.clock.now_s())
+            if events:
+                self._events.put_nowait(events)
+
+    def _decode(self, name: str, f: dict, now_s: float) -> list:
+        events = self._check_reboot(f, now_s)
+        if name == "HEARTBEAT":
+            mode = int(f["custom_mode"])
+            main, sub = (mode >> 16) & 0xFF, (mode >> 24) & 0xFF
+            armed = bool(int(f["base_mode"]) & 128)
+            events.append(Heartbeat(now_s, main == OFFBOARD_MAIN, MODE_NAMES.get((main, sub if main == 4 else 0),
+                                                                                   f"{main}.{sub}"), armed))
+        elif name == "ATTITUDE":
+            self._yaw_ned_rad = float(f["yaw"])
+        elif name == "GLOBAL_POSITION_INT" and (f["lat"] or f["lon"]) and self._yaw_ned_rad is not None:
+            east, north, _ = self.frame.to_enu(f["lat"] * 1e-7, f["lon"] * 1e-7)
+            yaw = (math.pi / 2 - self._yaw_ned_rad + math.pi) % (2 * math.pi) - math.pi
+            self._pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
+            events.append(self._pose)
+        elif name == "GPS_RAW_INT":
+            self._fix_ok = int(f["fix_type"]) >= 3
+            events.append(NavStatus(now_s, self._fix_ok, self._origin_known))
+        elif name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN") and not self._origin_known:
+            self._origin_known = True
+            events.append(NavStatus(now_s, self._fix_ok, True))
+        elif name == "DISTANCE_SENSOR":
+            events.append(DistanceSensor(now_s, int(f["id"]), int(f["orientation"]), int(f["current_distance"]),
+                                         int(f["min_distance"]), int(f["max_distance"]),
+                                         float(f.get("horizontal_fov", 0.0))))
+        elif name == "OBSTACLE_DISTANCE":
+            events.append(ObstacleDistance(now_s, tuple(int(d) for d in f["distances"]), float(f["increment"]),
+                                           float(f.get("increment_f", 0.0)), float(f.get("angle_offset", 0.0)),
+                                           int(f["min_distance"]), int(f["max_distance"]), int(f.get("frame", 0))))
+        elif name == "STATUSTEXT":
+            events.append(LinkNote(now_s, "autopilot", str(f.get("text", ""))))
+        return events
+
+    def _check_reboot(self, f: dict, now_s: float) -> list:
+        boot_ms = f.get("time_boot_ms")
+        if boot_ms is None:
+            return []
+        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms
+        self._boot_ms = boot_ms
+        if not rebooted:
+            return []
+        self._fix_ok = self._origin_known = False
+        self._yaw_ned_rad = None
+        self._tasks.append(asyncio.create_task(self._request_streams()))
+        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
+
+    async def _request_streams(self) -> None:
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
+
+        for msg_id, interval_us in STREAMS_US.items():
+            fields = {"target_system": self._target_system, "target_component": 1, "command": 511,
+                      "confirmation": 0, "param1": msg_id, "param2": interval_us, "param3": 0, "param4": 0,
+                      "param5": 0, "param6": 0, "param7": 0}
+            try:
+                await self._direct.send_command(MavlinkMessage("COMMAND_LONG", 0, 0, self._target_system, 1,
+                                                               json.dumps(fields)))
+            except MavlinkDirectError as exc:
+                self._events.put_nowait([LinkNote(self.clock.now_s(), "ack", f"interval {msg_id}: {exc}")])
+
+    async def next_events(self, now_s) -> list:
+        return await self._events.get()
+
+    # -- outbound -----------------------------------------------------------------------------------
+
+    def execute(self, intent, time_boot_ms: int = 0) -> None:
+        if self._offboard is not None:
+            self._intents.put_nowait(intent)
+
+    async def _perform_intents(self) -> None:
+        from mavsdk.asyncio.plugins.offboard import PositionGlobalYaw, VelocityNedYaw
+
+        from mavsdk.exceptions import MavsdkError
+
+        while True:
+            intent = await self._intents.get()
+            if isinstance(intent, (PositionTarget, TurnOnSpot, Heading)) and not self._intents.empty():
+                continue  # a newer command is queued behind this setpoint: it is stale already
+            if not (isinstance(intent, TurnOnSpot) and intent.yaw_rate_rad_s == 0.0):
+                self._stop_at = None
+            try:
+                match intent:
+                    case PositionTarget():
+                        await self._position(PositionGlobalYaw, intent.east_m, intent.north_m, intent.yaw_rad)
+                    case TurnOnSpot() if intent.yaw_rate_rad_s == 0.0 and self._pose is not None:
+                        # Latch the stop point: a hold target following the rover would drag it along.
+                        if self._stop_at is None:
+                            self._stop_at = self._pose
+                        await self._position(PositionGlobalYaw, self._stop_at.east_m, self._stop_at.north_m,
+                                             self._stop_at.yaw_rad)
+                    case TurnOnSpot() if self._pose is not None:
+                        side = self._pose.yaw_rad + math.copysign(TURN_ANGLE_RAD, intent.yaw_rate_rad_s)
+                        await self._velocity(VelocityNedYaw, side, TURN_SPEED_M_S)
+                    case Heading():
+                        await self._velocity(VelocityNedYaw, intent.yaw_rad, intent.speed_m_s)
+                    case RequestControl():
+                        await self._offboard.start()
+                    case RequestHold():
+                        await self._action.hold()
+                    case Arm():
+                        await self._action.arm()
+            except MavsdkError as exc:
+                self._events.put_nowait([LinkNote(self.clock.now_s(), "refused", f"{type(intent).__name__}: {exc}")])
+
+    async def _position(self, cls, east_m: float, north_m: float, yaw_enu_rad: float) -> None:
+        lat, lon, _ = self.frame.to_geodetic(east_m, north_m)
+        await self._offboard.set_position_global(cls(float(lat), float(lon), 0.0, _compass_deg(yaw_enu_rad),
+                                                     cls.AltitudeType.REL_HOME))
+
+    async def _velocity(self, cls, yaw_enu_rad: float, speed_m_s: float) -> None:
+        await self._offboard.set_velocity_ned(cls(speed_m_s * math.sin(yaw_enu_rad), speed_m_s * math.cos(yaw_enu_rad),
+                                                  0.0, _compass_deg(yaw_enu_rad)))
+
+    def flush(self) -> None:
+        """Intents are performed by the worker task as they come."""
+
+    def heartbeat(self) -> None:
+        """mavsdk sends the companion's HEARTBEAT itself."""
+
+    async def close(self) -> None:
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        for plugin in (self._offboard, self._action, self._direct):
+            if plugin is not None:
+                plugin.destroy()
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+
+
+def _compass_deg(yaw_enu_rad: float) -> float:
+    return math.degrees(math.pi / 2 - yaw_enu_rad) % 360.0

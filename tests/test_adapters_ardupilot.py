@@ -1,0 +1,168 @@
+import math
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from companion.adapters import LinkNote
+from companion.adapters.ardupilot import (GUIDED, HOLD, MASK_POSITION_ONLY, MASK_TURN_RATE_ONLY, MASK_VELOCITY_ONLY,
+                                          STREAMS_US, ArduPilotCodec)
+from companion.avoidance import Heading, TurnOnSpot
+from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, Position, PositionTarget, Rebooted,
+                              RequestControl, RequestHold)
+from geo.enu import GeoPoint, LocalFrame
+
+ORIGIN = GeoPoint(44.4268, 26.1025, 80.0)
+FRAME = LocalFrame(ORIGIN)
+
+
+class Autopilot:
+    """The autopilot's side of the wire: packs what ArduPilot would send, parses what the codec sends."""
+
+    def __init__(self, sysid=1):
+        self.mav = mavlink2.MAVLink(file=None, srcSystem=sysid, srcComponent=1)
+        self.rx = mavlink2.MAVLink(file=None, srcSystem=250, srcComponent=1)
+
+    def heartbeat(self, custom_mode=0, armed=False, autopilot=mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                  mav_type=mavlink2.MAV_TYPE_GROUND_ROVER):
+        base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        return self.mav.heartbeat_encode(mav_type, autopilot, base, custom_mode, 4).pack(self.mav)
+
+    def pack(self, msg):
+        return msg.pack(self.mav)
+
+    def parse(self, data):
+        return self.rx.parse_buffer(data) or []
+
+
+def found():
+    codec, ap = ArduPilotCodec(FRAME), Autopilot()
+    codec.receive(ap.heartbeat(), 0.0)
+    codec.take_output()
+    return codec, ap
+
+
+def test_first_autopilot_heartbeat_targets_it_and_requests_streams():
+    codec, ap = ArduPilotCodec(FRAME), Autopilot(sysid=7)
+    events = codec.receive(ap.heartbeat(custom_mode=GUIDED, armed=True), 1.0)
+    assert events == [Heartbeat(1.0, True, "GUIDED", True)]
+    sent = ap.parse(codec.take_output())
+    intervals = {int(m.param1): m.param2 for m in sent if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
+    assert intervals == {k: v for k, v in STREAMS_US.items()}
+    assert all(m.target_system == 7 and m.target_component == 1 for m in sent)
+    assert all(m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in sent)
+
+
+def test_ground_stations_and_other_companions_are_not_the_autopilot():
+    codec, ap = ArduPilotCodec(FRAME), Autopilot(sysid=255)
+    assert codec.receive(ap.heartbeat(mav_type=mavlink2.MAV_TYPE_GCS, autopilot=mavlink2.MAV_AUTOPILOT_INVALID), 0) == []
+    assert codec.target_system is None
+
+
+def test_own_heartbeat_is_an_onboard_controller_on_component_191():
+    codec, ap = found()
+    (hb,) = ap.parse(codec.heartbeat())
+    assert (hb.type, hb.autopilot, hb.get_srcComponent()) == (
+        mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 191)
+
+
+def test_position_attitude_fix_origin_and_range_decode():
+    codec, ap = found()
+    lat, lon, _ = FRAME.to_geodetic(3.0, -4.0)
+    codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(1000, 0, 0, math.radians(30), 0, 0, 0)), 1.0)
+    (pos,) = codec.receive(ap.pack(mavlink2.MAVLink_global_position_int_message(
+        1100, round(lat * 1e7), round(lon * 1e7), 80000, 0, 100, 0, 0, 3000)), 1.1)
+    assert isinstance(pos, Position)
+    assert (pos.east_m, pos.north_m) == (pytest.approx(3.0, abs=0.02), pytest.approx(-4.0, abs=0.02))
+    assert pos.yaw_rad == pytest.approx(math.radians(60))  # 30 deg east of north = 60 deg from east
+    assert pos.speed_m_s == pytest.approx(1.0)
+    assert codec.receive(ap.pack(mavlink2.MAVLink_gps_raw_int_message(0, 3, 0, 0, 0, 0, 0, 0, 0, 10)), 1.2) == [
+        NavStatus(1.2, True, False)]
+    assert codec.receive(ap.pack(mavlink2.MAVLink_gps_global_origin_message(0, 0, 0)), 1.3) == [
+        NavStatus(1.3, True, True)]
+    (ds,) = codec.receive(ap.pack(mavlink2.MAVLink_distance_sensor_message(
+        1200, 20, 1000, 150, 0, 11, 1, 0, 0, 0, [0, 0, 0, 0], 0)), 1.4)
+    assert ds == DistanceSensor(1.4, 11, 1, 150, 20, 1000, 0.0)
+
+
+def test_no_position_until_the_ekf_has_one():
+    codec, ap = found()
+    assert codec.receive(ap.pack(mavlink2.MAVLink_global_position_int_message(0, 0, 0, 0, 0, 0, 0, 0, 0)), 0) == []
+
+
+def test_messages_from_other_systems_are_ignored():
+    codec, _ = found()
+    other = Autopilot(sysid=9)
+    assert codec.receive(other.pack(mavlink2.MAVLink_gps_raw_int_message(0, 3, 0, 0, 0, 0, 0, 0, 0, 10)), 0) == []
+
+
+def test_reboot_is_seen_from_time_boot_ms_and_streams_are_asked_again():
+    codec, ap = found()
+    codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(600_000, 0, 0, 0, 0, 0, 0)), 1.0)
+    events = codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(1_500, 0, 0, 0, 0, 0, 0)), 2.0)
+    assert Rebooted(2.0) in events and any(isinstance(e, LinkNote) for e in events)
+    assert sum(m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL for m in ap.parse(codec.take_output())) == len(STREAMS_US)
+
+
+def test_streams_are_asked_again_when_position_stops_but_heartbeats_go_on():
+    codec, ap = found()
+    codec.receive(ap.heartbeat(), 1.0)
+    assert codec.take_output() == b""
+    codec.receive(ap.heartbeat(), 4.0)
+    assert len(ap.parse(codec.take_output())) == len(STREAMS_US)
+
+
+def target(codec, ap, intent):
+    codec.execute(intent, 1234)
+    (msg,) = ap.parse(codec.take_output())
+    return msg
+
+
+def test_position_target_is_position_only_with_every_acceleration_bit_ignored():
+    codec, ap = found()
+    msg = target(codec, ap, PositionTarget(3.0, -4.0, 1.0, 0.5, 0.2))
+    assert msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT"
+    assert msg.type_mask == MASK_POSITION_ONLY == 0x0DFC
+    assert msg.type_mask & 0x1C0 == 0x1C0
+    assert msg.coordinate_frame == mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    e, n, _ = FRAME.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
+    assert (e, n) == (pytest.approx(3.0, abs=0.02), pytest.approx(-4.0, abs=0.02))
+    assert (msg.vx, msg.vy) == (pytest.approx(0.5), pytest.approx(1.0))  # NED: north, east
+    assert msg.time_boot_ms == 1234
+
+
+def test_turn_left_on_the_spot_is_a_negative_ned_yaw_rate_with_position_and_velocity_ignored():
+    codec, ap = found()
+    msg = target(codec, ap, TurnOnSpot(0.5))
+    assert msg.type_mask == MASK_TURN_RATE_ONLY
+    assert msg.type_mask & 0x7 and msg.type_mask & 0x38 == 0x38 and msg.type_mask & 0x1C0 == 0x1C0
+    assert not msg.type_mask & 0x800
+    assert msg.yaw_rate == pytest.approx(-0.5)
+
+
+def test_heading_target_is_a_velocity_with_position_yaw_and_yaw_rate_ignored():
+    codec, ap = found()
+    msg = target(codec, ap, Heading(math.pi / 2, 1.0))  # ENU north
+    assert msg.type_mask == MASK_VELOCITY_ONLY
+    assert not msg.type_mask & 0x18 and msg.type_mask & 0x1C0 == 0x1C0
+    assert (msg.vx, msg.vy) == (pytest.approx(1.0), pytest.approx(0.0, abs=1e-6))
+
+
+@pytest.mark.parametrize("intent, command, param2", [
+    (RequestControl(), mavlink2.MAV_CMD_DO_SET_MODE, GUIDED),
+    (RequestHold(), mavlink2.MAV_CMD_DO_SET_MODE, HOLD),
+    (Arm(), mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 0),
+])
+def test_commands(intent, command, param2):
+    codec, ap = found()
+    msg = target(codec, ap, intent)
+    assert msg.command == command
+    if command == mavlink2.MAV_CMD_DO_SET_MODE:
+        assert msg.param1 == mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and msg.param2 == param2
+    else:
+        assert msg.param1 == 1
+
+
+def test_nothing_is_sent_before_an_autopilot_is_known():
+    codec = ArduPilotCodec(FRAME)
+    codec.execute(PositionTarget(0, 0, 0, 0, 0))
+    assert codec.take_output() == b""
