@@ -1,6 +1,7 @@
 """World geometry, ray-cast sensors and contact, checked against hand-computed geometry."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -49,6 +50,15 @@ def test_from_sim_table_and_errors(tmp_path):
     bare = tmp_path / "world.toml"
     bare.write_text('obstacles = [ { polygon_enu = [[0, 0], [2, 0], [2, 2]] } ]\n')
     assert len(World.from_toml_file(bare).obstacles) == 1
+
+
+def test_the_example_mission_world_loads():
+    mission = Path(__file__).resolve().parents[1] / "config" / "fig12-obstacles.toml"
+    if not mission.exists():
+        pytest.skip("example mission not present")
+    world = World.from_toml_file(mission)
+    assert world.home is not None and world.home.alt_m != 0.0
+    assert len(world.obstacles) >= 1 and all(isinstance(o, (Polygon, Circle)) for o in world.obstacles)
 
 
 def drive_at_wall(personality="ardupilot", frame="skid"):

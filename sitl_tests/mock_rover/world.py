@@ -66,7 +66,7 @@ class World:
 
     @classmethod
     def from_sim_table(cls, table: dict) -> "World":
-        """Build from a mission file's [sim] table: {home={lat,lon[,alt]}, obstacles=[{polygon_enu=..}|{circle_enu=..}]}."""
+        """Build from a mission file's [sim] table: {home={lat,lon[,alt_m]}, obstacles=[{polygon_enu=..}|{circle_enu=..}]}."""
         if not isinstance(table, dict):
             raise ValueError("sim: expected a table")
         home = None
@@ -75,9 +75,9 @@ class World:
             if not isinstance(h, dict) or "lat" not in h or "lon" not in h:
                 raise ValueError("sim.home: expected a table with lat and lon")
             try:
-                home = GeoPoint(float(h["lat"]), float(h["lon"]), float(h.get("alt", 0.0)))
+                home = GeoPoint(float(h["lat"]), float(h["lon"]), float(h.get("alt_m", h.get("alt", 0.0))))
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"sim.home: lat/lon/alt must be numbers ({exc})") from None
+                raise ValueError(f"sim.home: lat/lon/alt_m must be numbers ({exc})") from None
             if not (-90 <= home.lat_deg <= 90 and -180 <= home.lon_deg <= 180):
                 raise ValueError("sim.home: lat/lon out of range")
         raw = table.get("obstacles", [])
