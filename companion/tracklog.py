@@ -82,6 +82,10 @@ class TrackLog:
             self._fh.flush()
             self._last_flush = now
 
+    def flush(self) -> None:
+        self._fh.flush()
+        self._last_flush = time.monotonic()
+
     def count_event(self, kind: str) -> None:
         self._events[kind] += 1
 

@@ -1,0 +1,93 @@
+"""The daemon against an in-process mock rover: lockstep (memory port, simulated clock) or real sockets.
+
+Shared by the daemon integration tests and the daemon benchmarks.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from companion.adapters.ardupilot import ArduPilotCodec
+from companion.commands.sim import make_rover, sim_mission
+from companion.config import load_mission
+from companion.runtime.daemon import Daemon
+from companion.runtime.lockstep import Lockstep
+from companion.tracklog import TrackLog
+
+SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
+
+
+@dataclass
+class Sent:
+    t_s: float
+    rover_mode: str
+    type: str
+    msg: object = field(repr=False)
+
+
+class SpyPort:
+    """A memory port that also decodes what the daemon sends, stamped with the rover's time and mode."""
+
+    def __init__(self, rover, port):
+        self.rover = rover
+        self.port = port
+        self.parser = mavlink2.MAVLink(file=None)
+        self.parser.robust_parsing = True
+        self.sent: list[Sent] = []
+
+    def send(self, data: bytes) -> None:
+        for msg in self.parser.parse_buffer(data) or ():
+            self.sent.append(Sent(self.rover.now_s, self.rover.truth.mode, msg.get_type(), msg))
+        self.port.send(data)
+
+    def receive(self) -> bytes:
+        return self.port.receive()
+
+    def setpoints(self, start_s: float = 0.0, end_s: float = float("inf")) -> list[Sent]:
+        return [s for s in self.sent if s.type in SETPOINT_MESSAGES and start_s <= s.t_s < end_s]
+
+
+class LockstepRun:
+    """An ArduPilot mock rover and the daemon, advanced together on simulated time."""
+
+    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot"):
+        mission = load_mission(mission_path)
+        self.mission = sim_mission(mission, personality, out)
+        self.rover = make_rover(self.mission, personality)
+        self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
+        self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
+        self.codec = ArduPilotCodec(self.mission.frame)
+        self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
+                             prestream=False)
+        self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
+        self.out = out
+
+    @property
+    def state(self) -> str:
+        return self.daemon.patrol.state.value
+
+    def run(self, seconds: float, until=None) -> None:
+        self.lockstep.run_for(seconds, until)
+
+    def run_until_state(self, state: str, timeout_s: float) -> None:
+        self.run(timeout_s, until=lambda: self.state == state)
+        assert self.state == state, f"still {self.state} after {timeout_s} s"
+
+    def finish(self) -> dict:
+        self.lockstep.shutdown()
+        self.run(10.0)
+        return self.log.close()
+
+
+def read_track(path: Path) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+def events(rows: list[dict], prefix: str) -> list[dict]:
+    return [r for r in rows if r["event"].startswith(prefix)]

@@ -1,0 +1,111 @@
+"""The daemon against the mock ArduPilot rover in lockstep: the paper's scenarios and the safety cases.
+
+Long simulated runs (30 minutes of Figure 12) take seconds because the daemon and the rover share the
+rover's simulated clock through a memory port; the socket tests are in test_daemon_sockets.py.
+"""
+
+import math
+
+import pytest
+
+from sitl_tests.daemon_harness import LockstepRun, events, read_track
+
+FIG10 = "config/fig10-five-pois.toml"
+FIG12 = "config/fig12-obstacles.toml"
+FIG13 = "config/fig13-loop.toml"
+
+
+def test_figure_12_no_contact_in_30_minutes_both_pois_visited_avoidance_logged(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)
+    run.run(1800.0)
+    summary = run.finish()
+    assert run.rover.truth.contacts == 0 and summary["contacts"] == 0
+    assert summary["pois"]["A"]["visits"] >= 3 and summary["pois"]["B"]["visits"] >= 3
+    rows = read_track(tmp_path / "track.csv")
+    starts, ends = events(rows, "avoid_start"), events(rows, "avoid_end")
+    assert len(starts) >= 5 and len(ends) >= len(starts) - 1
+    # Every manoeuvre that ended re-seeded the chaos from where the rover was (section 4.2).
+    assert len(events(rows, "plan_reseed")) >= len(ends)
+    assert summary["time_avoiding_s"] > 0
+
+
+def test_figure_10_all_five_pois_visited_within_one_schedule_cycle(tmp_path):
+    run = LockstepRun(FIG10, tmp_path)
+    cycle_s = 225 + 225 + 239 + 176 + 599  # the five auto cell times
+    run.run(cycle_s + 20.0, until=lambda: len(run.log.summary()["pois"]) == 5 and all(
+        p["visits"] > 0 for p in run.log.summary()["pois"].values()))
+    summary = run.finish()
+    rows = read_track(tmp_path / "track.csv")
+    cells = events(rows, "plan_cell")
+    # Still inside the first cycle: the schedule has not come back to POI1-POI2.
+    assert not any("POI1-POI2" in r["event"] for r in cells)
+    for name, poi in summary["pois"].items():
+        assert poi["visits"] >= 1, name
+
+
+def test_pilot_takeover_no_setpoint_until_guided_again(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)
+    run.run_until_state("patrolling", 30.0)
+    run.run(20.0)
+    switched_s = run.rover.now_s
+    run.rover.faults.pilot_mode_change("MANUAL")
+    run.run(20.0)
+    assert run.state == "paused"
+    # The daemon learns of the switch from the next HEARTBEAT (1 Hz); from then on it sends nothing.
+    late = run.port.setpoints(switched_s + 1.2, run.rover.now_s)
+    assert late == []
+    assert all(s.rover_mode == "GUIDED" for s in run.port.setpoints(0.0, switched_s))
+    before = (run.rover.truth.east_m, run.rover.truth.north_m)
+    run.rover.faults.pilot_mode_change("GUIDED")
+    back_s = run.rover.now_s
+    run.run(20.0)
+    assert run.state in ("patrolling", "avoiding")
+    assert len(run.port.setpoints(back_s)) > 100
+    moved = math.hypot(run.rover.truth.east_m - before[0], run.rover.truth.north_m - before[1])
+    assert moved > 5.0
+    rows = read_track(tmp_path / "track.csv")
+    assert events(rows, "state: patrolling -> paused") or events(rows, "state: avoiding -> paused")
+    run.finish()
+
+
+def test_link_cut_for_10_s_stops_commanding_then_resumes_from_the_rover(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)
+    run.run_until_state("patrolling", 30.0)
+    run.run(20.0)
+    cut_s = run.rover.now_s
+    run.rover.faults.cut_link(10.0)
+    run.run(10.0)
+    lost = events(read_track_now(run), "state: patrolling -> link_lost") + events(
+        read_track_now(run), "state: avoiding -> link_lost")
+    assert lost, "the daemon did not notice the link loss"
+    lost_s = float(lost[0]["t_s"])
+    assert lost_s - cut_s < 4.5  # link_timeout_s after the last heartbeat
+    assert run.port.setpoints(lost_s + 0.05, cut_s + 10.0) == []
+    before = (run.rover.truth.east_m, run.rover.truth.north_m)
+    run.run(20.0)
+    assert run.state in ("patrolling", "avoiding")
+    assert len(run.port.setpoints(cut_s + 10.0)) > 100
+    assert math.hypot(run.rover.truth.east_m - before[0], run.rover.truth.north_m - before[1]) > 5.0
+    rows = read_track_now(run)
+    assert events(rows, "state: link_lost -> engaging")
+    assert events(rows, "plan_reseed")
+    run.finish()
+
+
+def test_reboot_requests_streams_again_and_patrols_on(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)
+    run.run_until_state("patrolling", 30.0)
+    run.run(10.0)
+    intervals_before = sum(1 for s in run.port.sent if s.type == "COMMAND_LONG" and s.msg.command == 511)
+    run.rover.faults.reboot()
+    run.run(40.0)
+    intervals_after = sum(1 for s in run.port.sent if s.type == "COMMAND_LONG" and s.msg.command == 511)
+    assert intervals_after > intervals_before
+    assert run.state in ("patrolling", "avoiding")
+    assert events(read_track_now(run), "reboot")
+    run.finish()
+
+
+def read_track_now(run):
+    run.log.flush()
+    return read_track(run.out / "track.csv")
