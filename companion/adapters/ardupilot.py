@@ -60,7 +60,7 @@ class ArduPilotCodec:
         self.target_component = 1
         self._out = bytearray()
         self._yaw_ned_rad: float | None = None
-        self._boot_ms = -1
+        self._boot_ms: dict[str, int] = {}  # per message type: their samples are not taken in one order
         self._fix_ok = False
         self._origin_known = False
         self._last_position_s = -math.inf
@@ -140,12 +140,14 @@ class ArduPilotCodec:
         boot_ms = getattr(msg, "time_boot_ms", None)
         if boot_ms is None:
             return []
-        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms
-        self._boot_ms = boot_ms
+        kind = msg.get_type()
+        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms.get(kind, -1)
+        self._boot_ms[kind] = boot_ms
         if not rebooted:
             return []
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
+        self._boot_ms = {kind: boot_ms}
         self.request_streams(now_s)
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
 

@@ -62,7 +62,7 @@ class Px4Link:
         self._pose: Position | None = None
         self._stop_at: Position | None = None
         self._fix_ok = self._origin_known = False
-        self._boot_ms = -1
+        self._boot_ms: dict[str, int] = {}  # per message type: their samples are not taken in one order
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -106,7 +106,7 @@ class Px4Link:
                 self._events.put_nowait(events)
 
     def _decode(self, name: str, f: dict, now_s: float) -> list:
-        events = self._check_reboot(f, now_s)
+        events = self._check_reboot(name, f, now_s)
         if name == "HEARTBEAT":
             mode = int(f["custom_mode"])
             main, sub = (mode >> 16) & 0xFF, (mode >> 24) & 0xFF
@@ -138,16 +138,17 @@ class Px4Link:
             events.append(LinkNote(now_s, "autopilot", str(f.get("text", ""))))
         return events
 
-    def _check_reboot(self, f: dict, now_s: float) -> list:
+    def _check_reboot(self, name: str, f: dict, now_s: float) -> list:
         boot_ms = f.get("time_boot_ms")
         if boot_ms is None:
             return []
-        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms
-        self._boot_ms = boot_ms
+        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms.get(name, -1)
+        self._boot_ms[name] = boot_ms
         if not rebooted:
             return []
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
+        self._boot_ms = {name: boot_ms}
         self._tasks.append(asyncio.create_task(self._request_streams()))
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
 

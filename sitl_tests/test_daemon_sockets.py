@@ -1,0 +1,151 @@
+"""The daemon over real loopback sockets against the mock rover's server: `run` as a process (SIGTERM), the
+PX4 path through mavsdk, and the `sim` command's files and errors."""
+
+import asyncio
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from companion.cli import main
+from companion.commands.sim import make_rover, sim_mission
+from companion.config import load_mission
+from companion.runtime import serve
+from companion.runtime.clock import ScaledClock
+from companion.tracklog import COLUMNS, TrackLog
+from sitl_tests.daemon_harness import events, read_track
+from sitl_tests.mock_rover import MockRoverServer
+
+FIG10 = "config/fig10-five-pois.toml"
+FIG12 = "config/fig12-obstacles.toml"
+
+
+def _free_port():
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_sigterm_holds_exits_zero_and_leaves_a_complete_log(tmp_path):
+    mission = sim_mission(load_mission(FIG12), "ardupilot", tmp_path)
+    mission_file = tmp_path / "mission.toml"
+    text = open(FIG12, encoding="utf-8").read().replace('log_dir = "logs"', f'log_dir = "{tmp_path / "logs"}"')
+    mission_file.write_text(text, encoding="utf-8")
+    rover = make_rover(mission, "ardupilot")
+    with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"]) as server:
+        port = server.addresses["udpin:127.0.0.1:0"][1]
+        proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "run", str(mission_file), "--connect",
+                                 f"udpout:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + 40.0
+            while time.monotonic() < deadline:
+                with server.lock:
+                    truth = rover.truth
+                if truth.mode == "GUIDED" and truth.armed and truth.speed_m_s > 0.3:
+                    break
+                time.sleep(0.2)
+            assert truth.mode == "GUIDED" and truth.armed, "the daemon never took control"
+            time.sleep(2.0)
+            proc.send_signal(signal.SIGTERM)
+            _, err = proc.communicate(timeout=20.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        with server.lock:
+            assert rover.truth.mode == "HOLD"
+    assert proc.returncode == 0, err
+    (run_dir,) = (tmp_path / "logs").iterdir()
+    rows = read_track(run_dir / "track.csv")
+    assert tuple(rows[0].keys()) == COLUMNS
+    assert rows[-1]["state"] == "stopped" and "mode HOLD" in rows[-1]["event"]
+    assert events(rows, "state: patrolling -> stopping") or events(rows, "state: avoiding -> stopping")
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["exit_code"] == 0 and summary["setpoints_sent"] > 20
+
+
+def _px4_run(tmp_path, mission_path, duration_s, speedup, stop_when=None):
+    """Serve the PX4 mock on UDP and run the daemon through mavsdk until duration_s, or until stop_when(log)
+    is true, when the test sends itself SIGTERM as an operator would."""
+    mission = sim_mission(load_mission(mission_path), "px4", tmp_path)
+    rover = make_rover(mission, "px4")
+    port = _free_port()
+    log = TrackLog(tmp_path, mission, contacts=lambda: rover.truth.contacts)
+
+    async def main_task():
+        daemon = asyncio.create_task(serve(mission, "px4", f"udpin://127.0.0.1:{port}", log,
+                                           np.random.default_rng(1), ScaledClock(speedup), duration_s=duration_s))
+        while stop_when is not None and not daemon.done():
+            if stop_when(log):
+                os.kill(os.getpid(), signal.SIGTERM)
+                break
+            await asyncio.sleep(0.2)
+        return await daemon
+
+    with MockRoverServer(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=speedup) as server:
+        code = asyncio.run(main_task())
+        with server.lock:
+            mode = rover.truth.mode
+    assert server.error is None
+    return code, mode, log.close()
+
+
+def test_px4_through_mavsdk_patrols_and_stops_cleanly(tmp_path):
+    code, mode, summary = _px4_run(tmp_path, FIG12, duration_s=90.0, speedup=5.0)
+    assert code == 0 and mode == "HOLD"
+    assert summary["distance_m"] > 30.0
+    assert summary["time_in_state_s"].get("patrolling", 0) > 40.0
+    rows = read_track(tmp_path / "track.csv")
+    assert events(rows, "state: engaging -> patrolling")
+    assert rows[-1]["state"] == "stopped"
+    assert {r["mode"] for r in rows if r["state"] == "patrolling"} == {"OFFBOARD"}
+
+
+def test_figure_10_on_px4_visits_all_five_pois_within_one_cycle(tmp_path):
+    cycle_s = 225 + 225 + 239 + 176 + 599
+
+    def all_visited(log):
+        return all(p["visits"] > 0 for p in log.summary()["pois"].values())
+
+    code, mode, summary = _px4_run(tmp_path, FIG10, duration_s=cycle_s, speedup=10.0, stop_when=all_visited)
+    assert code == 0 and mode == "HOLD"
+    for name, poi in summary["pois"].items():
+        assert poi["visits"] >= 1, (name, summary["pois"])
+    # Still inside the first cycle: the schedule has not come back to POI1-POI2.
+    assert not [r for r in events(read_track(tmp_path / "track.csv"), "plan_cell") if "POI1-POI2" in r["event"]]
+
+
+def test_sim_writes_track_png_and_summary(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["sim", FIG12, "--duration", "60", "--speedup", "10", "--out", str(out)]) == 0
+    rows = read_track(out / "track.csv")
+    assert set("t_s,lat,lon,east_m,north_m,yaw_deg,mode,state,cell,system,sp_lat,sp_lon,contacts".split(",")) <= set(
+        rows[0].keys())
+    assert any(r["state"] == "patrolling" and r["sp_lat"] for r in rows)
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["pois"]) == {"A", "B"} and summary["contacts"] == 0
+    assert "longest_gap_s" in summary["pois"]["A"] and "time_avoiding_s" in summary
+    assert (out / "track.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "visits A" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["sim", "config/fig9-two-pois.toml", "--duration", "5", "--out", "X"], "fig9-two-pois.toml: sim:"),
+    (["sim", FIG12, "--duration", "0", "--out", "X"], "--duration"),
+    (["sim", "config/nope.toml", "--duration", "5", "--out", "X"], "nope.toml"),
+    (["run", FIG12, "--connect", "udp:nowhere"], "--connect"),
+    (["run", FIG12, "--connect", "udpout:127.0.0.1:99999"], "99999"),
+    (["run", FIG12, "--autopilot", "px4", "--connect", "udpin:0.0.0.0:14540"], "mavsdk URL"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv, needle, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "companion.cli", *argv], capture_output=True, text=True,
+                          cwd=os.getcwd(), timeout=60)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
