@@ -68,6 +68,15 @@ def test_set_mode_message_is_acked_with_command_11():
     assert rover.truth.mode == "HOLD"
 
 
+def test_builds_without_a_set_mode_ack_are_watched_through_heartbeat():
+    rover, client = booted(ack_set_mode=False)
+    seen = len(client.log)
+    client.send(client.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD))
+    client.run(1.1)
+    assert not any(m.get_type() == "COMMAND_ACK" for _, m in client.log[seen:])
+    assert client.last("HEARTBEAT").custom_mode == HOLD
+
+
 def test_arming_needs_a_gps_fix():
     rover = MockRover(RoverConfig(gps_fix_delay_s=3.0))
     client = LockstepClient(rover)

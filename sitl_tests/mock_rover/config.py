@@ -49,6 +49,8 @@ class RoverConfig:
     battery_full_v: float = 12.6
     battery_empty_v: float = 10.5
     battery_hours: float = 4.0
+    # ArduPilot acknowledges SET_MODE with COMMAND_ACK command 11; mid-2025 builds sent no ack at all.
+    ack_set_mode: bool = True
     # MAVLink 2 signing: with a 32-byte key, unsigned input is refused and output is signed.
     signing_key: bytes | None = None
     physics_dt_s: float = 0.02

@@ -465,7 +465,8 @@ class MockRover:
             if self._for_me(msg.target_system):
                 name = self._mode_from_set_mode(msg.custom_mode)
                 ok = name is not None and self.change_mode(name)
-                self._ack(port, msg, self.personality.set_mode_ack_command, ACCEPTED if ok else FAILED)
+                if self.config.ack_set_mode or isinstance(self.personality, PX4Rover):
+                    self._ack(port, msg, self.personality.set_mode_ack_command, ACCEPTED if ok else FAILED)
         elif kind == "PARAM_REQUEST_LIST":
             if self._for_me(msg.target_system):
                 for i in range(len(self._param_order)):
