@@ -109,3 +109,25 @@ def test_reboot_requests_streams_again_and_patrols_on(tmp_path):
 def read_track_now(run):
     run.log.flush()
     return read_track(run.out / "track.csv")
+
+
+def test_figure_13_14_loop_forced_by_obstacles_is_detected_and_left(tmp_path):
+    run = LockstepRun(FIG13, tmp_path)
+
+    def detected():
+        return run.log.summary()["events"].get("plan_periodic_switch", 0) > 0
+
+    run.run(1200.0, until=detected)
+    assert detected(), "the loop was never detected"
+    detected_s = run.rover.now_s
+    run.run(300.0)
+    rows = read_track_now(run)
+    assert [r for r in events(rows, "avoid_start") if float(r["t_s"]) < detected_s]  # the obstacles did the forcing
+    # Left: within minutes the rover is far from every point of the loop it was driving.
+    driven = [r for r in rows if not r["event"] and r["east_m"]]
+    loop = [(float(r["east_m"]), float(r["north_m"])) for r in driven if detected_s - 60.0 <= float(r["t_s"]) <= detected_s]
+    after = [(float(r["east_m"]), float(r["north_m"])) for r in driven if float(r["t_s"]) > detected_s]
+    far = max(min(math.hypot(e - le, n - ln) for le, ln in loop) for e, n in after)
+    assert far > 5.0
+    summary = run.finish()
+    assert summary["contacts"] == 0
