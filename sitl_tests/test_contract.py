@@ -229,6 +229,8 @@ def test_mavsdk_offboard_position_ned_and_global(vehicle):
             await until(telemetry.flight_mode, lambda f: f == FlightMode.HOLD, 10)
             start = await until(telemetry.position, lambda p: abs(p.latitude_deg) > 1e-6, 15)
             await until(telemetry.home, lambda h: abs(h.latitude_deg) > 1e-6, 15)
+            health = await until(telemetry.health, lambda h: h.is_armable, 10)  # from SYS_STATUS
+            assert health.is_global_position_ok and health.is_home_position_ok
             await action.arm()
             await until(telemetry.armed, bool, 5)
             await offboard.set_position_ned(PositionNedYaw(4.0, 3.0, 0.0, 0.0))

@@ -382,8 +382,11 @@ class MockRover:
                        | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
                        | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
                        | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
-                       | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_PROXIMITY)
+                       | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_PROXIMITY
+                       | M.MAV_SYS_STATUS_PREARM_CHECK)
             health = present
+            if self.mode == "INITIALISING" or self.personality.can_arm(self) is not None:
+                health &= ~M.MAV_SYS_STATUS_PREARM_CHECK  # what MAVSDK reads as is_armable
             if not self.gps_fix:
                 health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
             if not self.ekf_position_ok:
