@@ -2,34 +2,13 @@
 
 import math
 
-import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from sitl_tests.lockstep import GUIDED, booted, guided_armed
 from sitl_tests.mock_rover import MockRover, RoverConfig
 from sitl_tests.mock_rover.client import LockstepClient
 
-GUIDED, HOLD, MANUAL = 15, 4, 0
-
-
-def booted(**kw):
-    rover = MockRover(RoverConfig(personality="ardupilot", **kw))
-    client = LockstepClient(rover)
-    client.run(6.0)
-    return rover, client
-
-
-def guided_armed(**kw):
-    rover, client = booted(**kw)
-    assert client.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == M.MAV_RESULT_ACCEPTED
-    assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    return rover, client
-
-
-def global_target(client, east_m, north_m, type_mask=0x0DFC):
-    lat, lon, _ = client.rover.frame.to_geodetic(east_m, north_m)
-    client.send(client.mav.set_position_target_global_int_encode(
-        0, 1, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, type_mask, int(round(lat * 1e7)), int(round(lon * 1e7)),
-        0, 0, 0, 0, 0, 0, 0, 0, 0))
+HOLD, MANUAL = 4, 0
 
 
 def test_heartbeat_identity_and_rate():
@@ -92,7 +71,7 @@ def test_arming_needs_a_gps_fix():
 
 def test_position_target_drives_there_and_never_times_out():
     rover, client = guided_armed()
-    global_target(client, 8.0, 6.0)
+    client.goto(8.0, 6.0)
     client.run(20.0)  # far beyond GUID_TIMEOUT: position targets do not expire
     t = rover.truth
     assert math.hypot(t.east_m - 8.0, t.north_m - 6.0) < 0.6
@@ -105,7 +84,7 @@ def test_targets_dropped_outside_guided():
     client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     seen = len(client.log)
     for _ in range(30):
-        global_target(client, 10.0, 0.0)
+        client.goto(10.0, 0.0)
         client.run(0.1)
     assert rover.truth.armed and rover.truth.mode == "MANUAL"
     assert math.hypot(rover.truth.east_m, rover.truth.north_m) < 0.01
@@ -141,7 +120,7 @@ def test_velocity_target_stops_after_guid_timeout():
 
 def test_acceleration_bits_reject_the_target_with_statustext():
     rover, client = guided_armed()
-    global_target(client, 10.0, 0.0, type_mask=0x0D3C)  # accel x/y not ignored
+    client.goto(10.0, 0.0, type_mask=0x0D3C)  # accel x/y not ignored
     client.run(2.0)
     assert rover.guided.kind == "stop"
     assert any("acceleration" in m.text for m in client.received["STATUSTEXT"])
@@ -167,7 +146,7 @@ def test_lockstep_is_deterministic():
     def run():
         rover, client = guided_armed(seed=7, gps_bias_sigma_m=0.5)
         for k in range(50):
-            global_target(client, 0.2 * k, 0.1 * k)
+            client.goto(0.2 * k, 0.1 * k)
             client.run(0.1)
         return rover.truth, [m.get_msgbuf() for _, m in client.log]
 

@@ -1,33 +1,11 @@
 """Fault hooks, several ground stations, and MAVLink 2 signing, in lockstep."""
 
-import math
-
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from sitl_tests.lockstep import GUIDED, booted, count, guided_armed
 from sitl_tests.mock_rover import MockRover, Polygon, RoverConfig, World
 from sitl_tests.mock_rover.client import LockstepClient
-
-GUIDED = 15
-
-
-def booted(personality="ardupilot", world=None, **kw):
-    rover = MockRover(RoverConfig(personality=personality, **kw), world)
-    client = LockstepClient(rover)
-    client.run(6.0)
-    return rover, client
-
-
-def guided_armed(**kw):
-    rover, client = booted(**kw)
-    assert client.command(M.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == M.MAV_RESULT_ACCEPTED
-    assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    return rover, client
-
-
-def count(client, kind, since_s):
-    return sum(1 for t, m in client.log if t > since_s and m.get_type() == kind)
-
 
 def test_packet_loss_is_seeded_and_proportional():
     rover, client = booted()
@@ -110,19 +88,13 @@ def test_gps_loss_triggers_the_ekf_failsafe_and_blocks_arming():
 
 def test_pilot_switching_the_mode_away_stops_guided_control():
     rover, client = guided_armed()
-    lat, lon, _ = rover.frame.to_geodetic(0.0, 30.0)
-
-    def target():
-        client.send(client.mav.set_position_target_global_int_encode(
-            0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0x0DFC, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))
-
     for _ in range(30):
-        target()
+        client.goto(0.0, 30.0)
         client.run(0.1)
     assert rover.truth.speed_m_s > 0.5
     assert rover.faults.pilot_mode_change("MANUAL")
     for _ in range(30):
-        target()
+        client.goto(0.0, 30.0)
         client.run(0.1)
     assert rover.truth.mode == "MANUAL" and abs(rover.truth.speed_m_s) < 0.01
     assert client.last("HEARTBEAT").custom_mode == 0
@@ -132,12 +104,9 @@ def test_stuck_and_dead_range_sensor():
     wall = World([Polygon([(-20, 30), (20, 30), (20, 31), (-20, 31)])])
     rover, client = guided_armed(world=wall)
     client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_DISTANCE_SENSOR, 100_000)
-    lat, lon, _ = rover.frame.to_geodetic(0.0, 25.0)
-
     def drive(seconds):
         for _ in range(int(seconds * 10)):
-            client.send(client.mav.set_position_target_global_int_encode(
-                0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0x0DFC, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))
+            client.goto(0.0, 25.0)
             client.run(0.1)
 
     drive(12.0)  # well inside the 12 m range by now

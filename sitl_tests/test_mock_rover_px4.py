@@ -5,17 +5,13 @@ import struct
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
-from sitl_tests.mock_rover import MockRover, RoverConfig
-from sitl_tests.mock_rover.client import LockstepClient
+from sitl_tests import lockstep
 
 OFFBOARD, HOLD, MANUAL = 0x00060000, 0x03040000, 0x00010000
 
 
 def booted(**kw):
-    rover = MockRover(RoverConfig(personality="px4", **kw))
-    client = LockstepClient(rover)
-    client.run(6.0)
-    return rover, client
+    return lockstep.booted("px4", **kw)
 
 
 def setpoint(client, north_m=5.0, east_m=0.0):

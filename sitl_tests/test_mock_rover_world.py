@@ -71,12 +71,10 @@ def drive_at_wall(personality="ardupilot", frame="skid"):
     if mode:
         assert client.command(*mode).result == M.MAV_RESULT_ACCEPTED
     assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
-    lat, lon, _ = rover.frame.to_geodetic(0.0, 20.0)  # beyond the wall
     readings = []
     for k in range(1250):
         if k % 5 == 0:  # 10 Hz targets; the rover is stepped at its physics rate so truth matches each reading
-            client.send(client.mav.set_position_target_global_int_encode(
-                0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0x0DFC, int(lat * 1e7), int(lon * 1e7), 0, 0, 0, 0, 0, 0, 0, 0, 0))
+            client.goto(0.0, 20.0)  # beyond the wall
         rover.step(rover.config.physics_dt_s)
         for msg in client.pump():
             if msg.get_type() == "DISTANCE_SENSOR":

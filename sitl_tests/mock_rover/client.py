@@ -48,6 +48,14 @@ class LockstepClient:
         got = self.received.get(kind)
         return got[-1] if got else None
 
+    def goto(self, east_m: float, north_m: float, type_mask: int = 0x0DFC,
+             frame: int = mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT at a point in metres east/north of home (position only by default)."""
+        lat, lon, _ = self.rover.frame.to_geodetic(east_m, north_m)
+        self.send(self.mav.set_position_target_global_int_encode(
+            0, self.rover.config.system_id, 1, frame, type_mask, int(round(lat * 1e7)), int(round(lon * 1e7)),
+            0, 0, 0, 0, 0, 0, 0, 0, 0))
+
     def command(self, command: int, *params: float, target_component: int = 1):
         """COMMAND_LONG, step once, and return the matching COMMAND_ACK (or None)."""
         p = list(params) + [0.0] * (7 - len(params))

@@ -13,7 +13,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .sensors import PROXIMITY_RAYS, RangeReadings
-from .vehicle import HeadingSpeedTarget, PositionTarget, Stop, TurnRateSpeedTarget, wrap_pi
+from .vehicle import wrap_pi
 
 if TYPE_CHECKING:
     from .rover import MockRover

@@ -12,7 +12,6 @@ import threading
 import time
 from dataclasses import dataclass
 
-from .link import Port
 from .rover import MockRover
 
 MAX_CHUNK_S = 0.05  # longest simulated slice per loop, so input is handled promptly even when sped up
