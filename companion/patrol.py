@@ -346,13 +346,22 @@ class Patrol:
             self._note(t, "range_fresh", "range data back")
             self._stale_noted = False
         if ahead.state is Sector.BLOCKED:
-            self.avoidance = Avoidance(t, self.config.speed_m_s, self._move_on_m())
-            self._go(State.AVOIDING, t, f"obstacle {ahead.nearest_m:.2f} m ahead")
-            self._note(t, "avoid_start", f"obstacle {ahead.nearest_m:.2f} m ahead at "
-                                         f"({pose.east_m:.2f}, {pose.north_m:.2f})")
-            self._emit(STOP)
+            self._start_avoidance(t, ahead.nearest_m)
             return
         self._advance_plan(t, dt, pose)
+
+    def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
+        # React to a return at once rather than at the next tick: at 1 m/s a tick is 10 cm of travel.
+        ahead = self.view.ahead(ev.t_s)
+        if ahead.state is Sector.BLOCKED:
+            self._start_avoidance(ev.t_s, ahead.nearest_m)
+
+    def _start_avoidance(self, t_s: float, nearest_m: float) -> None:
+        pose = self._v.pose
+        self.avoidance = Avoidance(t_s, self.config.speed_m_s, self._move_on_m())
+        self._go(State.AVOIDING, t_s, f"obstacle {nearest_m:.2f} m ahead")
+        self._note(t_s, "avoid_start", f"obstacle {nearest_m:.2f} m ahead at ({pose.east_m:.2f}, {pose.north_m:.2f})")
+        self._emit(STOP)
 
     def _avoid_tick(self, ev: Tick) -> None:
         t = ev.t_s
@@ -516,6 +525,8 @@ TRANSITIONS: dict[tuple[State, type], Callable[[Patrol, Event], None]] = {
     (State.ENGAGING, Tick): Patrol._engaging_tick,
     (State.PATROLLING, Tick): Patrol._patrol_tick,
     (State.PATROLLING, Heartbeat): Patrol._patrol_heartbeat,
+    (State.PATROLLING, DistanceSensor): Patrol._patrol_range,
+    (State.PATROLLING, ObstacleDistance): Patrol._patrol_range,
     (State.AVOIDING, Tick): Patrol._avoid_tick,
     (State.AVOIDING, Heartbeat): Patrol._patrol_heartbeat,
     (State.PAUSED, Heartbeat): Patrol._paused_heartbeat,
