@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
 from sitl_tests.lockstep import GUIDED, booted, guided_armed
@@ -151,3 +152,37 @@ def test_lockstep_is_deterministic():
         return rover.truth, [m.get_msgbuf() for _, m in client.log]
 
     assert run() == run()
+
+
+def test_heading_only_target_pivots_a_skid_steer_rover_in_place():
+    rover, client = guided_armed(heading_deg=0.0)
+    yaw_only = 0x09FF  # position, velocity, acceleration and yaw rate ignored: yaw alone
+    client.send(client.mav.set_position_target_global_int_encode(0, 1, 1, M.MAV_FRAME_GLOBAL_INT, yaw_only,
+                                                                 0, 0, 0, 0, 0, 0, 0, 0, 0, math.pi / 2, 0))
+    client.run(2.5)
+    t = rover.truth
+    assert abs(t.yaw_rad) < 0.1  # compass 90 deg (east) is ENU yaw 0
+    assert math.hypot(t.east_m, t.north_m) < 0.05  # turned on the spot
+
+
+def test_attitude_target_thrust_and_yaw_rate():
+    rover, client = guided_armed()
+    for _ in range(20):
+        # body yaw rate used (+0.5 rad/s = clockwise), quaternion ignored, thrust = half of CRUISE_SPEED
+        client.send(client.mav.set_attitude_target_encode(0, 1, 1, 0x80 | 0x01 | 0x02, [1, 0, 0, 0],
+                                                          0, 0, 0.5, 0.5))
+        client.run(0.1)
+    assert rover.truth.speed_m_s == pytest.approx(1.0, abs=0.1)
+    assert rover.state.yaw_rate_rad_s == pytest.approx(-0.5, abs=0.05)
+
+
+def test_gps_dropouts_are_seeded_and_repeatable():
+    def dropouts(seed):
+        rover = MockRover(RoverConfig(seed=seed, gps_dropout_every_s=20.0, gps_dropout_duration_s=3.0))
+        client = LockstepClient(rover)
+        client.run(120.0, dt_s=0.5)
+        return [m.time_usec for m in client.received["GPS_RAW_INT"] if m.fix_type < M.GPS_FIX_TYPE_3D_FIX]
+
+    a, b = dropouts(5), dropouts(5)
+    assert a and a == b
+    assert dropouts(6) != a

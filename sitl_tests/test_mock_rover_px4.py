@@ -122,3 +122,28 @@ def test_reposition_holds_at_the_new_place():
     client.run(10.0)
     assert rover.truth.mode == "HOLD"
     assert abs(rover.truth.east_m - 3.0) < 0.6 and abs(rover.truth.north_m - 4.0) < 0.6
+
+
+def test_offboard_velocity_setpoints_ned_and_body():
+    rover, client = booted()
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def vel(frame, vx, vy, seconds):
+        for _ in range(int(seconds * 10)):
+            client.send(client.mav.set_position_target_local_ned_encode(
+                0, 1, 1, frame, 0x0DC7, 0, 0, 0, vx, vy, 0, 0, 0, 0, 0, 0))
+            client.run(0.1)
+
+    vel(M.MAV_FRAME_LOCAL_NED, 0.0, 1.0, 1.3)  # east at 1 m/s
+    assert offboard(client).result == M.MAV_RESULT_ACCEPTED
+    vel(M.MAV_FRAME_LOCAL_NED, 0.0, 1.0, 5.0)
+    assert rover.truth.east_m > 2.0 and abs(rover.truth.north_m) < 0.5
+    vel(M.MAV_FRAME_BODY_NED, 0.0, 0.0, 2.0)  # zero: stop where it is, heading kept
+    yaw = rover.truth.yaw_rad
+    assert abs(rover.truth.speed_m_s) < 0.05
+    vel(M.MAV_FRAME_BODY_NED, 1.0, 0.0, 3.0)  # straight ahead in the body frame
+    assert abs(rover.truth.yaw_rad - yaw) < 0.1 and rover.truth.speed_m_s > 0.8
+    client.send(client.mav.set_position_target_local_ned_encode(
+        0, 1, 1, M.MAV_FRAME_BODY_NED, 0x0DF8, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))  # body positions: ignored
+    client.run(0.1)
+    assert rover.guided.kind == "attitude"

@@ -242,7 +242,8 @@ class ArduPilotRover(Personality):
         speed = yaw_enu = 0.0
         if not vel_ignore:
             speed = min(math.hypot(msg.vx, msg.vy), speed_max)
-            yaw_enu = math.atan2(msg.vx, msg.vy)  # NED (vx north, vy east) -> ENU angle
+            # NED (vx north, vy east) -> ENU angle; a zero vector is atan2(0, 0) = heading north, as in Rover
+            yaw_enu = math.atan2(msg.vx, msg.vy) if (msg.vx or msg.vy) else math.pi / 2
             if body:  # x forward, y right: clockwise of the current heading
                 yaw_enu = wrap_pi(s.yaw_rad - math.atan2(msg.vy, msg.vx))
         if not yaw_ignore:
@@ -448,8 +449,7 @@ class PX4Rover(Personality):
         if kind == "SET_ATTITUDE_TARGET":
             return  # a rover in PX4 does not take attitude setpoints
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
-            if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD,
-                                            M.MAV_FRAME_LOCAL_FRD, M.MAV_FRAME_LOCAL_OFFSET_NED):
+            if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD):
                 return
         elif msg.coordinate_frame not in GLOBAL_FRAMES:
             return
@@ -458,18 +458,24 @@ class PX4Rover(Personality):
         vel = not (mask & VEL_IGNORE)
         if not (pos or vel):
             return
+        body = kind == "SET_POSITION_TARGET_LOCAL_NED" and msg.coordinate_frame in (
+            M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD)
+        if pos:
+            if kind == "SET_POSITION_TARGET_GLOBAL_INT":
+                e, n, _ = rover.frame.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
+            elif msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
+                e, n = msg.y, msg.x
+            else:
+                return  # PX4 takes positions in the local (or global) frame only
+            self._pending = ("pos", float(e), float(n))
+        elif body:  # forward/right velocity, turned by the current heading
+            self._pending = ("vel", wrap_pi(rover.state.yaw_rad - math.atan2(msg.vy, msg.vx)), math.hypot(msg.vx, msg.vy))
+        else:
+            self._pending = ("vel", math.atan2(msg.vx, msg.vy), math.hypot(msg.vx, msg.vy))
         now = rover.now_s
         if self._stream_start_s is None or now - self._last_setpoint_s > 1.0 / self.OFFBOARD_MIN_RATE_HZ:
             self._stream_start_s = now
         self._last_setpoint_s = now
-        if pos:
-            if kind == "SET_POSITION_TARGET_GLOBAL_INT":
-                e, n, _ = rover.frame.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
-            else:
-                e, n = msg.y, msg.x
-            self._pending = ("pos", float(e), float(n))
-        else:
-            self._pending = ("vel", math.atan2(msg.vx, msg.vy), math.hypot(msg.vx, msg.vy))
         if rover.mode == "OFFBOARD":
             self._apply(rover)
 
@@ -478,6 +484,8 @@ class PX4Rover(Personality):
             rover.guided.stop()
         elif self._pending[0] == "pos":
             rover.guided.set_position(self._pending[1], self._pending[2], rover.now_s, notify=False)
+        elif self._pending[2] < 0.05:
+            rover.guided.stop()  # a zero velocity setpoint: stand still, keep the heading
         else:
             speed = min(self._pending[2], self.speed_max(rover))
             rover.guided.set_heading_speed(self._pending[1], speed, rover.now_s)
