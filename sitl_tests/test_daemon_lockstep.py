@@ -111,8 +111,12 @@ def read_track_now(run):
     return read_track(run.out / "track.csv")
 
 
-def test_figure_13_14_loop_forced_by_obstacles_is_detected_and_left(tmp_path):
-    run = LockstepRun(FIG13, tmp_path)
+@pytest.mark.parametrize("seed", [7, 4])
+def test_figure_13_14_loop_forced_by_obstacles_is_detected_and_left(tmp_path, seed):
+    # Two seeds (the mission's own and another) so the escape is not one lucky draw.
+    mission = tmp_path / "fig13.toml"
+    mission.write_text(open(FIG13, encoding="utf-8").read().replace("seed = 7", f"seed = {seed}"), encoding="utf-8")
+    run = LockstepRun(mission, tmp_path)
 
     def detected():
         return run.log.summary()["events"].get("plan_periodic_switch", 0) > 0
