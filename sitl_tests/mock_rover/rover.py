@@ -498,8 +498,7 @@ class MockRover:
                                                         msg.get_srcComponent()))
         elif kind == "TIMESYNC":
             if msg.tc1 == 0:
-                self._emit(port, M.MAVLink_timesync_message(int(self.now_s * 1e9), msg.ts1,
-                                                            msg.get_srcSystem(), msg.get_srcComponent()))
+                self._emit(port, M.MAVLink_timesync_message(int(self.now_s * 1e9), msg.ts1))
         elif kind == "REQUEST_DATA_STREAM":
             if self._for_me(msg.target_system) and msg.req_stream_id == M.MAV_DATA_STREAM_ALL:
                 # Legacy stream request (MAVProxy sends it): set every default stream to the asked rate.
