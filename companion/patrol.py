@@ -202,7 +202,6 @@ class Status:
     target: PositionTarget | None = None
     cell: str = ""
     system: str = ""
-    plan_t_s: float = 0.0
 
 
 class Patrol:
@@ -248,7 +247,7 @@ class Patrol:
         if self.planner is None:
             return Status(self.state, target)
         sp = self.planner.setpoint_at(self.plan_t_s)
-        return Status(self.state, target, f"{sp.a}-{sp.b}", sp.system, self.plan_t_s)
+        return Status(self.state, target, f"{sp.a}-{sp.b}", sp.system)
 
     # -- bookkeeping common to all states ----------------------------------------------------------
 
@@ -288,9 +287,9 @@ class Patrol:
     def _link_timed_out(self, t_s: float) -> bool:
         return t_s - self._v.heartbeat_s > self.config.link_timeout_s
 
-    def _nav_ready(self, since_s: float = -math.inf) -> bool:
+    def _nav_ready(self) -> bool:
         v = self._v
-        return v.fix_ok and v.origin_known and v.pose is not None and v.pose.t_s >= since_s
+        return v.fix_ok and v.origin_known and v.pose is not None
 
     # -- transitions --------------------------------------------------------------------------------
 
