@@ -243,11 +243,12 @@ def test_mavsdk_offboard_position_ned_and_global(vehicle):
                 e, n, _ = frame.to_enu(p.latitude_deg, p.longitude_deg, 0.0)
                 return float(e), float(n)
 
-            await until(telemetry.position, lambda p: math.dist(enu(p), (3.0, 4.0)) < 1.0, 30 / vehicle.speedup + 10)
+            drive_s = 30 / vehicle.speedup + 10
+            await until(telemetry.position, lambda p: math.dist(enu(p), (3.0, 4.0)) < 1.0, drive_s)
             lat, lon, _ = frame.to_geodetic(-2.0, 1.0, 0.0)
             await offboard.set_position_global(PositionGlobalYaw(
                 float(lat), float(lon), 0.0, 0.0, PositionGlobalYaw.AltitudeType.REL_HOME))
-            await until(telemetry.position, lambda p: math.dist(enu(p), (-2.0, 1.0)) < 1.0, 30 / vehicle.speedup + 10)
+            await until(telemetry.position, lambda p: math.dist(enu(p), (-2.0, 1.0)) < 1.0, drive_s)
             await offboard.stop()
             await until(telemetry.flight_mode, lambda f: f == FlightMode.HOLD, 5)
             await action.disarm()

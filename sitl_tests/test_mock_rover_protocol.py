@@ -86,7 +86,8 @@ def test_local_ned_targets_once_the_origin_is_set():
         client.run(0.1)
     assert math.hypot(rover.truth.east_m + 2.0, rover.truth.north_m - 4.0) < 0.4  # x north, y east
     local = client.last("LOCAL_POSITION_NED")
-    assert local.x == pytest.approx(rover.truth.north_m, abs=0.05) and local.y == pytest.approx(rover.truth.east_m, abs=0.05)
+    assert local.x == pytest.approx(rover.truth.north_m, abs=0.05)
+    assert local.y == pytest.approx(rover.truth.east_m, abs=0.05)
     yaw = rover.truth.yaw_rad
     client.send(client.mav.set_position_target_local_ned_encode(0, 1, 1, M.MAV_FRAME_BODY_OFFSET_NED, 0x0DFC,
                                                                  3.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0))

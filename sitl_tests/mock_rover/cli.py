@@ -50,7 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--personality", choices=("ardupilot", "px4"), default="ardupilot")
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON[,ALT,HDG]",
                    help="boot location (default: the world file's sim.home, else ArduPilot SITL's CMAC)")
-    p.add_argument("--world", metavar="FILE", help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
+    p.add_argument("--world", metavar="FILE",
+                   help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
     p.add_argument("--frame", choices=("skid", "ackermann"), default="skid")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     p.add_argument("--seed", type=int, default=1)

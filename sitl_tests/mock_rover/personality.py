@@ -224,8 +224,9 @@ class ArduPilotRover(Personality):
             M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED)
         if not pos_ignore:
             if kind == "SET_POSITION_TARGET_GLOBAL_INT":
-                if msg.lat_int == 0 and msg.lon_int == 0 or abs(msg.lat_int) > 900000000 or abs(msg.lon_int) > 1800000000:
-                    return
+                if (msg.lat_int == 0 and msg.lon_int == 0) or abs(msg.lat_int) > 900_000_000 \
+                        or abs(msg.lon_int) > 1_800_000_000:
+                    return  # Rover's check_latlng
                 e, n, _ = rover.frame.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
             elif msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
                 e, n = msg.y, msg.x  # offset from the EKF origin, which is home here
@@ -469,7 +470,8 @@ class PX4Rover(Personality):
                 return  # PX4 takes positions in the local (or global) frame only
             self._pending = ("pos", float(e), float(n))
         elif body:  # forward/right velocity, turned by the current heading
-            self._pending = ("vel", wrap_pi(rover.state.yaw_rad - math.atan2(msg.vy, msg.vx)), math.hypot(msg.vx, msg.vy))
+            heading = wrap_pi(rover.state.yaw_rad - math.atan2(msg.vy, msg.vx))
+            self._pending = ("vel", heading, math.hypot(msg.vx, msg.vy))
         else:
             self._pending = ("vel", math.atan2(msg.vx, msg.vy), math.hypot(msg.vx, msg.vy))
         now = rover.now_s

@@ -502,8 +502,9 @@ class MockRover:
         elif kind == "REQUEST_DATA_STREAM":
             if self._for_me(msg.target_system) and msg.req_stream_id == M.MAV_DATA_STREAM_ALL:
                 # Legacy stream request (MAVProxy sends it): set every default stream to the asked rate.
+                on = msg.start_stop and msg.req_message_rate > 0
                 for name in self.personality.default_rates_hz:
-                    port.intervals_s[name] = (1.0 / msg.req_message_rate) if msg.start_stop and msg.req_message_rate > 0 else None
+                    port.intervals_s[name] = 1.0 / msg.req_message_rate if on else None
                     port.next_due_s[name] = self.now_s
         elif kind == "MISSION_REQUEST_LIST":
             if self._for_me(msg.target_system):

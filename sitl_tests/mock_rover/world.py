@@ -66,7 +66,10 @@ class World:
 
     @classmethod
     def from_sim_table(cls, table: dict) -> "World":
-        """Build from a mission file's [sim] table: {home={lat,lon[,alt_m]}, obstacles=[{polygon_enu=..}|{circle_enu=..}]}."""
+        """Build from a mission file's [sim] table.
+
+        Shape: {home = {lat, lon[, alt_m]}, obstacles = [{polygon_enu = [[e, n], ...]} | {circle_enu = [e, n, r]}]}.
+        """
         if not isinstance(table, dict):
             raise ValueError("sim: expected a table")
         home = None
