@@ -38,8 +38,9 @@ def parse_url(url: str) -> Endpoint:
         what = "DEVICE:BAUD" if kind == "serial" else "HOST:PORT"
         raise TransportError(f"{url!r} needs {kind}:{what}")
     value = int(num)
-    if kind != "serial" and not 0 < value < 65536:
-        raise TransportError(f"port {value} in {url!r} is not in 1..65535")
+    lowest = 0 if kind == "udpin" else 1  # udpin:HOST:0 listens on a free port
+    if kind != "serial" and not lowest <= value < 65536:
+        raise TransportError(f"port {value} in {url!r} is not in {lowest}..65535")
     return Endpoint(kind, host, value)
 
 

@@ -1,0 +1,90 @@
+"""The PX4 adapter's translation of MavlinkDirect's JSON fields into patrol events (no mavsdk needed)."""
+
+import math
+
+import pytest
+
+from companion.adapters import LinkNote
+from companion.adapters.px4 import Px4Link, _compass_deg
+from companion.patrol import DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
+from geo.enu import GeoPoint, LocalFrame
+
+FRAME = LocalFrame(GeoPoint(44.4268, 26.1025, 80.0))
+
+
+class Clock:
+    def now_s(self):
+        return 0.0
+
+
+def link():
+    return Px4Link("udpin://0.0.0.0:14540", FRAME, Clock())
+
+
+@pytest.mark.parametrize("custom_mode, offboard, name", [
+    (6 << 16, True, "OFFBOARD"), ((4 << 16) | (3 << 24), False, "HOLD"), (1 << 16, False, "MANUAL"),
+    ((4 << 16) | (4 << 24), False, "MISSION"),
+])
+def test_heartbeat_mode_and_armed(custom_mode, offboard, name):
+    (hb,) = link()._decode("HEARTBEAT", {"custom_mode": custom_mode, "base_mode": 128 | 1}, 2.0)
+    assert hb == Heartbeat(2.0, offboard, name, True)
+
+
+def test_position_needs_attitude_and_converts_to_enu():
+    lk = link()
+    lat, lon, _ = FRAME.to_geodetic(-2.0, 5.0)
+    fields = {"time_boot_ms": 1000, "lat": round(lat * 1e7), "lon": round(lon * 1e7), "vx": 0, "vy": -150}
+    assert lk._decode("GLOBAL_POSITION_INT", fields, 1.0) == []
+    lk._decode("ATTITUDE", {"time_boot_ms": 1000, "yaw": math.radians(-90)}, 1.0)  # heading west
+    (pos,) = lk._decode("GLOBAL_POSITION_INT", dict(fields, time_boot_ms=1100), 1.1)
+    assert isinstance(pos, Position)
+    assert (pos.east_m, pos.north_m) == (pytest.approx(-2.0, abs=0.02), pytest.approx(5.0, abs=0.02))
+    assert abs(pos.yaw_rad) == pytest.approx(math.pi)
+    assert pos.speed_m_s == pytest.approx(1.5)
+
+
+def test_fix_and_home_make_the_nav_status():
+    lk = link()
+    assert lk._decode("GPS_RAW_INT", {"time_usec": 0, "fix_type": 3}, 1.0) == [NavStatus(1.0, True, False)]
+    assert lk._decode("HOME_POSITION", {}, 1.5) == [NavStatus(1.5, True, True)]
+    assert lk._decode("GPS_GLOBAL_ORIGIN", {}, 2.0) == []
+
+
+def test_range_messages():
+    lk = link()
+    (ds,) = lk._decode("DISTANCE_SENSOR", {"time_boot_ms": 5, "id": 0, "orientation": 0, "current_distance": 180,
+                                           "min_distance": 20, "max_distance": 1200, "horizontal_fov": 0.17}, 1.0)
+    assert ds == DistanceSensor(1.0, 0, 0, 180, 20, 1200, pytest.approx(0.17))
+    (od,) = lk._decode("OBSTACLE_DISTANCE", {"time_usec": 9, "distances": [1001] * 72, "increment": 5,
+                                             "increment_f": 5.0, "angle_offset": 0.0, "min_distance": 20,
+                                             "max_distance": 1000, "frame": 12}, 1.0)
+    assert isinstance(od, ObstacleDistance) and len(od.distances_cm) == 72 and od.frame == 12
+
+
+def test_reboot_is_per_message_type():
+    lk = link()
+    lk._decode("ATTITUDE", {"time_boot_ms": 600_000, "yaw": 0.0}, 1.0)
+    # Another type lagging behind in its own queue is not a reboot ...
+    assert lk._decode("DISTANCE_SENSOR", {"time_boot_ms": 500_000, "id": 0, "orientation": 0, "current_distance": 500,
+                                          "min_distance": 20, "max_distance": 1200}, 1.1)[0].__class__ is DistanceSensor
+    # ... time going back within one type is.
+    lk._tasks.clear()
+    events = _decode_outside_loop(lk, "ATTITUDE", {"time_boot_ms": 1_000, "yaw": 0.0}, 2.0)
+    assert Rebooted(2.0) in events and any(isinstance(e, LinkNote) for e in events)
+
+
+def _decode_outside_loop(lk, name, fields, t_s):
+    import asyncio
+
+    async def run():
+        events = lk._decode(name, fields, t_s)
+        for task in lk._tasks:
+            task.cancel()
+        return events
+
+    return asyncio.run(run())
+
+
+@pytest.mark.parametrize("yaw_enu_deg, compass_deg", [(90, 0), (0, 90), (180, 270), (-90, 180)])
+def test_compass_heading(yaw_enu_deg, compass_deg):
+    assert _compass_deg(math.radians(yaw_enu_deg)) == pytest.approx(compass_deg)
