@@ -396,6 +396,10 @@ class Patrol:
     def _paused_tick(self, ev: Tick) -> None:
         if self._link_timed_out(ev.t_s):
             self._go(State.LINK_LOST, ev.t_s, "no heartbeat")
+        elif self.config.prestream and self._v.pose is not None:
+            # PX4 lets the pilot give Offboard back only while setpoints stream, and ignores them in any
+            # other mode; a hold-where-you-are target makes the hand-back a standstill.
+            self._emit(self._hold_here())
 
     def _link_lost_heartbeat(self, ev: Heartbeat) -> None:
         self._link_back_s = ev.t_s

@@ -155,6 +155,19 @@ def test_pilot_takeover_stops_every_command_until_guided_again():
     assert any(isinstance(i, Note) and i.kind == "plan_reseed" for i in out)
 
 
+def test_px4_paused_streams_hold_targets_so_the_pilot_can_give_offboard_back():
+    r = engaged(prestream=True)
+    r.run(3.0, follow=True)
+    r.mode = "MANUAL"
+    r.tick()
+    r.e, r.n = 4.0, 3.0  # the pilot drives it somewhere
+    out = r.run(2.0)
+    assert r.p.state is State.PAUSED
+    holds = of(out, PositionTarget)
+    assert holds and all((h.east_m, h.north_m, h.vel_east_m_s) == (4.0, 3.0, 0.0) for h in holds[1:])
+    assert not of(out, RequestControl) and not of(out, TurnOnSpot)
+
+
 def test_link_lost_stops_commands_and_resumes_from_the_real_position():
     r = engaged()
     r.run(5.0, follow=True)
