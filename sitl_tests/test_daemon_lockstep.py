@@ -135,3 +135,12 @@ def test_figure_13_14_loop_forced_by_obstacles_is_detected_and_left(tmp_path, se
     assert far > 5.0
     summary = run.finish()
     assert summary["contacts"] == 0
+
+
+@pytest.mark.slow
+def test_figure_12_two_hours_no_contact(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)
+    run.run(7200.0)
+    summary = run.finish()
+    assert summary["contacts"] == 0
+    assert min(p["visits"] for p in summary["pois"].values()) >= 10

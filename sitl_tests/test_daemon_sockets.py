@@ -149,3 +149,11 @@ def test_bad_input_is_one_line_and_exit_2(argv, needle, tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_figure_12_on_px4_no_contact_in_30_minutes(tmp_path):
+    code, mode, summary = _px4_run(tmp_path, FIG12, duration_s=1800.0, speedup=10.0)
+    assert code == 0 and mode == "HOLD"
+    assert summary["contacts"] == 0 and summary["avoidance_events"] > 0
+    assert summary["pois"]["A"]["visits"] >= 2 and summary["pois"]["B"]["visits"] >= 2

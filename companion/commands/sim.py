@@ -49,8 +49,12 @@ def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
 def make_rover(mission: Mission, personality: str):
     from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
 
-    world = World([Polygon(p) for p in mission.sim.polygons_enu] + [Circle(*c) for c in mission.sim.circles_enu],
-                  home=mission.sim.home)
+    # The mission's obstacles are ENU about the mission origin; the mock's world is ENU about its home.
+    home = mission.sim.home
+    he, hn, _ = mission.frame.to_enu(home.lat_deg, home.lon_deg)
+    polygons = [Polygon([(e - he, n - hn) for e, n in p]) for p in mission.sim.polygons_enu]
+    circles = [Circle(e - he, n - hn, r) for e, n, r in mission.sim.circles_enu]
+    world = World(polygons + circles, home=home)
     seed = 1 if mission.seed is None else mission.seed
     return MockRover(RoverConfig(personality=personality, home=mission.sim.home, seed=seed), world=world)
 
