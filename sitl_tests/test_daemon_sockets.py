@@ -157,3 +157,120 @@ def test_figure_12_on_px4_no_contact_in_30_minutes(tmp_path):
     assert code == 0 and mode == "HOLD"
     assert summary["contacts"] == 0 and summary["avoidance_events"] > 0
     assert summary["pois"]["A"]["visits"] >= 2 and summary["pois"]["B"]["visits"] >= 2
+
+
+class Relay:
+    """A UDP hop between the daemon and the mock rover that decodes what the daemon sends, stamped with the
+    rover's simulated time, so the socket tests can see which setpoints left the daemon and when."""
+
+    def __init__(self, rover, rover_port):
+        import socket
+        import threading
+
+        from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+        self.rover = rover
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.port = self.front.getsockname()[1]
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.connect(("127.0.0.1", rover_port))
+        self.parser = mavlink2.MAVLink(file=None)
+        self.parser.robust_parsing = True
+        self.setpoints_s: list[float] = []
+        self.daemon_addr = None
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(self.front, selectors.EVENT_READ, "front")
+        sel.register(self.back, selectors.EVENT_READ, "back")
+        while self.running:
+            for key, _ in sel.select(0.1):
+                try:
+                    data, addr = key.fileobj.recvfrom(65535)
+                except OSError:
+                    continue
+                if key.data == "front":
+                    self.daemon_addr = addr
+                    for msg in self.parser.parse_buffer(data) or ():
+                        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+                            self.setpoints_s.append(self.rover.now_s)
+                    self.back.send(data)
+                elif self.daemon_addr is not None:
+                    self.front.sendto(data, self.daemon_addr)
+        sel.close()
+
+    def count(self, start_s, end_s=float("inf")):
+        return sum(start_s <= t < end_s for t in self.setpoints_s)
+
+    def close(self):
+        self.running = False
+        self.thread.join(2.0)
+        self.front.close()
+        self.back.close()
+
+
+def test_over_sockets_pilot_takeover_then_link_cut_then_sigterm(tmp_path):
+    speedup = 5.0
+    mission = sim_mission(load_mission(FIG12), "ardupilot", tmp_path)
+    rover = make_rover(mission, "ardupilot")
+    log = TrackLog(tmp_path, mission)
+    checks = {}
+
+    async def sim_wait(server, seconds):
+        with server.lock:
+            end = rover.now_s + seconds
+        while rover.now_s < end:
+            await asyncio.sleep(0.02)
+
+    async def choreography(server, relay):
+        while not (rover.truth.mode == "GUIDED" and rover.truth.armed and relay.count(rover.now_s - 1.0) > 5):
+            await asyncio.sleep(0.05)
+        await sim_wait(server, 10.0)
+        with server.lock:
+            rover.faults.pilot_mode_change("MANUAL")
+            switched_s = rover.now_s
+        await sim_wait(server, 10.0)
+        checks["while_manual"] = relay.count(switched_s + 1.5, rover.now_s)
+        with server.lock:
+            rover.faults.pilot_mode_change("GUIDED")
+            back_s = rover.now_s
+        await sim_wait(server, 5.0)
+        checks["after_guided"] = relay.count(back_s)
+        with server.lock:
+            rover.faults.cut_link(10.0)
+            cut_s = rover.now_s
+        await sim_wait(server, 12.0)
+        checks["during_cut"] = relay.count(cut_s + 4.5, cut_s + 10.0)
+        checks["after_cut"] = relay.count(cut_s + 10.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"], speedup=speedup) as server:
+        relay = Relay(rover, server.addresses["udpin:127.0.0.1:0"][1])
+        try:
+            async def main_task():
+                daemon = asyncio.create_task(serve(mission, "ardupilot", f"udpout:127.0.0.1:{relay.port}", log,
+                                                   np.random.default_rng(1), ScaledClock(speedup)))
+                script = asyncio.create_task(choreography(server, relay))
+                await asyncio.wait([daemon, script], timeout=120.0, return_when=asyncio.FIRST_EXCEPTION)
+                script.cancel()
+                return await asyncio.wait_for(daemon, 30.0)
+
+            code = asyncio.run(main_task())
+        finally:
+            relay.close()
+        with server.lock:
+            mode = rover.truth.mode
+    summary = log.close()
+    assert checks["while_manual"] == 0, "a setpoint left the daemon while the pilot had MANUAL"
+    assert checks["during_cut"] == 0, "the daemon kept commanding with the link down"
+    assert checks["after_guided"] > 20 and checks["after_cut"] > 10
+    assert code == 0 and mode == "HOLD"
+    rows = read_track(tmp_path / "track.csv")
+    assert events(rows, "state: link_lost -> engaging") and rows[-1]["state"] == "stopped"
+    assert summary["setpoints_sent"] > 100
