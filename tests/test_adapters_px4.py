@@ -88,3 +88,35 @@ def _decode_outside_loop(lk, name, fields, t_s):
 @pytest.mark.parametrize("yaw_enu_deg, compass_deg", [(90, 0), (0, 90), (180, 270), (-90, 180)])
 def test_compass_heading(yaw_enu_deg, compass_deg):
     assert _compass_deg(math.radians(yaw_enu_deg)) == pytest.approx(compass_deg)
+
+
+def test_mavsdk_heartbeat_is_an_onboard_controller_on_component_191_at_1_hz():
+    import asyncio
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+    from companion.runtime.clock import WallClock
+
+    async def run():
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1", 0))
+        sock.setblocking(False)
+        lk = await Px4Link.connect(f"udpout://127.0.0.1:{sock.getsockname()[1]}", FRAME, WallClock())
+        await asyncio.sleep(3.2)
+        await lk.close()
+        parser = mavlink2.MAVLink(file=None)
+        beats = []
+        while True:
+            try:
+                data = sock.recv(65535)
+            except BlockingIOError:
+                break
+            beats += [m for m in parser.parse_buffer(data) or () if m.get_type() == "HEARTBEAT"]
+        sock.close()
+        return beats
+
+    beats = asyncio.run(run())
+    assert 2 <= len(beats) <= 5
+    assert {(m.get_srcComponent(), m.type, m.autopilot) for m in beats} == {
+        (191, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID)}
