@@ -47,7 +47,12 @@ def test_fix_and_home_make_the_nav_status():
     lk = link()
     assert lk._decode("GPS_RAW_INT", {"time_usec": 0, "fix_type": 3}, 1.0) == [NavStatus(1.0, True, False)]
     assert lk._decode("HOME_POSITION", {}, 1.5) == [NavStatus(1.5, True, True)]
-    assert lk._decode("GPS_GLOBAL_ORIGIN", {}, 2.0) == []
+    assert lk._ekf_frame is None  # until then, targets go as global positions
+    lat, lon, _ = FRAME.to_geodetic(1.0, 2.0)
+    origin = {"latitude": round(lat * 1e7), "longitude": round(lon * 1e7), "altitude": 80000}
+    assert lk._decode("GPS_GLOBAL_ORIGIN", origin, 2.0) == []
+    east, north, _ = lk._ekf_frame.to_enu(*FRAME.to_geodetic(1.0, 2.0)[:2])
+    assert (east, north) == (pytest.approx(0.0, abs=0.02), pytest.approx(0.0, abs=0.02))
 
 
 def test_range_messages():

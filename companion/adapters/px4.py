@@ -12,6 +12,8 @@ What it relies on from PX4 and mavsdk:
 - mavsdk's Offboard plugin re-sends the last setpoint at 20 Hz once one is set, which is the > 2 Hz
   stream PX4 needs before (and, COM_OF_LOSS_T, during) Offboard; `start()` switches to Offboard and
   fails while PX4 refuses; mavsdk stops streaming by itself 3 s after the vehicle left Offboard;
+- patrol targets go as local NED position + velocity (feed-forward) + yaw about the EKF origin that
+  GPS_GLOBAL_ORIGIN reports, and as global positions with yaw until it is known;
 - PX4 rovers take position and velocity setpoints only (no yaw-rate-only target): a turn on the spot is
   a slow velocity pointing 75 degrees to the side, which a differential rover pivots towards, and a stop
   is a position setpoint where the rover is;
@@ -29,7 +31,7 @@ from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
 from companion.avoidance import Heading, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
-from geo.enu import LocalFrame
+from geo.enu import GeoPoint, LocalFrame
 
 OFFBOARD_MAIN = 6
 MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAKEOFF", (4, 3): "HOLD",
@@ -37,7 +39,7 @@ MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAK
               (7, 0): "STABILIZED"}
 MESSAGES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN",
             "DISTANCE_SENSOR", "OBSTACLE_DISTANCE", "STATUSTEXT")
-STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000, 242: 1_000_000}
+STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000, 242: 1_000_000, 49: 1_000_000}
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 REBOOT_BACKSTEP_MS = 2_000
@@ -61,6 +63,7 @@ class Px4Link:
         self._yaw_ned_rad: float | None = None
         self._pose: Position | None = None
         self._stop_at: Position | None = None
+        self._ekf_frame: LocalFrame | None = None  # PX4's local NED origin, once GPS_GLOBAL_ORIGIN is heard
         self._fix_ok = self._origin_known = False
         self._boot_ms: dict[str, int] = {}  # per message type: their samples are not taken in one order
 
@@ -123,9 +126,13 @@ class Px4Link:
         elif name == "GPS_RAW_INT":
             self._fix_ok = int(f["fix_type"]) >= 3
             events.append(NavStatus(now_s, self._fix_ok, self._origin_known))
-        elif name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN") and not self._origin_known:
-            self._origin_known = True
-            events.append(NavStatus(now_s, self._fix_ok, True))
+        elif name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
+            if name == "GPS_GLOBAL_ORIGIN":
+                self._ekf_frame = LocalFrame(GeoPoint(f["latitude"] * 1e-7, f["longitude"] * 1e-7,
+                                                      f.get("altitude", 0) * 1e-3))
+            if not self._origin_known:
+                self._origin_known = True
+                events.append(NavStatus(now_s, self._fix_ok, True))
         elif name == "DISTANCE_SENSOR":
             events.append(DistanceSensor(now_s, int(f["id"]), int(f["orientation"]), int(f["current_distance"]),
                                          int(f["min_distance"]), int(f["max_distance"]),
@@ -175,7 +182,7 @@ class Px4Link:
             self._intents.put_nowait(intent)
 
     async def _perform_intents(self) -> None:
-        from mavsdk.asyncio.plugins.offboard import PositionGlobalYaw, VelocityNedYaw
+        from mavsdk.asyncio.plugins.offboard import PositionGlobalYaw, PositionNedYaw, VelocityNedYaw
 
         from mavsdk.exceptions import MavsdkError
 
@@ -187,6 +194,8 @@ class Px4Link:
                 self._stop_at = None
             try:
                 match intent:
+                    case PositionTarget() if self._ekf_frame is not None:
+                        await self._position_velocity(PositionNedYaw, VelocityNedYaw, intent)
                     case PositionTarget():
                         await self._position(PositionGlobalYaw, intent.east_m, intent.north_m, intent.yaw_rad)
                     case TurnOnSpot() if intent.yaw_rate_rad_s == 0.0 and self._pose is not None:
@@ -213,6 +222,14 @@ class Px4Link:
         lat, lon, _ = self.frame.to_geodetic(east_m, north_m)
         await self._offboard.set_position_global(cls(float(lat), float(lon), 0.0, _compass_deg(yaw_enu_rad),
                                                      cls.AltitudeType.REL_HOME))
+
+    async def _position_velocity(self, pos_cls, vel_cls, t: PositionTarget) -> None:
+        """Local NED about PX4's EKF origin, with the path's velocity as feed-forward and its yaw."""
+        lat, lon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
+        east, north, _ = self._ekf_frame.to_enu(lat, lon)
+        yaw_deg = _compass_deg(t.yaw_rad)
+        await self._offboard.set_position_velocity_ned(pos_cls(float(north), float(east), 0.0, yaw_deg),
+                                                       vel_cls(t.vel_north_m_s, t.vel_east_m_s, 0.0, yaw_deg))
 
     async def _velocity(self, cls, yaw_enu_rad: float, speed_m_s: float) -> None:
         await self._offboard.set_velocity_ned(cls(speed_m_s * math.sin(yaw_enu_rad), speed_m_s * math.cos(yaw_enu_rad),
