@@ -196,6 +196,8 @@ def test_square_track_by_global_int_targets(vehicle):
             assert closest < 2.0, f"corner ({ce}, {cn}) missed by {closest:.2f} m"
         end_e, end_n = moving[-1]
         assert math.hypot(end_e, end_n) < 1.0  # back at the start and stopped there
+        m.arducopter_disarm()
+        recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == M.MAV_CMD_COMPONENT_ARM_DISARM)
     finally:
         m.close()
 

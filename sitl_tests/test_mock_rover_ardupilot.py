@@ -186,3 +186,18 @@ def test_gps_dropouts_are_seeded_and_repeatable():
     a, b = dropouts(5), dropouts(5)
     assert a and a == b
     assert dropouts(6) != a
+
+
+def test_ackermann_cannot_turn_on_the_spot_and_turns_on_a_radius():
+    rover, client = guided_armed(frame="ackermann", heading_deg=0.0)
+    client.send(client.mav.set_position_target_global_int_encode(0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0x09FF,
+                                                                 0, 0, 0, 0, 0, 0, 0, 0, 0, math.pi / 2, 0))
+    client.run(2.0)
+    assert rover.truth.yaw_rad == pytest.approx(math.pi / 2, abs=1e-6)  # heading alone: a car cannot pivot
+    client.goto(-6.0, 0.0)  # due west, 90 degrees off the nose
+    client.run(1.5)
+    t = rover.truth
+    assert t.speed_m_s > 0.3 and t.north_m > 0.1  # it rolls forward to turn
+    radius_m = abs(t.speed_m_s / rover.state.yaw_rate_rad_s) if rover.state.yaw_rate_rad_s else math.inf
+    c = rover.config
+    assert radius_m >= c.wheelbase_m / math.tan(c.steer_max_rad) - 1e-6
