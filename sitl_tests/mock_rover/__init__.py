@@ -27,9 +27,16 @@ Interface (stable; the daemon's integration tests build against it)::
 
     server = MockRoverServer(rover, urls=["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760",
                                           "udpin:127.0.0.1:14551"], speedup=1.0)
-    server.start(); ...; server.stop()   # a background thread pacing rover.step by wall clock x speedup;
-    with MockRoverServer(...) as server: # also a context manager; server.ports lists the bound ports
-        ...
+    server.start(); ...; server.stop()   # a background thread pacing rover.step by wall clock x speedup
+    with MockRoverServer(...) as server: # also a context manager
+        server.addresses                 # {url: (host, port) actually bound}, for URLs with port 0
+        with server.lock: rover.truth    # hold the lock to read or poke the rover while it runs
+    server.error                         # an exception that stopped the server thread, else None
+
+    from sitl_tests.mock_rover.client import LockstepClient
+    client = LockstepClient(rover)       # a pymavlink client on a memory port: send(msg), run(seconds),
+                                         # command(cmd, *params) -> COMMAND_ACK, goto(east_m, north_m),
+                                         # received[type] / last(type) / log [(now_s, msg)]
 
 Mode names are the autopilot's own: ArduPilot MANUAL, HOLD, GUIDED, RTL, ... (custom_mode numbers);
 PX4 MANUAL, HOLD, OFFBOARD, RTL, ... (custom_mode = main << 16 | sub << 24). The world is ENU metres
