@@ -413,7 +413,10 @@ class Patrol:
         self._go(State.WAITING_FIX, ev.t_s, "autopilot rebooted")
 
     def _shutdown(self, ev: ShutdownRequested) -> None:
-        holding = self.state in (State.PATROLLING, State.AVOIDING, State.ENGAGING) and self._v.in_control_mode
+        # After a link loss the last mode seen is still ours: the rover drives on to its last target, so a
+        # HOLD is worth trying in case the link is half up.
+        holding = self.state in (State.PATROLLING, State.AVOIDING, State.ENGAGING, State.LINK_LOST) \
+            and self._v.in_control_mode
         if holding:
             self._go(State.STOPPING, ev.t_s, "shutdown: hold")
             self._last_request_s = ev.t_s

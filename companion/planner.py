@@ -45,6 +45,13 @@ TRAP_RADIUS = 0.01  # normalised distance to an equilibrium that counts as "at" 
 # that starts or is re-seeded near one circles the POI for minutes. Staying this long this close to it
 # counts as a trap too, left as section 5 says: by switching system.
 DWELL_LIMIT_S = 20.0
+# Obstacles force a loop by sending the rover back to the same spot (Figure 13): re-seeded this many times
+# within this radius, each time after at least LOOP_MIN_M of path, the motion counts as periodic even when
+# the stretches between the re-seeds differ (a loop with a varying number of turns around one POI).
+RESEED_RECURRENCES = 3
+RESEED_RADIUS_M = 1.5
+RESEED_LOOP_MIN_M = 20.0
+RESEED_WINDOW_S = 900.0
 DWELL_RADIUS_FRACTION = 0.25  # of mu
 HISTORY_S = 60.0  # knots kept behind the newest query, for look-back queries and re-seeding
 STEER_CANDIDATES = 24
@@ -95,6 +102,9 @@ class Planner:
         self._t_s = start_t_s
         self._tau = 0.0
         self._periodic_hits = 0
+        self._in_trap = False
+        self._arc_m = 0.0
+        self._reseeds: list[tuple[float, float, float, float]] = []  # (t_s, east_m, north_m, arc_m)
         self._steer_failures = 0
         self._dwell_since_s = None
         self._enter_cell(self._schedule.current)
@@ -124,6 +134,7 @@ class Planner:
 
     def setpoint_at(self, t_s: float) -> Setpoint:
         """The setpoint at plan time t_s (non-decreasing; may look back up to HISTORY_S)."""
+        self._check_in_history(t_s)
         self._advance_to(t_s)
         k = self._knots
         i = max(0, bisect.bisect_right(k.t, t_s) - 1)
@@ -158,6 +169,7 @@ class Planner:
         self._append_knot()
         self._detector.feed(self._t_s, east_m, north_m)
         self._event("reseed", f"at ({east_m:.2f}, {north_m:.2f}) in cell {self.cell.label}")
+        self._watch_reseeds(east_m, north_m)
 
     def drain_events(self) -> list[PlanEvent]:
         events, self._events = self._events, []
@@ -167,6 +179,7 @@ class Planner:
         """Setpoints at many times at once (non-decreasing, within the kept history): columns as arrays."""
         times_s = np.asarray(times_s, dtype=float)
         if times_s.size:
+            self._check_in_history(float(times_s[0]))
             self._advance_to(float(times_s[-1]))
         k = self._knots
         t = np.asarray(k.t)
@@ -203,6 +216,10 @@ class Planner:
 
     # -- integration -------------------------------------------------------------------------------
 
+    def _check_in_history(self, t_s: float) -> None:
+        if t_s < self._knots.t[0] - 1e-9:
+            raise ValueError(f"t_s = {t_s:.3f} s is before the kept history (from {self._knots.t[0]:.3f} s)")
+
     def _advance_to(self, t_s: float) -> None:
         while self._knots.t[-1] < t_s:
             self._step()
@@ -218,11 +235,12 @@ class Planner:
         x, y, z = self._state
         k = self._k
         speed = math.hypot(k[0], k[1])
-        if speed < 2.0 * self._f_min:
-            self._escape_trap(x, y, z)
+        if speed < 2.0 * self._f_min and self._escape_trap(x, y, z):
             x, y, z = self._state
             k = self._k
             speed = math.hypot(k[0], k[1])
+        else:
+            self._in_trap = False
         h = min(ARC_STEP_M / max(speed, self._f_min), MAX_DTAU)
         new, mid_speed, k_new = self._system.rk4_step(x, y, z, h, k)
         east, north = self.cell.frame.to_enu(new[0], new[1])
@@ -235,12 +253,13 @@ class Planner:
         dt = h / 6.0 * (max(speed, f_min) + 4.0 * max(mid_speed, f_min) + max(end_speed, f_min)) / self._speed_m_s
         self._t_s += dt
         self._tau += h
+        self._arc_m += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
         self._state, self._k = new, k_new
         self._append_knot(east, north)
         self._watch_dwell(new[0], new[1])
         period_m = self._detector.feed(self._t_s, east, north)
         if period_m is not None:
-            self._on_periodic(period_m)
+            self._on_periodic(f"path retraced with a period of {period_m:.1f} m")
 
     def _set_state(self, x: float, y: float, z: float) -> None:
         self._state = (x, y, z)
@@ -270,6 +289,7 @@ class Planner:
         self._cells[cell.index] = cell
         self._cell_end_s = self._t_s + cell.time_s
         self._periodic_hits = 0
+        self._reseeds.clear()
         self._use_system(self._order[self._order_index])
 
     def _next_cell(self) -> None:
@@ -289,20 +309,25 @@ class Planner:
         self._append_knot()
         self._event(kind, f"{self._system.name} until t = {self._segment_end_s:.1f} s")
 
-    def _escape_trap(self, x: float, y: float, z: float) -> None:
+    def _escape_trap(self, x: float, y: float, z: float) -> bool:
         """Pseudocode 2. At the twin equilibria a jump of zhat restarts the motion. At the origin it cannot:
         the zhat axis is the origin's stable manifold (xhat = yhat = 0 stays 0 and zhat decays back), so
         there the jump goes along xhat, which has a component on the unstable direction."""
         mu, z_star, jump = self._system.mu_m, self._system.z_star, self._mission.chaos.equilibrium_jump
         for ex, ey, ez in self._system.equilibria():
-            if math.sqrt(((x - ex) / mu) ** 2 + ((y - ey) / mu) ** 2 + ((z - ez) / z_star) ** 2) < TRAP_RADIUS:
+            # Anywhere on the zhat axis ends at the origin, so for the origin zhat does not matter.
+            dz = 0.0 if ex == 0.0 else (z - ez) / z_star
+            if math.sqrt(((x - ex) / mu) ** 2 + ((y - ey) / mu) ** 2 + dz * dz) < TRAP_RADIUS:
                 if ex == 0.0:
                     x += mu * jump * (1.0 if self._rng.random() < 0.5 else -1.0)
                 else:
                     z += jump
                 self._set_state(x, y, z)
-                self._event("trap", f"{self._system.name} equilibrium ({ex:.2f}, {ey:.2f}, {ez:.2f})")
-                return
+                if not self._in_trap:  # one event a trap, however many jumps it takes to leave
+                    self._event("trap", f"{self._system.name} equilibrium ({ex:.2f}, {ey:.2f}, {ez:.2f})")
+                self._in_trap = True
+                return True
+        return False
 
     def _watch_dwell(self, x: float, y: float) -> None:
         radius = DWELL_RADIUS_FRACTION * self._system.mu_m
@@ -347,15 +372,26 @@ class Planner:
         self._append_knot()
         self._event("fence_steer", f"zhat -> {new_z:.2f}")
 
-    def _on_periodic(self, period_m: float) -> None:
+    def _watch_reseeds(self, east_m: float, north_m: float) -> None:
+        self._reseeds = [r for r in self._reseeds if self._t_s - r[0] <= RESEED_WINDOW_S]
+        back = [r for r in self._reseeds if math.hypot(r[1] - east_m, r[2] - north_m) < RESEED_RADIUS_M
+                and self._arc_m - r[3] >= RESEED_LOOP_MIN_M]
+        self._reseeds.append((self._t_s, east_m, north_m, self._arc_m))
+        if len(back) + 1 >= RESEED_RECURRENCES:
+            loop_m = (self._arc_m - back[0][3]) / len(back)
+            self._on_periodic(f"re-seeded {len(back) + 1} times at ({east_m:.1f}, {north_m:.1f}), "
+                              f"a loop of {loop_m:.0f} m")
+
+    def _on_periodic(self, what: str) -> None:
         self._periodic_hits += 1
         self._detector.reset()
+        self._reseeds.clear()
         if self._periodic_hits == 1:
-            self._event("periodic_switch", f"period {period_m:.1f} m: ending the {self._system.name} segment early")
+            self._event("periodic_switch", f"{what}: ending the {self._system.name} segment early")
             self._next_segment("segment")
         else:
             s = self._schedule.insert_detour()
-            self._event("periodic_detour", f"period {period_m:.1f} m persists: synthetic POI {s.name} at "
+            self._event("periodic_detour", f"{what}, again: synthetic POI {s.name} at "
                                            f"({s.east_m:.1f}, {s.north_m:.1f})")
             self._cell_end_s = self._t_s
             self._next_cell()

@@ -111,9 +111,11 @@ def read_track_now(run):
     return read_track(run.out / "track.csv")
 
 
-@pytest.mark.parametrize("seed", [7, 4])
+@pytest.mark.parametrize("seed", [7, 4] + [pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3, 5, 6, 8, 9, 10,
+                                                                                               11, 12)])
 def test_figure_13_14_loop_forced_by_obstacles_is_detected_and_left(tmp_path, seed):
-    # Two seeds (the mission's own and another) so the escape is not one lucky draw.
+    # The mission's own seed and another by default; twelve seeds in the slow run, so the escape is not a
+    # lucky draw.
     mission = tmp_path / "fig13.toml"
     mission.write_text(open(FIG13, encoding="utf-8").read().replace("seed = 7", f"seed = {seed}"), encoding="utf-8")
     run = LockstepRun(mission, tmp_path)

@@ -253,3 +253,13 @@ def test_reboot_waits_for_a_fix_again():
 def test_no_setpoints_before_engaged(seconds):
     r = Rover(make("wait", arm=False))
     assert not of(r.run(seconds + 0.1), PositionTarget)
+
+
+def test_shutdown_during_a_link_loss_still_asks_for_hold():
+    r = engaged()
+    r.run(5.0, heartbeat=False)
+    assert r.p.state is State.LINK_LOST
+    out = r.p.handle(ShutdownRequested(r.t))
+    assert of(out, RequestHold) and r.p.state is State.STOPPING
+    out = r.run(r.p.config.hold_timeout_s + 0.2, heartbeat=False)
+    assert of(out, Exit) == [Exit(0)]

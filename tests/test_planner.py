@@ -182,3 +182,41 @@ def test_no_periodicity_is_reported_on_free_chaotic_motion():
     p = Planner(m, np.random.default_rng(9))
     run(p, 7200.0)
     assert not [e for e in p.drain_events() if e.kind.startswith("periodic")]
+
+
+def test_a_query_before_the_kept_history_is_an_error_not_a_clamp():
+    p = Planner(two_poi_mission(), np.random.default_rng(1))
+    p.setpoint_at(500.0)
+    p.forget_before(400.0)
+    with pytest.raises(ValueError, match="before the kept history"):
+        p.setpoint_at(10.0)
+
+
+def test_start_on_the_zhat_axis_above_the_origin_is_a_trap_at_once():
+    m = two_poi_mission(chaos={"order": ["lorenz"]})
+    p = Planner(m, np.random.default_rng(1), start_east_m=0.0, start_north_m=0.0)
+    p.setpoint_at(0.5)
+    assert [e.kind for e in p.drain_events()][:1] == ["trap"]
+
+
+def test_rover_sent_back_to_the_same_spot_by_obstacles_counts_as_a_loop():
+    """The Figure 13 case when the stretches between the obstacle hits differ (more or fewer turns around
+    a POI each time): three re-seeds at the same spot, each after a loop of path, are periodic motion."""
+    m = two_poi_mission(schedule={"cell_time_s": 3000.0}, chaos={"segment_time_s": [1000.0, 1000.0]})
+    p = Planner(m, np.random.default_rng(3))
+    t, kinds = 0.0, []
+    for loop_s in (31.0, 24.0, 37.0):
+        t += loop_s
+        p.setpoint_at(t)
+        p.reseed(t, 2.0 + 0.3 * len(kinds), 3.0)  # back within a metre or so, as a real rover would be
+        kinds += [e.kind for e in p.drain_events()]
+    assert kinds.count("reseed") == 3 and kinds[-1] == "segment" and "periodic_switch" in kinds
+
+
+def test_reseeds_at_one_obstacle_in_quick_succession_are_not_a_loop():
+    m = two_poi_mission(schedule={"cell_time_s": 3000.0}, chaos={"segment_time_s": [1000.0, 1000.0]})
+    p = Planner(m, np.random.default_rng(3))
+    for k in range(1, 6):  # the rover pushed back at the same wall every 3 s: no loop of path in between
+        p.setpoint_at(3.0 * k)
+        p.reseed(3.0 * k, 2.0, 3.0)
+    assert "periodic_switch" not in [e.kind for e in p.drain_events()]
