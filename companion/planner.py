@@ -56,7 +56,6 @@ DWELL_RADIUS_FRACTION = 0.25  # of mu
 HISTORY_S = 60.0  # knots kept behind the newest query, for look-back queries and re-seeding
 STEER_CANDIDATES = 24
 STEER_MIN_COS = 0.5  # a re-drawn zhat must turn the velocity within 60 degrees of the inward normal
-STEER_STEP_BACK_M = 0.2
 
 
 @dataclass(frozen=True)
@@ -247,7 +246,6 @@ class Planner:
         if self._fence is not None and not self._fence.contains(east, north):
             self._steer_into_fence(east, north)
             return
-        self._steer_failures = 0
         end_speed = math.hypot(k_new[0], k_new[1])
         f_min = self._f_min
         dt = h / 6.0 * (max(speed, f_min) + 4.0 * max(mid_speed, f_min) + max(end_speed, f_min)) / self._speed_m_s
@@ -265,13 +263,17 @@ class Planner:
         self._state = (x, y, z)
         self._k = self._system.field(x, y, z)
 
-    def _append_knot(self, east: float | None = None, north: float | None = None) -> None:
+    def _append_knot(self, east: float | None = None, north: float | None = None,
+                     velocity: tuple[float, float] | None = None) -> None:
         x, y, z = self._state
         if east is None:
             east, north = self.cell.frame.to_enu(x, y)
-        k = self._k
-        rate = self._speed_m_s / max(math.hypot(k[0], k[1]), self._f_min)  # d tau / dt
-        ve, vn = self.cell.frame.rotate_to_enu(k[0] * rate, k[1] * rate)
+        if velocity is None:
+            k = self._k
+            rate = self._speed_m_s / max(math.hypot(k[0], k[1]), self._f_min)  # d tau / dt
+            ve, vn = self.cell.frame.rotate_to_enu(k[0] * rate, k[1] * rate)
+        else:
+            ve, vn = velocity
         self._knots.append(self._t_s, east, north, ve, vn, self._tau, x, y, z, self._system.name, self.cell.index)
 
     # -- the method's rules ------------------------------------------------------------------------
@@ -345,32 +347,38 @@ class Planner:
         x, y, _ = self._state
         n_e, n_n = self._fence.inward_normal(east_out, north_out)
         nx, ny = self.cell.frame.rotate_to_local(n_e, n_n)
-        self._steer_failures += 1
-        if self._steer_failures > 2 * len(self._order) + 2:
-            # Neither system can be turned inside from this very point: step back inside along the normal.
-            self._set_state(x + STEER_STEP_BACK_M * nx, y + STEER_STEP_BACK_M * ny, self._state[2])
-            self._append_knot()
-            self._steer_failures = 0
-            self._event("fence_steer", "stepped back inside")
-            return
         ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
-        z = self._rng.uniform(0.25 * self._system.z_star, 1.75 * self._system.z_star, STEER_CANDIDATES)
-        vx, vy = ux + z * wx, uy + z * wy
-        cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
-        good = np.flatnonzero(cos > STEER_MIN_COS)
-        if good.size:
-            new_z = float(z[self._rng.choice(good)])
-        else:
-            best = int(np.argmax(cos))
-            if cos[best] <= 0.0:
-                # zhat cannot turn this system back inside here; the other system's field may.
-                self._event("fence_steer", f"no zhat turns {self._system.name} inward; switching system")
-                self._next_segment("segment")
+        z_star = self._system.z_star
+        # First within the attractor's usual zhat range; far from the cell the flow only turns back with a
+        # large zhat (as it would on its own, the x z term bending the orbit home), so then a wider range.
+        for low, high, min_cos in ((0.25, 1.75, STEER_MIN_COS), (0.0, 6.0, 0.0)):
+            z = self._rng.uniform(low * z_star, high * z_star, STEER_CANDIDATES)
+            vx, vy = ux + z * wx, uy + z * wy
+            cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
+            good = np.flatnonzero(cos > min_cos)
+            if good.size:
+                new_z = float(z[self._rng.choice(good)])
+                self._set_state(x, y, new_z)
+                self._append_knot()
+                self._steer_failures = 0
+                self._event("fence_steer", f"zhat -> {new_z:.2f}")
                 return
-            new_z = float(z[best])
-        self._set_state(x, y, new_z)
-        self._append_knot()
-        self._event("fence_steer", f"zhat -> {new_z:.2f}")
+        self._steer_failures += 1
+        if self._steer_failures <= len(self._order):
+            self._event("fence_steer", f"no zhat turns {self._system.name} inward; switching system")
+            self._next_segment("segment")
+            return
+        # No system can be turned inside from this point: drive one step straight away from the fence, at
+        # the mission speed, and try again from there.
+        e, n = self.cell.frame.to_enu(x, y)
+        away_e, away_n = self._fence.inward_normal(e, n)
+        dx, dy = self.cell.frame.rotate_to_local(away_e, away_n)
+        self._set_state(x + ARC_STEP_M * dx, y + ARC_STEP_M * dy, self._state[2])
+        self._t_s += ARC_STEP_M / self._speed_m_s
+        self._arc_m += ARC_STEP_M
+        self._append_knot(velocity=(self._speed_m_s * away_e, self._speed_m_s * away_n))
+        self._steer_failures = 0
+        self._event("fence_steer", "one step straight back from the fence")
 
     def _watch_reseeds(self, east_m: float, north_m: float) -> None:
         self._reseeds = [r for r in self._reseeds if self._t_s - r[0] <= RESEED_WINDOW_S]

@@ -220,3 +220,21 @@ def test_reseeds_at_one_obstacle_in_quick_succession_are_not_a_loop():
         p.setpoint_at(3.0 * k)
         p.reseed(3.0 * k, 2.0, 3.0)
     assert "periodic_switch" not in [e.kind for e in p.drain_events()]
+
+
+@pytest.mark.parametrize("corner", [(19.5, -13.5), (19.5, 13.5), (-19.5, 13.5), (0.0, -13.8)])
+def test_a_rover_re_seeded_far_out_by_the_fence_turns_back_instead_of_sliding_along_it(corner):
+    import shapely
+
+    fence = {"polygon_enu": [[-22, -16], [22, -16], [22, 16], [-22, 16]], "margin_m": 2.0}
+    m = two_poi_mission(fence=fence)
+    inner = shapely.Polygon(fence["polygon_enu"]).buffer(-2.0)
+    for seed in range(4):
+        p = Planner(m, np.random.default_rng(seed))
+        p.setpoint_at(1.0)
+        p.reseed(1.0, *corner, zhat=float(np.random.default_rng(seed).uniform(0.0, 60.0)))
+        rows = p.sample(np.arange(1.0, 200.0, 0.1))
+        assert shapely.contains_xy(inner.buffer(0.05), rows["east_m"], rows["north_m"]).all()
+        hugging = shapely.distance(inner.exterior, shapely.points(rows["east_m"], rows["north_m"])) < 0.3
+        longest = max((len(run) for run in "".join("x" if h else " " for h in hugging).split()), default=0)
+        assert longest < 30  # under 3 s along the fence at a time
