@@ -21,6 +21,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
+from companion.adapters.boot_clock import BootClock
 from companion.avoidance import Heading, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
@@ -45,7 +46,6 @@ STREAMS_US = {
     mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1_000_000,
 }
 STREAM_CHECK_S = 3.0  # position silent this long while heartbeats arrive: ask for the streams again
-REBOOT_BACKSTEP_MS = 2_000  # time_boot_ms falling by more than this means the autopilot restarted
 COMPANION_TYPES = (mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER)
 
 
@@ -60,7 +60,7 @@ class ArduPilotCodec:
         self.target_component = 1
         self._out = bytearray()
         self._yaw_ned_rad: float | None = None
-        self._boot_ms: dict[str, int] = {}  # per message type: their samples are not taken in one order
+        self._boot_clock = BootClock()
         self._fix_ok = False
         self._origin_known = False
         self._last_position_s = -math.inf
@@ -141,13 +141,10 @@ class ArduPilotCodec:
         if boot_ms is None:
             return []
         kind = msg.get_type()
-        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms.get(kind, -1)
-        self._boot_ms[kind] = boot_ms
-        if not rebooted:
+        if not self._boot_clock.rebooted(kind, boot_ms):
             return []
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
-        self._boot_ms = {kind: boot_ms}
         self.request_streams(now_s)
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
 

@@ -28,6 +28,7 @@ import json
 import math
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
+from companion.adapters.boot_clock import BootClock
 from companion.avoidance import Heading, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
@@ -42,7 +43,6 @@ MESSAGES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT", "HOME
 STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000, 242: 1_000_000, 49: 1_000_000}
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
-REBOOT_BACKSTEP_MS = 2_000
 AUTOPILOT_WAIT_S = 2.0
 
 
@@ -65,7 +65,7 @@ class Px4Link:
         self._stop_at: Position | None = None
         self._ekf_frame: LocalFrame | None = None  # PX4's local NED origin, once GPS_GLOBAL_ORIGIN is heard
         self._fix_ok = self._origin_known = False
-        self._boot_ms: dict[str, int] = {}  # per message type: their samples are not taken in one order
+        self._boot_clock = BootClock()
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -149,13 +149,10 @@ class Px4Link:
         boot_ms = f.get("time_boot_ms")
         if boot_ms is None:
             return []
-        rebooted = boot_ms + REBOOT_BACKSTEP_MS < self._boot_ms.get(name, -1)
-        self._boot_ms[name] = boot_ms
-        if not rebooted:
+        if not self._boot_clock.rebooted(name, boot_ms):
             return []
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
-        self._boot_ms = {name: boot_ms}
         self._tasks.append(asyncio.create_task(self._request_streams()))
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
 
