@@ -13,7 +13,7 @@ from geo.enu import LocalFrame
 
 CSV_COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "cell", "a", "b", "system", "tau", "xhat", "yhat",
                "zhat")
-GEOJSON_STEP_S = 0.5  # the GeoJSON path keeps two points a second: enough for a map, far smaller than the CSV
+PATH_STEP_S = 0.2  # the map and plot keep five points a second: smooth curves at walking speed, far smaller than the CSV
 
 
 class TrajectoryCsv:
@@ -43,7 +43,7 @@ class PathPieces:
 
     def add(self, rows: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> None:
         t = rows["t_s"]
-        keep = np.flatnonzero(np.diff(np.floor(t / GEOJSON_STEP_S), prepend=-1.0) > 0)
+        keep = np.flatnonzero(np.diff(np.floor(t / PATH_STEP_S), prepend=-1.0) > 0)
         systems, cells = rows["system"], rows["cell"]
         for i in keep:
             key = (systems[i], int(cells[i]))
