@@ -24,6 +24,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from geo.enu import GeoPoint, LocalFrame  # noqa: E402
+from sitl_tests.mavutil_wait import wait_for  # noqa: E402
 
 M = mavutil.mavlink
 GUIDED = 15
@@ -48,12 +49,10 @@ def connect(vehicle, timeout_s: float = 15.0):
 
 
 def recv(m, kind, timeout_s=10.0, cond=lambda msg: True):
-    deadline = time.monotonic() + timeout_s
-    while (left := deadline - time.monotonic()) > 0:
-        msg = m.recv_match(type=kind, blocking=True, timeout=min(left, 1.0))
-        if msg is not None and cond(msg):
-            return msg
-    raise AssertionError(f"no {kind} matching within {timeout_s} s")
+    msg = wait_for(m, kind, timeout_s, cond, poll_s=1.0)
+    if msg is None:
+        raise AssertionError(f"no {kind} matching within {timeout_s} s")
+    return msg
 
 
 def command(m, cmd, *params, timeout_s=5.0):

@@ -7,6 +7,7 @@ import time
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from sitl_tests.mavutil_wait import wait_for  # noqa: E402
 from sitl_tests.mock_rover import MockRover, MockRoverServer, RoverConfig  # noqa: E402
 
 M = mavutil.mavlink
@@ -20,12 +21,7 @@ def client(server, url, sysid, **kw):
 
 
 def recv(m, kind, timeout_s=5.0, cond=lambda msg: True):
-    deadline = time.monotonic() + timeout_s
-    while (left := deadline - time.monotonic()) > 0:
-        msg = m.recv_match(type=kind, blocking=True, timeout=min(left, 0.5))
-        if msg is not None and cond(msg):
-            return msg
-    return None
+    return wait_for(m, kind, timeout_s, cond)
 
 
 def count(m, kind, seconds):
