@@ -44,8 +44,7 @@ def run(args: argparse.Namespace) -> int:
     frame = mission.frame
     csv = TrajectoryCsv(out / "trajectory.csv")
     pieces = PathPieces()
-    real = [p for p in mission.pois]
-    visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in real], mission.visit_radius_m)
+    visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
     extra: dict[tuple, Poi] = {}
     events: Counter[str] = Counter()
     progress = sys.stderr.isatty()
