@@ -284,8 +284,13 @@ class Patrol:
     def _note(self, t_s: float, kind: str, detail: str) -> None:
         self._out.append(Note(t_s, kind, detail))
 
-    def _link_timed_out(self, t_s: float) -> bool:
-        return t_s - self._v.heartbeat_s > self.config.link_timeout_s
+    def _link_lost(self, t_s: float) -> bool:
+        """No HEARTBEAT for link_timeout_s: go to LINK_LOST (commands stop) and say so."""
+        if t_s - self._v.heartbeat_s <= self.config.link_timeout_s:
+            return False
+        self.avoidance = None
+        self._go(State.LINK_LOST, t_s, "no heartbeat: commands stop")
+        return True
 
     def _nav_ready(self) -> bool:
         v = self._v
@@ -297,15 +302,14 @@ class Patrol:
         self._go(State.WAITING_FIX, ev.t_s, f"autopilot found, mode {ev.mode}")
 
     def _waiting_tick(self, ev: Tick) -> None:
-        if self._link_timed_out(ev.t_s):
-            self._go(State.LINK_LOST, ev.t_s, "no heartbeat")
-        elif self._nav_ready():
+        if self._link_lost(ev.t_s):
+            return
+        if self._nav_ready():
             self._go(State.ENGAGING, ev.t_s, "position fix and EKF origin")
 
     def _engaging_tick(self, ev: Tick) -> None:
         c, v, t = self.config, self._v, ev.t_s
-        if self._link_timed_out(t):
-            self._go(State.LINK_LOST, t, "no heartbeat")
+        if self._link_lost(t):
             return
         if not self._nav_ready():
             self._go(State.WAITING_FIX, t, "position lost")
@@ -327,9 +331,7 @@ class Patrol:
 
     def _patrol_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_timed_out(t):
-            self._go(State.LINK_LOST, t, "no heartbeat: commands stop")
-            self.avoidance = None
+        if self._link_lost(t):
             return
         pose = self._v.pose
         ahead = self.view.ahead(t)
@@ -364,9 +366,7 @@ class Patrol:
 
     def _avoid_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_timed_out(t):
-            self._go(State.LINK_LOST, t, "no heartbeat: commands stop")
-            self.avoidance = None
+        if self._link_lost(t):
             return
         self._tick_dt(t)
         pose = self._v.pose
@@ -394,9 +394,9 @@ class Patrol:
             self._go(State.ENGAGING, ev.t_s, f"mode {ev.mode} given back")
 
     def _paused_tick(self, ev: Tick) -> None:
-        if self._link_timed_out(ev.t_s):
-            self._go(State.LINK_LOST, ev.t_s, "no heartbeat")
-        elif self.config.prestream and self._v.pose is not None:
+        if self._link_lost(ev.t_s):
+            return
+        if self.config.prestream and self._v.pose is not None:
             # PX4 lets the pilot give Offboard back only while setpoints stream, and ignores them in any
             # other mode; a hold-where-you-are target makes the hand-back a standstill.
             self._emit(self._hold_here())
