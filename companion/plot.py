@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
@@ -48,13 +50,50 @@ def plot_plan(path: Path, mission: Mission, pieces: list[dict], extra_pois: list
         if segments:
             ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, label=system))
     draw_map(ax, mission, extra_pois)
+    _finish(fig, ax, path, title, fontsize=10)
+
+
+def _finish(fig, ax, path: Path, title: str, fontsize: int) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=fontsize)
     ax.grid(True, lw=0.3)
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> None:
+    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events."""
+    path_rows, avoid, sp = [], [], []
+    with open(track_csv, newline="", encoding="utf-8") as fh:
+        for r in csv.DictReader(fh):
+            if not r["east_m"]:
+                continue
+            e, n = float(r["east_m"]), float(r["north_m"])
+            if r["event"].startswith("avoid_start"):
+                avoid.append((e, n))
+            elif not r["event"]:
+                path_rows.append((e, n, r["system"], r["state"]))
+                if r["sp_east_m"]:
+                    sp.append((float(r["sp_east_m"]), float(r["sp_north_m"])))
+    fig, ax = plt.subplots(figsize=(9, 9))
+    if sp:
+        ax.plot(*np.array(sp).T, color="#bbbbbb", lw=0.4, label="setpoints", zorder=1)
+    pieces: dict[str, list] = {}
+    for (e0, n0, s0, st0), (e1, n1, _, _) in zip(path_rows, path_rows[1:]):
+        key = "avoiding" if st0 == "avoiding" else (s0 or "engaging")
+        pieces.setdefault(key, []).append([(e0, n0), (e1, n1)])
+    colours = dict(SYSTEM_COLOURS, avoiding="#d62728", engaging="#2ca02c")
+    for key, segs in pieces.items():
+        ax.add_collection(LineCollection(segs, colors=colours.get(key, "black"), linewidths=0.8,
+                                         label=f"rover ({key})", zorder=4))
+    if avoid:
+        ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
+    draw_map(ax, mission)
+    visits = ", ".join(f"{k}: {v['visits']}" for k, v in summary["pois"].items())
+    _finish(fig, ax, path, f"{mission.name}: {summary['duration_s']:.0f} s, {summary['distance_m']:.0f} m driven; "
+            f"visits {visits}; {summary['avoidance_events']} avoidances, contacts {summary['contacts']}", fontsize=9)

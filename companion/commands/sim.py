@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import csv
 import dataclasses
 import socket
 import sys
@@ -17,6 +16,7 @@ from pathlib import Path
 
 from companion.config import AUTOPILOTS, Mission, load_mission
 from companion.errors import MissionError
+from companion.plot import plot_track
 from companion.runtime import serve
 from companion.runtime.clock import ScaledClock
 from companion.seeding import make_rng
@@ -107,51 +107,3 @@ def run(args: argparse.Namespace) -> int:
           f"{summary['time_avoiding_s']:.0f} s avoiding, {summary['contacts']} contact(s); wrote {out}/track.csv, "
           f"track.png, summary.json", file=sys.stderr)
     return code
-
-
-def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> None:
-    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events."""
-    import matplotlib.pyplot as plt
-    import numpy as np
-    from matplotlib.collections import LineCollection
-
-    from companion.plot import SYSTEM_COLOURS, draw_map
-
-    path_rows, avoid, sp = [], [], []
-    with open(track_csv, newline="", encoding="utf-8") as fh:
-        for r in csv.DictReader(fh):
-            if not r["east_m"]:
-                continue
-            e, n = float(r["east_m"]), float(r["north_m"])
-            if r["event"].startswith("avoid_start"):
-                avoid.append((e, n))
-            elif not r["event"]:
-                path_rows.append((e, n, r["system"], r["state"]))
-                if r["sp_east_m"]:
-                    sp.append((float(r["sp_east_m"]), float(r["sp_north_m"])))
-    fig, ax = plt.subplots(figsize=(9, 9))
-    if sp:
-        ax.plot(*np.array(sp).T, color="#bbbbbb", lw=0.4, label="setpoints", zorder=1)
-    pieces: dict[str, list] = {}
-    for (e0, n0, s0, st0), (e1, n1, _, _) in zip(path_rows, path_rows[1:]):
-        key = "avoiding" if st0 == "avoiding" else (s0 or "engaging")
-        pieces.setdefault(key, []).append([(e0, n0), (e1, n1)])
-    colours = dict(SYSTEM_COLOURS, avoiding="#d62728", engaging="#2ca02c")
-    for key, segs in pieces.items():
-        ax.add_collection(LineCollection(segs, colors=colours.get(key, "black"), linewidths=0.8,
-                                         label=f"rover ({key})", zorder=4))
-    if avoid:
-        ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
-    draw_map(ax, mission)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.autoscale_view()
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
-    visits = ", ".join(f"{k}: {v['visits']}" for k, v in summary["pois"].items())
-    ax.set_title(f"{mission.name}: {summary['duration_s']:.0f} s, {summary['distance_m']:.0f} m driven; visits "
-                 f"{visits}; {summary['avoidance_events']} avoidances, contacts {summary['contacts']}", fontsize=9)
-    ax.grid(True, lw=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
