@@ -25,6 +25,7 @@ gives +(r-1)/2 xhat, and only the + sign makes (+-mu, 0, r-1) an equilibrium. Ch
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -178,26 +179,20 @@ class AttractorSpeeds:
         return math.hypot(self.rms_sum / adapted.alpha, self.rms_diff * adapted.lateral_scale)
 
 
-_SPEEDS_CACHE: dict[StandardSystem, AttractorSpeeds] = {}
-
-
+@functools.cache
 def attractor_speeds(system: StandardSystem) -> AttractorSpeeds:
     """Measured once per parameter set on a deterministic orbit (no randomness involved)."""
-    cached = _SPEEDS_CACHE.get(system)
-    if cached is None:
-        adapted = AdaptedSystem(system, mu_m=1.0)
-        inv = np.linalg.inv(adapted.transform)
-        x, y, z = adapted.transform @ np.array([1.0, 1.0, system.z_star])
-        k = adapted.field(x, y, z)
-        sum_sq = diff_sq = 0.0
-        steps = 0
-        for i in range(12000):
-            (x, y, z), _, k = adapted.rk4_step(x, y, z, 0.002, k)
-            if i >= 2000:
-                d = inv @ np.array(k)  # standard-frame derivative
-                sum_sq += 0.5 * (d[0] + d[1]) ** 2
-                diff_sq += 0.5 * (d[1] - d[0]) ** 2
-                steps += 1
-        cached = AttractorSpeeds(math.sqrt(sum_sq / steps), math.sqrt(diff_sq / steps))
-        _SPEEDS_CACHE[system] = cached
-    return cached
+    adapted = AdaptedSystem(system, mu_m=1.0)
+    inv = np.linalg.inv(adapted.transform)
+    x, y, z = adapted.transform @ np.array([1.0, 1.0, system.z_star])
+    k = adapted.field(x, y, z)
+    sum_sq = diff_sq = 0.0
+    steps = 0
+    for i in range(12000):
+        (x, y, z), _, k = adapted.rk4_step(x, y, z, 0.002, k)
+        if i >= 2000:
+            d = inv @ np.array(k)  # standard-frame derivative
+            sum_sq += 0.5 * (d[0] + d[1]) ** 2
+            diff_sq += 0.5 * (d[1] - d[0]) ** 2
+            steps += 1
+    return AttractorSpeeds(math.sqrt(sum_sq / steps), math.sqrt(diff_sq / steps))

@@ -189,7 +189,7 @@ class Planner:
         s = np.where(zero, 0.0, (times_s - t[idx]) / np.where(zero, 1.0, h))
         s = np.clip(s, 0.0, 1.0)
         e, n, ve, vn = (np.asarray(a) for a in (k.e, k.n, k.ve, k.vn))
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        h00, h10, h01, h11 = _hermite_basis(s)
         east = h00 * e[idx] + h10 * h * ve[idx] + h01 * e[nxt] + h11 * h * ve[nxt]
         north = h00 * n[idx] + h10 * h * vn[idx] + h01 * n[nxt] + h11 * h * vn[nxt]
 
@@ -434,11 +434,17 @@ class _Knots:
                 del getattr(self, f)[:cut]
 
 
+def _hermite_basis(s):
+    """Cubic Hermite basis at s in [0, 1] (a float or an array)."""
+    s2, s3 = s * s, s * s * s
+    return 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+
+
 def _hermite(k: _Knots, i: int, j: int, s: float, h: float) -> tuple[float, float, float, float]:
     if h <= 0.0:
         return k.e[i], k.n[i], k.ve[i], k.vn[i]
-    s2, s3 = s * s, s * s * s
-    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    h00, h10, h01, h11 = _hermite_basis(s)
+    s2 = s * s
     east = h00 * k.e[i] + h10 * h * k.ve[i] + h01 * k.e[j] + h11 * h * k.ve[j]
     north = h00 * k.n[i] + h10 * h * k.vn[i] + h01 * k.n[j] + h11 * h * k.vn[j]
     d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
