@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from geo.cellframe import CellFrame
-from geo.fence import Fence
 
 if TYPE_CHECKING:
     from companion.config import Mission, Poi
@@ -98,7 +97,7 @@ class Schedule:
     def __init__(self, mission: "Mission", rng: np.random.Generator):
         self._mission = mission
         self._rng = rng
-        self._fence = Fence(mission.fence.polygon_enu, mission.fence.margin_m) if mission.fence else None
+        self._fence = mission.fence
         self._cells = build_cells(mission)
         self._position = -1  # index into self._cells of the current cell
         self._detours: list[tuple["Poi", "Poi"]] = []

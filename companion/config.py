@@ -18,6 +18,7 @@ import shapely
 from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
 from geo.enu import GeoPoint, LocalFrame
+from geo.fence import Fence, shrink
 
 SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
@@ -69,12 +70,6 @@ class ScheduleSpec:
 
 
 @dataclass(frozen=True)
-class FenceSpec:
-    polygon_enu: tuple[tuple[float, float], ...]
-    margin_m: float
-
-
-@dataclass(frozen=True)
 class VehicleSpec:
     autopilot: str = "ardupilot"
     connect: str = "udpin:0.0.0.0:14550"
@@ -90,6 +85,7 @@ class ObstacleSpec:
     clear_distance_m: float = 4.0
     sector_deg: float = 60.0
     stale_s: float = 1.0
+    given: bool = False  # the mission has an [obstacles] section: the rover must not patrol blind
 
 
 @dataclass(frozen=True)
@@ -110,7 +106,7 @@ class Mission:
     pois: tuple[Poi, ...]
     schedule: ScheduleSpec
     chaos: ChaosSpec
-    fence: FenceSpec | None
+    fence: Fence | None
     vehicle: VehicleSpec
     obstacles: ObstacleSpec
     sim: SimSpec | None
@@ -408,20 +404,30 @@ def _read_chaos(doc: _Table) -> ChaosSpec:
     return spec
 
 
-def _read_fence(doc: _Table, frame: LocalFrame, pois: list[Poi]) -> FenceSpec | None:
+def _read_fence(doc: _Table, frame: LocalFrame, pois: list[Poi]) -> Fence | None:
     if not doc.has("fence"):
         return None
     t = doc.table("fence")
     polygon = _read_points(t, "polygon", frame)
+    key = "polygon_enu" if t.has("polygon_enu") else "polygon"
     margin_m = t.number("margin_m", 1.0, ge=0.0)
     t.finish()
-    inner = shapely.Polygon(polygon).buffer(-margin_m)
-    if inner.is_empty:
+    pieces = shrink(polygon, margin_m)
+    if not pieces:
         raise t.error("margin_m", f"the fence shrunk by {margin_m:g} m leaves no room")
     for p in pois:
-        if not inner.contains(shapely.Point(p.east_m, p.north_m)):
-            raise t.error("polygon", f"POI {p.name!r} lies outside the fence shrunk by margin_m = {margin_m:g}")
-    return FenceSpec(polygon, margin_m)
+        if not any(piece.contains(shapely.Point(p.east_m, p.north_m)) for piece in pieces):
+            raise t.error(key, f"POI {p.name!r} lies outside the fence shrunk by margin_m = {margin_m:g}")
+    if len(pieces) > 1:
+        # A passage narrower than twice the margin: the rover could never get from one piece to another.
+        first = next(i for i, piece in enumerate(pieces) if piece.contains(shapely.Point(pois[0].east_m,
+                                                                                          pois[0].north_m)))
+        cut_off = [p.name for p in pois if not pieces[first].contains(shapely.Point(p.east_m, p.north_m))]
+        what = (f"POI {cut_off[0]!r} is cut off from {pois[0].name!r}" if cut_off
+                else f"{len(pieces) - 1} part(s) of the fence are cut off from the POIs")
+        raise t.error("margin_m", f"the fence shrunk by {margin_m:g} m falls into {len(pieces)} pieces (a passage "
+                                  f"narrower than {2 * margin_m:g} m): {what}")
+    return Fence(polygon, margin_m)
 
 
 def _read_vehicle(doc: _Table) -> VehicleSpec:
@@ -449,7 +455,7 @@ def _read_obstacles(doc: _Table) -> ObstacleSpec:
     if clear <= trigger:
         raise t.error("clear_distance_m", f"must exceed trigger_distance_m ({trigger:g}), got {clear:g}")
     spec = ObstacleSpec(trigger, clear, t.number("sector_deg", ObstacleSpec.sector_deg, gt=0.0, le=180.0),
-                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0))
+                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0), given=True)
     t.finish()
     return spec
 
@@ -487,8 +493,7 @@ def _check_cells(mission: Mission) -> None:
         poi = shapely.Point(mission.pois[0].east_m, mission.pois[0].north_m)
         low, high = mission.schedule.synthetic_distance_m
         ring = poi.buffer(high).difference(poi.buffer(low))
-        inner = shapely.Polygon(mission.fence.polygon_enu).buffer(-mission.fence.margin_m)
-        if ring.intersection(inner).area < 1e-6:
+        if ring.intersection(mission.fence.inner).area < 1e-6:
             raise MissionError(mission.path, "schedule.synthetic_distance_m",
                                f"no point {low:g}-{high:g} m from {mission.pois[0].name!r} lies inside the fence "
                                f"shrunk by its margin")

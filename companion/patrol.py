@@ -26,9 +26,10 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import STOP, Avoidance, Heading, TurnOnSpot
+from companion.avoidance import STOP, STOPPED_SPEED_M_S, Avoidance, Heading, TurnOnSpot
 from companion.config import Mission
 from companion.obstacles import ObstacleView, Sector
+from companion.pilot_latch import LatchState, PilotLatch
 from companion.planner import Planner
 
 
@@ -111,7 +112,16 @@ class ShutdownRequested:
     t_s: float
 
 
-Event = Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | Rebooted | Tick | ShutdownRequested
+@dataclass(frozen=True)
+class Fault:
+    """The link to the autopilot broke inside the daemon (an adapter task died): stop, hold, exit."""
+
+    t_s: float
+    detail: str
+
+
+Event = (Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | Rebooted | Tick | ShutdownRequested
+         | Fault)
 
 
 # -- intents (what the adapters should make the vehicle do) ------------------------------------------
@@ -176,10 +186,15 @@ class PatrolConfig:
     far_m: float = 3.0  # the rover this far from the path it is credited with ...
     far_s: float = 8.0  # ... or held back this long: re-seed from where it is
     history_s: float = 30.0  # plan history kept for the planner's look-back
+    pose_max_age_s: float = 1.0  # an older pose is stale: stop and wait for the position
+    stop_s: float = 2.0  # on shutdown, brake this long (or to a standstill) before asking for HOLD
+    require_range: bool = False  # [obstacles] is set: no patrol until a range sensor has reported
+    range_wait_note_s: float = 10.0
 
     @classmethod
     def from_mission(cls, mission: Mission, prestream: bool) -> "PatrolConfig":
-        return cls(mission.speed_m_s, mission.vehicle.arm, mission.vehicle.engage, prestream)
+        return cls(mission.speed_m_s, mission.vehicle.arm, mission.vehicle.engage, prestream,
+                   require_range=mission.obstacles.given)
 
 @dataclass
 class _Vehicle:
@@ -205,10 +220,13 @@ class Status:
 
 
 class Patrol:
-    def __init__(self, mission: Mission, rng: np.random.Generator, config: PatrolConfig):
+    def __init__(self, mission: Mission, rng: np.random.Generator, config: PatrolConfig,
+                 latch: LatchState = LatchState()):
         self.mission = mission
         self.config = config
         self.state = State.CONNECTING
+        self.latch = PilotLatch(latch)
+        self.exit_code = 0
         self.view = ObstacleView.from_spec(mission.obstacles)
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -226,6 +244,8 @@ class Patrol:
         self._path: deque = deque()  # (plan t_s, east_m, north_m) sent and not yet passed
         self._stale_noted = False
         self._link_back_s = -math.inf
+        self._range_note_s = -math.inf
+        self._hold_since_s = math.inf  # when the first HOLD request of a shutdown went out
 
     # -- the one entry point ----------------------------------------------------------------------
 
@@ -257,6 +277,9 @@ class Patrol:
             case Heartbeat():
                 v.heartbeat_s = event.t_s
                 v.in_control_mode, v.mode, v.armed = event.in_control_mode, event.mode, event.armed
+                change = self.latch.on_heartbeat(event.t_s, event.mode, event.in_control_mode, event.armed)
+                if change:
+                    self._note(event.t_s, "pilot", change)
             case NavStatus():
                 v.fix_ok, v.origin_known = event.fix_ok, event.origin_known
             case Position():
@@ -272,6 +295,9 @@ class Patrol:
             case Rebooted():
                 v.fix_ok = v.origin_known = False
                 v.pose = None
+                change = self.latch.on_reboot()
+                if change:
+                    self._note(event.t_s, "pilot", change)
 
     def _go(self, state: State, t_s: float, why: str = "") -> None:
         self._out.append(Note(t_s, "state", f"{self.state.value} -> {state.value}" + (f": {why}" if why else "")))
@@ -290,11 +316,29 @@ class Patrol:
             return False
         self.avoidance = None
         self._go(State.LINK_LOST, t_s, "no heartbeat: commands stop")
+        if self._ours():
+            # A last stop, in case the link is half up, and so that PX4's re-sent setpoint is a standstill.
+            self._emit(STOP)
         return True
 
-    def _nav_ready(self) -> bool:
+    def _nav_ready(self, t_s: float) -> bool:
+        """A 3-D fix, the EKF origin and a fresh pose: without them nothing may move (invariant 2)."""
         v = self._v
-        return v.fix_ok and v.origin_known and v.pose is not None
+        return v.fix_ok and v.origin_known and v.pose is not None and t_s - v.pose.t_s <= self.config.pose_max_age_s
+
+    def _ours(self) -> bool:
+        return self._v.in_control_mode and self._v.armed and not self.latch.latched
+
+    def _nav_lost(self, t_s: float) -> bool:
+        """The fix or the pose stream went away while commanding: stop and wait for it."""
+        if self._nav_ready(t_s):
+            return False
+        self.avoidance = None
+        v = self._v
+        why = "3-D fix lost" if not v.fix_ok else "no EKF origin" if not v.origin_known else "position stream stale"
+        self._go(State.WAITING_FIX, t_s, f"{why}: stopped")
+        self._emit(STOP)
+        return True
 
     # -- transitions --------------------------------------------------------------------------------
 
@@ -304,17 +348,30 @@ class Patrol:
     def _waiting_tick(self, ev: Tick) -> None:
         if self._link_lost(ev.t_s):
             return
-        if self._nav_ready():
+        if self._nav_ready(ev.t_s):
             self._go(State.ENGAGING, ev.t_s, "position fix and EKF origin")
+        elif self._ours() and self.planner is not None:
+            self._emit(STOP)  # lost the position mid-patrol: keep the rover braked, not on its last target
 
     def _engaging_tick(self, ev: Tick) -> None:
         c, v, t = self.config, self._v, ev.t_s
         if self._link_lost(t):
             return
-        if not self._nav_ready():
+        if self.latch.latched:
+            self._go(State.PAUSED, t, f"{self.latch.reason}: waiting for GUIDED/Offboard with the vehicle armed")
+            return
+        if not self._nav_ready(t):
             self._go(State.WAITING_FIX, t, "position lost")
             return
-        if v.in_control_mode and v.armed and v.pose.t_s >= self._link_back_s:
+        if c.require_range and not self.view.has_sensors:
+            if t - self._range_note_s >= c.range_wait_note_s:
+                self._range_note_s = t
+                self._note(t, "range_missing", "[obstacles] is set but no DISTANCE_SENSOR or OBSTACLE_DISTANCE "
+                                               "has arrived: not patrolling blind")
+            if c.prestream:
+                self._emit(self._hold_here())
+            return
+        if self._ours() and v.pose.t_s >= self._link_back_s:
             self._start_patrol(t)
             return
         if c.prestream:
@@ -325,13 +382,15 @@ class Patrol:
             # ArduPilot answers DO_SET_MODE with FAILED until its EKF is happy: keep asking.
             self._last_request_s = t
             self._emit(RequestControl())
-        if c.arm and v.in_control_mode and not v.armed and t - self._last_arm_s >= c.retry_s:
+        # Arming only ever starts a patrol: after a disarm the pilot arms (invariant 1).
+        if c.arm and not self.latch.had_control and v.in_control_mode and not v.armed \
+                and t - self._last_arm_s >= c.retry_s:
             self._last_arm_s = t
             self._emit(Arm())
 
     def _patrol_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_lost(t):
+        if self._link_lost(t) or self._nav_lost(t):
             return
         pose = self._v.pose
         ahead = self.view.ahead(t)
@@ -366,7 +425,7 @@ class Patrol:
 
     def _avoid_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_lost(t):
+        if self._link_lost(t) or self._nav_lost(t):
             return
         self._tick_dt(t)
         pose = self._v.pose
@@ -384,14 +443,14 @@ class Patrol:
         self._advance_plan(t, 0.0, pose)
 
     def _patrol_heartbeat(self, ev: Heartbeat) -> None:
-        if not ev.in_control_mode or not ev.armed:
+        if not self._ours():
             self.avoidance = None
             why = f"mode {ev.mode}" if not ev.in_control_mode else "disarmed"
             self._go(State.PAUSED, ev.t_s, f"{why}: control taken over, commands stop")
 
     def _paused_heartbeat(self, ev: Heartbeat) -> None:
-        if ev.in_control_mode:
-            self._go(State.ENGAGING, ev.t_s, f"mode {ev.mode} given back")
+        if self._ours():
+            self._go(State.ENGAGING, ev.t_s, f"mode {ev.mode} given back with the vehicle armed")
 
     def _paused_tick(self, ev: Tick) -> None:
         if self._link_lost(ev.t_s):
@@ -403,7 +462,7 @@ class Patrol:
 
     def _link_lost_heartbeat(self, ev: Heartbeat) -> None:
         self._link_back_s = ev.t_s
-        if ev.in_control_mode:
+        if self._ours():
             self._go(State.ENGAGING, ev.t_s, "link back: resume from the rover's position")
         else:
             self._go(State.PAUSED, ev.t_s, f"link back in mode {ev.mode}")
@@ -413,22 +472,41 @@ class Patrol:
         self._go(State.WAITING_FIX, ev.t_s, "autopilot rebooted")
 
     def _shutdown(self, ev: ShutdownRequested) -> None:
-        # After a link loss the last mode seen is still ours: the rover drives on to its last target, so a
-        # HOLD is worth trying in case the link is half up.
-        holding = self.state in (State.PATROLLING, State.AVOIDING, State.ENGAGING, State.LINK_LOST) \
-            and self._v.in_control_mode
+        self._stop_and_hold(ev.t_s, "shutdown", 0)
+
+    def _fault(self, ev: Fault) -> None:
+        self._note(ev.t_s, "fault", ev.detail)
+        self._stop_and_hold(ev.t_s, f"fault ({ev.detail})", 1)
+
+    def _stop_and_hold(self, t_s: float, why: str, code: int) -> None:
+        """Hand the rover back at a standstill: brake while still in control, then ask for HOLD (invariant 5).
+        After a link loss the last mode seen is still ours and the rover drives on to its last target, so
+        both are worth trying in case the link is half up."""
+        self.exit_code = code
+        self.avoidance = None
+        holding = self.state in (State.PATROLLING, State.AVOIDING, State.ENGAGING, State.LINK_LOST,
+                                 State.WAITING_FIX) and self._ours()
         if holding:
-            self._go(State.STOPPING, ev.t_s, "shutdown: hold")
-            self._last_request_s = ev.t_s
-            self._emit(RequestHold())
+            self._go(State.STOPPING, t_s, f"{why}: brake, then hold")
+            self._last_request_s = -math.inf
+            self._hold_since_s = math.inf
+            self._emit(STOP)
         else:
-            self._finish(ev.t_s, "shutdown")
+            self._finish(t_s, why)
 
     def _stopping_tick(self, ev: Tick) -> None:
-        if not self._v.in_control_mode or ev.t_s - self._state_since_s >= self.config.hold_timeout_s:
-            self._finish(ev.t_s, "hold" if not self._v.in_control_mode else "hold not confirmed")
-        elif ev.t_s - self._last_request_s >= 1.0:
-            self._last_request_s = ev.t_s
+        c, v, t = self.config, self._v, ev.t_s
+        if not v.in_control_mode or t - self._hold_since_s >= c.hold_timeout_s:
+            self._finish(t, "hold" if not v.in_control_mode else "hold not confirmed")
+            return
+        moving = v.pose is None or abs(v.pose.speed_m_s) >= STOPPED_SPEED_M_S
+        if self._hold_since_s == math.inf and moving and t - self._state_since_s < c.stop_s:
+            self._emit(STOP)  # brake while still in control, so the hand-back is a standstill
+            return
+        if t - self._last_request_s >= 1.0:
+            self._last_request_s = t
+            self._hold_since_s = min(self._hold_since_s, t)
+            self.latch.asked_for_hold(t)
             self._emit(RequestHold())
 
     def _stopping_heartbeat(self, ev: Heartbeat) -> None:
@@ -436,8 +514,9 @@ class Patrol:
             self._finish(ev.t_s, f"mode {ev.mode}")
 
     def _finish(self, t_s: float, why: str) -> None:
+        self.latch.patrol_ended()
         self._go(State.STOPPED, t_s, why)
-        self._emit(Exit(0))
+        self._emit(Exit(self.exit_code))
 
     # -- the moving target --------------------------------------------------------------------------
 
@@ -543,4 +622,5 @@ TRANSITIONS: dict[tuple[State, type], Callable[[Patrol, Event], None]] = {
     **_any((State.WAITING_FIX, State.ENGAGING, State.PATROLLING, State.AVOIDING, State.PAUSED), Rebooted,
            Patrol._rebooted),
     **_any(_LIVE, ShutdownRequested, Patrol._shutdown),
+    **_any(_LIVE, Fault, Patrol._fault),
 }

@@ -35,7 +35,6 @@ from companion.cells import Cell, Schedule
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.periodicity import PeriodicityDetector
-from geo.fence import Fence
 
 ARC_STEP_M = 0.5  # target arc length per RK4 step; Hermite dense output fills in between
 MAX_DTAU = 0.005  # accuracy cap on the model-time step (Chen's fast contraction needs it small)
@@ -92,7 +91,7 @@ class Planner:
         chaos = mission.chaos
         self._standard = {"lorenz": StandardSystem.lorenz(chaos.lorenz), "chen": StandardSystem.chen(chaos.chen)}
         self._order = chaos.order
-        self._fence = Fence(mission.fence.polygon_enu, mission.fence.margin_m) if mission.fence else None
+        self._fence = mission.fence
         self._detector = PeriodicityDetector(chaos.periodic_tolerance_m)
         self._schedule = Schedule(mission, rng)
         self._cells: dict[int, Cell] = {}

@@ -24,9 +24,7 @@ def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
     if mission.fence:
         outer = shapely.Polygon(mission.fence.polygon_enu)
         ax.plot(*outer.exterior.xy, color="black", lw=1.2, label="fence")
-        inner = outer.buffer(-mission.fence.margin_m)
-        for g in getattr(inner, "geoms", [inner]):
-            ax.plot(*g.exterior.xy, color="black", lw=0.6, ls=":")
+        ax.plot(*mission.fence.inner.exterior.xy, color="black", lw=0.6, ls=":")
     if mission.sim:
         for poly in mission.sim.polygons_enu:
             ax.fill(*zip(*poly), color="#555555", alpha=0.8, zorder=3)

@@ -1,4 +1,8 @@
-"""The geofence in ENU: the polygon shrunk by its margin, where every setpoint must stay."""
+"""The geofence in ENU: the polygon shrunk by its margin, where every setpoint must stay.
+
+One object, one shrink rule (`shrink`), used by the mission loader's checks, the planner, the schedule's
+synthetic POIs, the safety gate and the plots.
+"""
 
 from __future__ import annotations
 
@@ -7,20 +11,35 @@ import math
 import shapely
 
 
+def shrink(polygon_enu, margin_m: float) -> list[shapely.Polygon]:
+    """The pieces the fence falls into when shrunk by its margin: one for a usable fence, none when the
+    margin leaves no room, several when a passage narrower than twice the margin joins two areas."""
+    inner = shapely.Polygon(polygon_enu).buffer(-margin_m)
+    if inner.is_empty:
+        return []
+    return list(inner.geoms) if isinstance(inner, shapely.MultiPolygon) else [inner]
+
+
 class Fence:
+    """A fence whose shrunk area is one piece (the mission loader refuses the others)."""
+
     def __init__(self, polygon_enu, margin_m: float):
-        self.polygon = shapely.Polygon(polygon_enu)
-        self.margin_m = margin_m
-        inner = self.polygon.buffer(-margin_m)
-        # A margin can split a non-convex fence in pieces; patrolling happens in the largest one.
-        if isinstance(inner, shapely.MultiPolygon):
-            inner = max(inner.geoms, key=lambda g: g.area)
-        self.inner = inner
+        self.polygon_enu = tuple((float(e), float(n)) for e, n in polygon_enu)
+        self.margin_m = float(margin_m)
+        self.polygon = shapely.Polygon(self.polygon_enu)
+        pieces = shrink(self.polygon_enu, margin_m)
+        if len(pieces) != 1:
+            raise ValueError(f"the fence shrunk by {margin_m:g} m is {len(pieces)} pieces, not one")
+        self.inner = pieces[0]
         shapely.prepare(self.inner)
         self._boundary = self.inner.exterior
 
     def contains(self, east_m: float, north_m: float) -> bool:
         return bool(shapely.contains_xy(self.inner, east_m, north_m))
+
+    def distance_m(self, east_m: float, north_m: float) -> float:
+        """How far (east, north) lies outside the shrunk fence; 0 inside."""
+        return float(self.inner.distance(shapely.Point(east_m, north_m)))
 
     def inward_normal(self, east_m: float, north_m: float) -> tuple[float, float]:
         """Unit vector from (east, north) toward the nearest point of the shrunk fence's boundary, pointing

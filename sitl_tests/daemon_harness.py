@@ -16,6 +16,7 @@ from companion.adapters.ardupilot import ArduPilotCodec
 from companion.commands.sim import make_rover, sim_mission
 from companion.config import load_mission
 from companion.runtime.daemon import Daemon
+from companion.runtime.latch_store import LatchStore
 from companion.runtime.lockstep import Lockstep
 from companion.tracklog import TrackLog
 
@@ -60,12 +61,21 @@ class LockstepRun:
         self.mission = sim_mission(mission, personality, out)
         self.rover = make_rover(self.mission, personality)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
-        self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
+        self.out = out
+        self.latch_store = LatchStore(out)
+        self._start_daemon("track.csv")
+
+    def _start_daemon(self, log_name: str) -> None:
+        self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name)
         self.codec = ArduPilotCodec(self.mission.frame)
         self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
-                             prestream=False)
+                             prestream=False, latch_store=self.latch_store)
         self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
-        self.out = out
+
+    def restart_daemon(self) -> None:
+        """The daemon process dies and systemd starts a new one (its log in track-restarted.csv)."""
+        self.log.close()
+        self._start_daemon("track-restarted.csv")
 
     @property
     def state(self) -> str:

@@ -75,8 +75,12 @@ def test_link_cut_for_10_s_stops_commanding_then_resumes_from_the_rover(tmp_path
     cut_s = run.rover.now_s
     run.rover.faults.cut_link(10.0)
     run.run(10.0)
-    lost = events(read_track_now(run), "state: patrolling -> link_lost") + events(
-        read_track_now(run), "state: avoiding -> link_lost")
+    rows = read_track_now(run)
+    # The position stream goes quiet first: the rover is braked within a second or so (invariant 2) ...
+    stale = [r for r in rows if r["event"].endswith("position stream stale: stopped")]
+    assert stale and float(stale[0]["t_s"]) - cut_s < 1.6
+    # ... and the missing heartbeats end the commanding.
+    lost = [r for r in rows if "-> link_lost" in r["event"]]
     assert lost, "the daemon did not notice the link loss"
     lost_s = float(lost[0]["t_s"])
     assert lost_s - cut_s < 4.5  # link_timeout_s after the last heartbeat
@@ -92,17 +96,57 @@ def test_link_cut_for_10_s_stops_commanding_then_resumes_from_the_rover(tmp_path
     run.finish()
 
 
-def test_reboot_requests_streams_again_and_patrols_on(tmp_path):
+def commands_sent(run, command, start_s=0.0):
+    return [s for s in run.port.sent if s.type == "COMMAND_LONG" and s.msg.command == command and s.t_s >= start_s]
+
+
+def test_reboot_mid_patrol_requests_streams_again_and_waits_for_the_pilot(tmp_path):
     run = LockstepRun(FIG12, tmp_path)
     run.run_until_state("patrolling", 30.0)
     run.run(10.0)
-    intervals_before = sum(1 for s in run.port.sent if s.type == "COMMAND_LONG" and s.msg.command == 511)
+    intervals_before = len(commands_sent(run, 511))
+    reboot_s = run.rover.now_s
     run.rover.faults.reboot()
     run.run(40.0)
-    intervals_after = sum(1 for s in run.port.sent if s.type == "COMMAND_LONG" and s.msg.command == 511)
-    assert intervals_after > intervals_before
+    assert len(commands_sent(run, 511)) > intervals_before
+    # The reboot disarmed the rover: the daemon neither re-arms it nor selects GUIDED (invariant 1) ...
+    assert run.state == "paused" and not run.rover.truth.armed
+    assert not commands_sent(run, 400, reboot_s) and not commands_sent(run, 176, reboot_s)
+    assert run.port.setpoints(reboot_s + 0.5) == [] or all(s.rover_mode != "GUIDED" for s in
+                                                          run.port.setpoints(reboot_s + 0.5))
+    rows = read_track_now(run)
+    # The latch is set by the reboot or, when the new boot's first HEARTBEAT comes first, by its disarm.
+    assert events(rows, "reboot") and [r for r in rows if float(r["t_s"]) >= reboot_s and r["event"].startswith(
+        "pilot: ") and ("rebooted" in r["event"] or "disarmed" in r["event"])]
+    # ... until the pilot arms it and gives GUIDED back.
+    run.rover.faults.pilot_arm(True)
+    run.rover.faults.pilot_mode_change("GUIDED")
+    back_s = run.rover.now_s
+    run.run(20.0)
     assert run.state in ("patrolling", "avoiding")
-    assert events(read_track_now(run), "reboot")
+    assert len(run.port.setpoints(back_s)) > 100
+    run.finish()
+
+
+def test_pilot_disarm_in_guided_is_never_undone_by_the_daemon(tmp_path):
+    run = LockstepRun(FIG12, tmp_path)  # arm = true, engage = "switch"
+    run.run_until_state("patrolling", 30.0)
+    run.run(10.0)
+    disarm_s = run.rover.now_s
+    assert run.rover.faults.pilot_arm(False)
+    run.run(30.0)
+    assert run.state == "paused" and not run.rover.truth.armed and run.rover.truth.mode == "GUIDED"
+    assert not commands_sent(run, 400, disarm_s)
+    assert run.port.setpoints(disarm_s + 1.2) == []
+    # A restart of the daemon remembers that the pilot has the rover.
+    run.restart_daemon()
+    run.run(30.0)
+    assert run.state == "paused" and not run.rover.truth.armed
+    assert not commands_sent(run, 400, disarm_s) and not commands_sent(run, 176, disarm_s)
+    # The pilot arms: the rover is in GUIDED and armed again, and only now the patrol resumes.
+    run.rover.faults.pilot_arm(True)
+    run.run(10.0)
+    assert run.state in ("patrolling", "avoiding")
     run.finish()
 
 

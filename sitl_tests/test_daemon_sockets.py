@@ -61,7 +61,10 @@ def test_sigterm_holds_exits_zero_and_leaves_a_complete_log(tmp_path):
         with server.lock:
             assert rover.truth.mode == "HOLD"
     assert proc.returncode == 0, err
-    (run_dir,) = (tmp_path / "logs").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "logs").iterdir() if p.is_dir()]
+    # A clean stop ends the patrol: the next start is a new patrol, with nothing latched.
+    latch = json.loads((tmp_path / "logs" / "pilot-latch.json").read_text())
+    assert latch == {"latched": False, "reason": "", "had_control": False}
     rows = read_track(run_dir / "track.csv")
     assert tuple(rows[0].keys()) == COLUMNS
     assert rows[-1]["state"] == "stopped" and "mode HOLD" in rows[-1]["event"]

@@ -1,12 +1,13 @@
 """The PX4 adapter's translation of MavlinkDirect's JSON fields into patrol events (no mavsdk needed)."""
 
+import asyncio
 import math
 
 import pytest
 
 from companion.adapters import LinkNote
 from companion.adapters.px4 import Px4Link, _compass_deg
-from companion.patrol import DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
+from companion.patrol import DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
 from geo.enu import GeoPoint, LocalFrame
 
 FRAME = LocalFrame(GeoPoint(44.4268, 26.1025, 80.0))
@@ -60,10 +61,38 @@ def test_range_messages():
     (ds,) = lk._decode("DISTANCE_SENSOR", {"time_boot_ms": 5, "id": 0, "orientation": 0, "current_distance": 180,
                                            "min_distance": 20, "max_distance": 1200, "horizontal_fov": 0.17}, 1.0)
     assert ds == DistanceSensor(1.0, 0, 0, 180, 20, 1200, pytest.approx(0.17))
-    (od,) = lk._decode("OBSTACLE_DISTANCE", {"time_usec": 9, "distances": [1001] * 72, "increment": 5,
-                                             "increment_f": 5.0, "angle_offset": 0.0, "min_distance": 20,
+    distances = [1001] * 72
+    distances[0], distances[1], distances[71] = 150, 0, 65535  # ahead, touching, unknown
+    (od,) = lk._decode("OBSTACLE_DISTANCE", {"time_usec": 9, "distances": distances, "increment": 5,
+                                             "increment_f": 5.0, "angle_offset": -2.5, "min_distance": 20,
                                              "max_distance": 1000, "frame": 12}, 1.0)
-    assert isinstance(od, ObstacleDistance) and len(od.distances_cm) == 72 and od.frame == 12
+    assert od == ObstacleDistance(1.0, tuple(distances), 5.0, 5.0, -2.5, 20, 1000, 12)
+
+
+def test_a_mavsdk_task_that_dies_becomes_a_fault_for_the_patrol():
+    async def run():
+        lk = link()
+
+        async def broken():
+            raise RuntimeError("plugin gone")
+
+        async def listener_that_ends():
+            return None
+
+        lk._spawn(broken(), "sending setpoints")
+        lk._spawn(listener_that_ends(), "listening to HEARTBEAT")
+        lk._spawn(listener_that_ends(), "requesting streams", forever=False)
+        await asyncio.sleep(0)
+        await asyncio.sleep(0)
+        faults = []
+        while not lk._events.empty():
+            faults += lk._events.get_nowait()
+        return faults
+
+    faults = asyncio.run(run())
+    assert [type(f) for f in faults] == [Fault, Fault]
+    assert "sending setpoints failed: RuntimeError: plugin gone" in faults[0].detail
+    assert faults[1].detail == "listening to HEARTBEAT ended"
 
 
 def test_reboot_is_per_message_type():

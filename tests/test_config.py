@@ -83,7 +83,11 @@ BAD = [
     ("segment range reversed", BASE + '\n[chaos]\nsegment_time_s = [60.0, 30.0]\n', "chaos.segment_time_s",
      "must not exceed"),
     ("POI outside fence", BASE + '\n[fence]\npolygon_enu = [[-4, -4], [4, -4], [4, 4], [-4, 4]]\n',
-     "fence.polygon", "POI 'A' lies outside the fence"),
+     "fence.polygon_enu", "POI 'A' lies outside the fence"),
+    # Two rooms joined by a 1.5 m corridor: a 1 m margin cuts the corridor, and B could never be reached.
+    ("fence split by its margin", BASE + '\n[fence]\npolygon_enu = [[-8, -8], [-1, -8], [-1, -0.75], [1, -0.75], '
+     '[1, -8], [8, -8], [8, 8], [1, 8], [1, 0.75], [-1, 0.75], [-1, 8], [-8, 8]]\nmargin_m = 1.0\n',
+     "fence.margin_m", "falls into 2 pieces (a passage narrower than 2 m): POI 'B' is cut off from 'A'"),
     ("self-crossing fence", BASE + '\n[fence]\npolygon_enu = [[-9, -9], [9, 9], [9, -9], [-9, 9]]\n',
      "fence.polygon_enu", "simple polygon"),
     ("no POI", "[mission]\nname = 't'\nspeed_m_s = 1.0\norigin = { lat = 1.0, lon = 2.0 }\n", "poi",

@@ -218,10 +218,18 @@ def test_stale_range_data_stops_the_rover():
     assert any(isinstance(i, Note) and i.kind == "range_stale" for i in out)
 
 
-def test_shutdown_holds_then_exits_zero():
+def test_shutdown_brakes_then_holds_then_exits_zero():
     r = engaged()
+    r.run(3.0, follow=True)
+    r.speed = 1.0
     out = r.p.handle(ShutdownRequested(r.t))
-    assert of(out, RequestHold) and r.p.state is State.STOPPING
+    assert of(out, TurnOnSpot) == [TurnOnSpot(0.0)] and r.p.state is State.STOPPING
+    out = r.run(0.5)
+    # Still moving: keep braking while in control, no HOLD yet (PX4 would otherwise fall into its failsafe).
+    assert not of(out, RequestHold) and of(out, TurnOnSpot)[-1] == TurnOnSpot(0.0)
+    r.speed = 0.0
+    out = r.tick()
+    assert of(out, RequestHold) and not of(out, PositionTarget)
     r.mode = "HOLD"
     out = r.tick()
     assert of(out, Exit) == [Exit(0)] and r.p.state is State.STOPPED
@@ -260,6 +268,6 @@ def test_shutdown_during_a_link_loss_still_asks_for_hold():
     r.run(5.0, heartbeat=False)
     assert r.p.state is State.LINK_LOST
     out = r.p.handle(ShutdownRequested(r.t))
-    assert of(out, RequestHold) and r.p.state is State.STOPPING
-    out = r.run(r.p.config.hold_timeout_s + 0.2, heartbeat=False)
-    assert of(out, Exit) == [Exit(0)]
+    assert of(out, TurnOnSpot) == [TurnOnSpot(0.0)] and r.p.state is State.STOPPING
+    out = r.run(r.p.config.stop_s + r.p.config.hold_timeout_s + 0.2, heartbeat=False)
+    assert of(out, RequestHold) and of(out, Exit) == [Exit(0)]

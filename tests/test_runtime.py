@@ -2,8 +2,11 @@
 
 import asyncio
 import csv
+import importlib.metadata
 import json
+import os
 import time
+import tty
 
 import pytest
 
@@ -69,3 +72,29 @@ def test_track_log_rows_events_and_summary(tmp_path):
     assert summary["pois"]["A"]["visits"] == 1 and summary["pois"]["B"]["visits"] == 0
     assert summary["avoidance_events"] == 1 and summary["seed"] == 1
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
+
+
+def test_serial_links_work_on_a_plain_install():
+    # pyserial must come with the package itself, not with a test extra.
+    requires = importlib.metadata.requires("chaos-patrol") or []
+    assert any(r.split(";")[0].strip().lower().startswith("pyserial") and "extra" not in r for r in requires)
+    master, slave = os.openpty()
+    tty.setraw(master)
+
+    async def run():
+        transport = await open_transport(f"serial:{os.ttyname(slave)}:57600")
+        try:
+            os.write(master, b"\xfd from the autopilot")
+            received = await asyncio.wait_for(transport.recv(), 5.0)
+            transport.send(b"to the autopilot")
+            await asyncio.sleep(0.1)
+            return received, os.read(master, 100)
+        finally:
+            await transport.close()
+
+    try:
+        received, sent = asyncio.run(run())
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert received == b"\xfd from the autopilot" and sent == b"to the autopilot"

@@ -30,7 +30,7 @@ import math
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
 from companion.adapters.boot_clock import BootClock
 from companion.avoidance import Heading, TurnOnSpot
-from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
+from companion.patrol import (Arm, DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
 from geo.enu import GeoPoint, LocalFrame
 
@@ -79,8 +79,28 @@ class Px4Link:
         config.component_id = COMPANION_COMPONENT_ID
         link._mavsdk = Mavsdk(config)
         await link._mavsdk.add_any_connection(url)
-        link._tasks.append(asyncio.create_task(link._attach()))
+        link._spawn(link._attach(), "attaching to the autopilot", forever=False)
         return link
+
+    def _spawn(self, coro, what: str, forever: bool = True) -> None:
+        """Run a mavsdk task under supervision: should it fail (or, being meant to run for ever, end), the
+        patrol hears a Fault and stops the rover, instead of the link going quiet in silence."""
+        task = asyncio.create_task(coro)
+        self._tasks.append(task)
+
+        def done(t: asyncio.Task) -> None:
+            if t.cancelled():
+                return
+            exc = t.exception()
+            if exc is not None:
+                detail = f"{what} failed: {type(exc).__name__}: {exc}"
+            elif forever:
+                detail = f"{what} ended"
+            else:
+                return
+            self._events.put_nowait([Fault(self.clock.now_s(), detail)])
+
+        task.add_done_callback(done)
 
     async def _attach(self) -> None:
         from mavsdk.asyncio.plugins.action import ActionAsync
@@ -94,8 +114,8 @@ class Px4Link:
         self._action = ActionAsync(self._system)
         self._direct = MavlinkDirectAsync(self._system)
         for name in MESSAGES:
-            self._tasks.append(asyncio.create_task(self._listen(name)))
-        self._tasks.append(asyncio.create_task(self._perform_intents()))
+            self._spawn(self._listen(name), f"listening to {name}")
+        self._spawn(self._perform_intents(), "sending setpoints")
         await self._request_streams()
 
     # -- inbound ------------------------------------------------------------------------------------
@@ -153,7 +173,7 @@ class Px4Link:
             return []
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
-        self._tasks.append(asyncio.create_task(self._request_streams()))
+        self._spawn(self._request_streams(), "requesting streams", forever=False)
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
 
     async def _request_streams(self) -> None:

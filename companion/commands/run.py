@@ -11,6 +11,7 @@ from pathlib import Path
 from companion.config import AUTOPILOTS, load_mission
 from companion.runtime import serve
 from companion.runtime.clock import WallClock
+from companion.runtime.latch_store import LatchStore
 from companion.runtime.transport import TransportError, parse_url
 from companion.seeding import make_rng
 from companion.tracklog import TrackLog
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"chaos-patrol: {mission.name!r} on {autopilot} at {url}, seed {seed}, log {run_dir}", file=sys.stderr)
     code = 1
     try:
-        code = asyncio.run(serve(mission, autopilot, url, log, rng, WallClock()))
+        code = asyncio.run(serve(mission, autopilot, url, log, rng, WallClock(),
+                                 latch_store=LatchStore(mission.vehicle.log_dir)))
     finally:
         summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})
     print(f"chaos-patrol: stopped; {summary['setpoints_sent']} setpoints, {summary['avoidance_events']} avoidance(s); "

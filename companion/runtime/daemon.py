@@ -1,6 +1,7 @@
-"""The daemon's plumbing, with no I/O of its own: adapter events to the patrol, intents to the adapter, rows and
-events to the track log. The asyncio shell (shell.py) and the lockstep driver (lockstep.py) both drive it,
-so tests run exactly the code a rover runs.
+"""The daemon's plumbing: adapter events to the patrol, intents through the safety gate to the adapter,
+rows and events to the track log. The asyncio shell (shell.py) and the lockstep driver (lockstep.py) both
+drive it, so tests run exactly the code a rover runs. Its only state on disk is the pilot latch, through
+an injected LatchStore.
 """
 
 from __future__ import annotations
@@ -9,19 +10,33 @@ import numpy as np
 
 from companion.adapters import LinkNote
 from companion.config import Mission
-from companion.patrol import MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, ShutdownRequested, Tick
+from companion.avoidance import STOP
+from companion.patrol import (MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, RequestHold, ShutdownRequested,
+                              Tick)
+from companion.pilot_latch import LatchState
+from companion.safety import Gate
 from companion.tracklog import TrackLog
 
 
 class Daemon:
-    def __init__(self, mission: Mission, adapter, log: TrackLog, rng: np.random.Generator, prestream: bool):
+    def __init__(self, mission: Mission, adapter, log: TrackLog, rng: np.random.Generator, prestream: bool,
+                 latch_store=None):
         self.mission = mission
         self.adapter = adapter
         self.log = log
-        self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream))
+        self._latch_store = latch_store
+        latch = latch_store.load() if latch_store is not None else LatchState()
+        self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch)
+        v = mission.vehicle
+        self.gate = Gate(mission.fence, mission.speed_m_s, v.arm, v.engage, latch)
+        self._saved_latch = latch
         self.exit_code: int | None = None
         self._mode = ""
         self._armed = False
+        self._gate_reason = ""
+        if latch.latched:
+            self._log_event(0.0, "pilot", f"{latch.reason} (from an earlier run): waiting for the pilot to give "
+                                          f"GUIDED/Offboard back with the vehicle armed")
 
     def on_events(self, events, now_s: float) -> None:
         for event in events:
@@ -31,14 +46,29 @@ class Daemon:
             mode = getattr(event, "mode", None)
             if mode is not None:
                 self._mode, self._armed = mode, event.armed
+            change = self.gate.observe(event)
+            if change:
+                self._log_event(now_s, "gate_latch", change)
             self._run(self.patrol.handle(event), now_s)
+        self._save_latch()
 
     def on_tick(self, now_s: float) -> None:
+        if self.exit_code is not None:
+            return  # stopped: the shell is winding down, nothing more to command or log
         self._run(self.patrol.handle(Tick(now_s)), now_s)
         self._row(now_s)
 
     def shutdown(self, now_s: float) -> None:
         self._run(self.patrol.handle(ShutdownRequested(now_s)), now_s)
+
+    def emergency_hold(self, now_s: float) -> None:
+        """The daemon itself failed: brake and ask for HOLD once, as far as the gate allows, and log it."""
+        self._log_event(now_s, "fault", "daemon error: braking and asking for HOLD")
+        for intent in (STOP, RequestHold()):
+            try:
+                self._send(intent, now_s)
+            except Exception:  # noqa: BLE001 - the error that brought us here is what gets reported
+                pass
 
     def _run(self, intents, now_s: float) -> None:
         for intent in intents:
@@ -46,10 +76,30 @@ class Daemon:
                 self._log_event(intent.t_s, intent.kind, intent.detail)
             elif isinstance(intent, Exit):
                 self.exit_code = intent.code
+                if intent.code == 0:
+                    self.gate.latch.patrol_ended()
+                self._save_latch()
             else:
-                if isinstance(intent, MOTION_INTENTS):
-                    self.log.count_setpoint()
-                self.adapter.execute(intent, int(now_s * 1000))
+                self._send(intent, now_s)
+
+    def _send(self, intent, now_s: float) -> None:
+        verdict = self.gate.check(intent, now_s)
+        if verdict.reason != self._gate_reason:
+            # Log when the gate starts or stops changing intents, not at every tick in between.
+            if verdict.reason:
+                self._log_event(now_s, "gate", verdict.reason)
+            self._gate_reason = verdict.reason
+        if verdict.intent is None:
+            return
+        if isinstance(verdict.intent, MOTION_INTENTS):
+            self.log.count_setpoint()
+        self.adapter.execute(verdict.intent, int(now_s * 1000))
+
+    def _save_latch(self) -> None:
+        state = self.gate.latch.state
+        if self._latch_store is not None and state != self._saved_latch:
+            self._latch_store.save(state)
+            self._saved_latch = state
 
     def _row(self, now_s: float, event: str = "") -> None:
         status = self.patrol.status

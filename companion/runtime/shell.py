@@ -89,6 +89,12 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
         finished, _ = await asyncio.wait(tasks + [waiter], return_when=asyncio.FIRST_COMPLETED)
         for task in finished:
             if task is not waiter and task.exception() is not None:
+                # A bug or a broken link inside the daemon: leave the rover braked and in HOLD if we still can.
+                daemon.emergency_hold(clock.now_s())
+                try:
+                    link.flush()
+                except Exception:  # noqa: BLE001 - the original error is the one to report
+                    pass
                 raise task.exception()
     finally:
         waiter.cancel()

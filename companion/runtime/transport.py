@@ -86,7 +86,7 @@ class Transport:
         elif e.kind == "tcp":
             self._tcp_task = asyncio.create_task(self._tcp_loop())
         else:
-            import serial  # pyserial comes with pymavlink's users; imported only for serial links
+            import serial  # pyserial, a declared dependency; imported only for serial links
 
             self._serial = serial.Serial(e.host, e.port, timeout=0.1)
             self._serial_task = asyncio.create_task(self._serial_loop())

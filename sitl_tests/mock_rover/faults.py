@@ -8,11 +8,14 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 if TYPE_CHECKING:
     from .link import Port
     from .rover import MockRover
 
 SENSORS = ("rangefinder", "proximity")
+ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
 
 
 class Faults:
@@ -66,6 +69,11 @@ class Faults:
     def pilot_mode_change(self, mode: str) -> bool:
         """An RC pilot (or another GCS) switches the mode; returns whether the autopilot took it."""
         return self._rover.change_mode(mode)
+
+    def pilot_arm(self, arm: bool) -> bool:
+        """An RC pilot arms or disarms (an arming switch or a ground station's force-disarm); returns whether
+        the autopilot took it."""
+        return self._rover._arm_disarm(arm, force=not arm) == ACCEPTED
 
     def range_sensor_stuck(self, sensor: str = "rangefinder") -> None:
         """The sensor keeps reporting its last reading."""
