@@ -342,6 +342,20 @@ class Patrol:
 
     # -- transitions --------------------------------------------------------------------------------
 
+    def _outside_fence(self, pose: Position) -> bool:
+        """Beyond the fence itself, not just in its margin: no plan can start from there."""
+        fence = self.mission.fence
+        return fence is not None and fence.distance_m(pose.east_m, pose.north_m) > fence.margin_m
+
+    def _left_fence(self, t_s: float) -> bool:
+        """The rover is outside the fence (a position jump, a push): stop, and wait for it to be brought back."""
+        if not self._outside_fence(self._v.pose):
+            return False
+        self.avoidance = None
+        self._go(State.ENGAGING, t_s, "the rover is outside the fence: stopped")
+        self._emit(STOP)
+        return True
+
     def _connecting_heartbeat(self, ev: Heartbeat) -> None:
         self._go(State.WAITING_FIX, ev.t_s, f"autopilot found, mode {ev.mode}")
 
@@ -372,6 +386,13 @@ class Patrol:
                 self._emit(self._hold_here())
             return
         if self._ours() and v.pose.t_s >= self._link_back_s:
+            if self._outside_fence(v.pose):
+                if t - self._range_note_s >= c.range_wait_note_s:
+                    self._range_note_s = t
+                    self._note(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) is outside "
+                                                   "the fence: not patrolling until it is brought back inside")
+                self._emit(STOP)
+                return
             self._start_patrol(t)
             return
         if c.prestream:
@@ -390,7 +411,7 @@ class Patrol:
 
     def _patrol_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_lost(t) or self._nav_lost(t):
+        if self._link_lost(t) or self._nav_lost(t) or self._left_fence(t):
             return
         pose = self._v.pose
         ahead = self.view.ahead(t)
@@ -425,7 +446,7 @@ class Patrol:
 
     def _avoid_tick(self, ev: Tick) -> None:
         t = ev.t_s
-        if self._link_lost(t) or self._nav_lost(t):
+        if self._link_lost(t) or self._nav_lost(t) or self._left_fence(t):
             return
         self._tick_dt(t)
         pose = self._v.pose

@@ -6,7 +6,7 @@ import pytest
 
 from companion.avoidance import Heading, TurnOnSpot
 from companion.config import load_mission
-from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Heartbeat, NavStatus, Note, Patrol,
+from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
                               PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
                               ShutdownRequested, State, Tick)
 
@@ -271,3 +271,69 @@ def test_shutdown_during_a_link_loss_still_asks_for_hold():
     assert of(out, TurnOnSpot) == [TurnOnSpot(0.0)] and r.p.state is State.STOPPING
     out = r.run(r.p.config.stop_s + r.p.config.hold_timeout_s + 0.2, heartbeat=False)
     assert of(out, RequestHold) and of(out, Exit) == [Exit(0)]
+
+
+def test_a_lost_fix_brakes_the_rover_and_the_patrol_resumes_when_it_is_back():
+    r = engaged()
+    r.run(2.0, follow=True)
+    out = r.p.handle(NavStatus(r.t, False, True))
+    out += r.tick()
+    # The tick's own NavStatus says the fix is fine again; lose it for good in this rover's feed instead.
+    r.p.handle(NavStatus(r.t, False, True))
+    out += r.p.handle(Tick(r.t + 0.1))
+    assert r.p.state is State.WAITING_FIX and of(out, TurnOnSpot)[-1] == TurnOnSpot(0.0)
+    out = r.run(1.0)
+    assert r.p.state is State.PATROLLING and of(out, PositionTarget)
+
+
+def test_a_stale_pose_brakes_the_rover_and_never_drives_on_it():
+    r = engaged()
+    r.run(2.0, follow=True)
+    out = []
+    for _ in range(15):  # heartbeats and ranges go on, positions stop
+        r.t += 0.1
+        out += r.p.handle(Heartbeat(r.t, True, "GUIDED", True))
+        out += r.p.handle(DistanceSensor(r.t, 0, 0, 1000, 20, 1200))
+        out += r.p.handle(Tick(r.t))
+    assert r.p.state is State.WAITING_FIX
+    after = out[[i for i, x in enumerate(out) if isinstance(x, Note) and "position stream stale" in x.detail][0]:]
+    assert not of(after, PositionTarget) and of(after, TurnOnSpot)
+
+
+def test_a_fault_brakes_holds_and_exits_one():
+    r = engaged()
+    out = r.p.handle(Fault(r.t, "sending setpoints failed"))
+    assert r.p.state is State.STOPPING and of(out, TurnOnSpot) == [TurnOnSpot(0.0)]
+    out = r.tick()
+    assert of(out, RequestHold)
+    r.mode = "HOLD"
+    assert of(r.tick(), Exit) == [Exit(1)]
+
+
+def test_obstacles_set_means_no_patrol_until_a_range_sensor_reports():
+    r = Rover(make())
+    r.mode, r.armed = "GUIDED", True
+    out = []
+    for _ in range(30):
+        r.t += 0.1
+        out += r.p.handle(Heartbeat(r.t, True, "GUIDED", True))
+        out += r.p.handle(NavStatus(r.t, True, True))
+        out += r.p.handle(Position(r.t, r.e, r.n, 0.0, 0.0))
+        out += r.p.handle(Tick(r.t))
+    assert r.p.state is State.ENGAGING and not of(out, PositionTarget)
+    assert any(isinstance(i, Note) and i.kind == "range_missing" for i in out)
+    r.run(0.3)
+    assert r.p.state is State.PATROLLING
+
+
+def test_arm_true_arms_at_the_start_only_never_after_a_pilot_disarm():
+    r = Rover(make("switch", arm=True))
+    r.mode = "GUIDED"
+    out = r.run(0.5)
+    assert of(out, Arm)
+    r.armed = True
+    r.run(2.0, follow=True)
+    r.armed = False  # the pilot's disarm switch, still in GUIDED
+    out = r.run(10.0)
+    assert r.p.state is State.PAUSED and not of(out, Arm) and not of(out, RequestControl)
+    assert not of(out, PositionTarget)
