@@ -1,34 +1,71 @@
-"""`chaos-patrol` command line: one sub-command per module in companion.commands."""
+"""chaos-patrol: patrol points of interest with a rover on Lorenz/Chen chaotic trajectories.
+
+Check a mission file, plan its trajectory without a vehicle, simulate the patrol against the bundled mock
+rover, or run the daemon on a rover's companion computer.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from importlib.metadata import PackageNotFoundError, version
 
-from companion.errors import MissionError
+from companion.errors import MissionError, UsageError
 
-# Each module provides `add_parser(subparsers)` and `run(args) -> int`.
+# Each module provides `add_parser(subparsers)` and `run(args) -> int`, and imports what only its run needs
+# (matplotlib, mavsdk, pymavlink, the planner) inside run, so `--help` and `check` start fast.
 COMMANDS = ("check", "plan", "run", "sim")
+EPILOG = "Run `chaos-patrol COMMAND --help` for a command's options. Bad input ends in one line and exit code 2."
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad command line in one line (no usage dump), like a bad mission file."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults shown beside each option; descriptions keep their line breaks."""
+
+
+def package_version() -> str:
+    try:
+        return version("chaos-patrol")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="chaos-patrol", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="chaos-patrol", description=__doc__, epilog=EPILOG, formatter_class=HelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         module = importlib.import_module(f"companion.commands.{name}")
         sub = module.add_parser(subparsers)
+        sub.formatter_class = HelpFormatter
         sub.set_defaults(handler=module.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a bad command line already reported in one line
+        return 0 if exc.code is None else int(exc.code)
     try:
         return args.handler(args)
-    except MissionError as exc:
+    except (MissionError, UsageError) as exc:
         print(f"chaos-patrol: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (`chaos-patrol check ... | head`): stop quietly, and keep Python's exit-time flush
+        # of stdout from raising again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         return 130
 

@@ -15,13 +15,13 @@ from typing import Any
 
 import shapely
 
+from companion.adapters import AUTOPILOTS
 from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
 from geo.enu import GeoPoint, LocalFrame
 
 SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
-AUTOPILOTS = ("ardupilot", "px4")
 ENGAGE_MODES = ("wait", "switch")
 
 
@@ -283,9 +283,11 @@ def load_mission(path: str | Path) -> Mission:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except OSError as exc:
-        raise MissionError(path_s, "-", f"cannot read the file ({exc.strerror})") from None
+        raise MissionError(path_s, None, f"cannot read the file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise MissionError(path_s, None, "not a TOML mission file (not UTF-8 text)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise MissionError(path_s, "-", f"not valid TOML ({exc})") from None
+        raise MissionError(path_s, None, f"not valid TOML ({exc})") from None
     return parse_mission(data, path_s)
 
 
@@ -413,6 +415,7 @@ def _read_fence(doc: _Table, frame: LocalFrame, pois: list[Poi]) -> FenceSpec | 
         return None
     t = doc.table("fence")
     polygon = _read_points(t, "polygon", frame)
+    polygon_key = "polygon_enu" if t.has("polygon_enu") else "polygon"
     margin_m = t.number("margin_m", 1.0, ge=0.0)
     t.finish()
     inner = shapely.Polygon(polygon).buffer(-margin_m)
@@ -420,7 +423,7 @@ def _read_fence(doc: _Table, frame: LocalFrame, pois: list[Poi]) -> FenceSpec | 
         raise t.error("margin_m", f"the fence shrunk by {margin_m:g} m leaves no room")
     for p in pois:
         if not inner.contains(shapely.Point(p.east_m, p.north_m)):
-            raise t.error("polygon", f"POI {p.name!r} lies outside the fence shrunk by margin_m = {margin_m:g}")
+            raise t.error(polygon_key, f"POI {p.name!r} lies outside the fence shrunk by margin_m = {margin_m:g}")
     return FenceSpec(polygon, margin_m)
 
 

@@ -340,7 +340,8 @@ class Planner:
             self._dwell_since_s = self._t_s
         elif self._t_s - self._dwell_since_s > DWELL_LIMIT_S:
             self._dwell_since_s = None
-            self._event("trap", f"circling {'B' if x > 0 else 'A'} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
+            poi = self.cell.b if x > 0 else self.cell.a
+            self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
             self._next_segment("segment")
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:

@@ -83,14 +83,14 @@ BAD = [
     ("segment range reversed", BASE + '\n[chaos]\nsegment_time_s = [60.0, 30.0]\n', "chaos.segment_time_s",
      "must not exceed"),
     ("POI outside fence", BASE + '\n[fence]\npolygon_enu = [[-4, -4], [4, -4], [4, 4], [-4, 4]]\n',
-     "fence.polygon", "POI 'A' lies outside the fence"),
+     "fence.polygon_enu", "POI 'A' lies outside the fence"),
     ("self-crossing fence", BASE + '\n[fence]\npolygon_enu = [[-9, -9], [9, 9], [9, -9], [-9, 9]]\n',
      "fence.polygon_enu", "simple polygon"),
     ("no POI", "[mission]\nname = 't'\nspeed_m_s = 1.0\norigin = { lat = 1.0, lon = 2.0 }\n", "poi",
      "at least one real POI"),
     ("POI with both", BASE.replace('east_m = -5.0', 'east_m = -5.0\nlat = 44.0\nlon = 26.0'), "poi[0].lat",
      "either lat and lon, or east_m and north_m"),
-    ("not toml", "[mission\nname=", "-", "not valid TOML"),
+    ("not toml", "[mission\nname=", None, "not valid TOML"),
     ("no room for the synthetic partner",
      "[mission]\nname = 't'\nspeed_m_s = 1.0\norigin = { lat = 1.0, lon = 2.0 }\n"
      "[[poi]]\nname = 'P'\neast_m = 0.0\nnorth_m = 0.0\n"
@@ -106,7 +106,7 @@ def test_bad_mission_names_the_key_and_the_rule(tmp_path, case, text, key, rule)
         load_mission(path)
     assert info.value.key == key
     assert rule in info.value.rule
-    assert str(info.value).startswith(f"{path}: {key}: ")
+    assert str(info.value).startswith(f"{path}: {key}: " if key else f"{path}: {rule}")
 
 
 @pytest.mark.parametrize("case, text, key, rule", BAD[:3], ids=[b[0] for b in BAD[:3]])

@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from companion.cells import (AUTO_CELL_TIME_MARGIN, AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_cell_time_s,
-                             build_cells, distance_m, min_cell_time_s, needs_auto_synthetic)
-from companion.config import load_mission
-
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("check", help="validate a mission file and print its POIs, cells and schedule")
-    p.add_argument("mission", help="mission file (TOML)")
+    p = subparsers.add_parser(
+        "check", help="validate a mission file and print its POIs, cells and schedule",
+        description="Validate a mission file and print what the patrol will use: the POIs in lat/lon and in "
+                    "metres from the origin, the cells with the bound of eq. (2.8) on their time, and the "
+                    "schedule. A bad file gets one line naming the key and the rule, and exit code 2.")
+    p.add_argument("mission", help="mission file (TOML), e.g. config/fig10-five-pois.toml")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
+    from companion.cells import (AUTO_CELL_TIME_MARGIN, AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_cell_time_s,
+                                 build_cells, distance_m, min_cell_time_s, needs_auto_synthetic)
+    from companion.config import load_mission
+
     m = load_mission(args.mission)
     print(f"mission {m.name!r}: speed {m.speed_m_s:g} m/s, visit radius {m.visit_radius_m:g} m, "
           f"seed {'fresh entropy every run' if m.seed is None else m.seed}")

@@ -3,25 +3,32 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
-import sys
+import logging
 import time
 from pathlib import Path
 
-from companion.config import AUTOPILOTS, load_mission
-from companion.runtime import serve
-from companion.runtime.clock import WallClock
-from companion.runtime.transport import TransportError, parse_url
-from companion.seeding import make_rng
-from companion.tracklog import TrackLog
+from companion.adapters import AUTOPILOTS
+from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
+from companion.errors import UsageError
+
+logger = logging.getLogger(LOGGER_NAME)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("run", help="patrol with a real rover: connect to the autopilot and stream setpoints")
+    p = subparsers.add_parser(
+        "run", help="patrol with a real rover: connect to the autopilot and stream setpoints",
+        description="The on-board daemon: connect to the autopilot, wait for a 3-D fix and the EKF origin, take "
+                    "control when allowed ([vehicle] engage, arm), patrol, turn around obstacles, and hand the "
+                    "rover back in HOLD on SIGINT/SIGTERM. It logs what it does to stderr (timestamps left to "
+                    "journald under systemd) and writes track.csv and summary.json under [vehicle] log_dir.")
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--connect", metavar="URL", help="override [vehicle] connect (udpin:HOST:PORT, udpout:HOST:PORT, "
-                   "tcp:HOST:PORT, serial:DEVICE:BAUD; PX4: a mavsdk URL such as udpin://0.0.0.0:14540)")
-    p.add_argument("--autopilot", choices=AUTOPILOTS, help="override [vehicle] autopilot")
+    p.add_argument("--connect", metavar="URL", help="autopilot link, instead of the mission's [vehicle] connect: "
+                   "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; PX4: a mavsdk URL "
+                   "such as udpin://0.0.0.0:14540")
+    p.add_argument("--autopilot", choices=AUTOPILOTS, help="autopilot family, instead of [vehicle] autopilot")
+    p.add_argument("--log-level", choices=LOG_LEVELS, default="info",
+                   help="least severe log line shown (debug adds command acks and every plan segment)")
+    p.add_argument("--quiet", action="store_true", help="only warnings and errors (same as --log-level warning)")
     return p
 
 
@@ -31,6 +38,8 @@ def check_url(autopilot: str, url: str, where: str) -> str | None:
         if "://" not in url:
             return f"{where}: a PX4 link is a mavsdk URL such as udpin://0.0.0.0:14540, got {url!r}"
         return None
+    from companion.runtime.transport import TransportError, parse_url
+
     try:
         parse_url(url)
     except TransportError as exc:
@@ -39,23 +48,32 @@ def check_url(autopilot: str, url: str, where: str) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from companion.config import load_mission
+    from companion.runtime import serve
+    from companion.runtime.clock import WallClock
+    from companion.seeding import make_rng
+    from companion.tracklog import TrackLog
+
+    configure_logging("warning" if args.quiet else args.log_level)
     mission = load_mission(args.mission)
     autopilot = args.autopilot or mission.vehicle.autopilot
     url = args.connect or mission.vehicle.connect
     where = "--connect" if args.connect else f"{mission.path}: vehicle.connect"
     problem = check_url(autopilot, url, where)
     if problem:
-        print(f"chaos-patrol: {problem}", file=sys.stderr)
-        return 2
+        raise UsageError(problem)
     rng, seed = make_rng(mission.seed)
     run_dir = Path(mission.vehicle.log_dir) / time.strftime("run-%Y%m%d-%H%M%S")
     log = TrackLog(run_dir, mission)
-    print(f"chaos-patrol: {mission.name!r} on {autopilot} at {url}, seed {seed}, log {run_dir}", file=sys.stderr)
+    logger.info("mission %r, seed %d, log %s", mission.name, seed, run_dir)
+    logger.info("connecting to the %s autopilot at %s", autopilot, url)
     code = 1
     try:
         code = asyncio.run(serve(mission, autopilot, url, log, rng, WallClock()))
     finally:
         summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})
-    print(f"chaos-patrol: stopped; {summary['setpoints_sent']} setpoints, {summary['avoidance_events']} avoidance(s); "
-          f"summary in {run_dir / 'summary.json'}", file=sys.stderr)
+    logger.info("stopped: %d setpoints sent, %d avoidance(s); summary in %s", summary["setpoints_sent"],
+                summary["avoidance_events"], run_dir / "summary.json")
     return code

@@ -8,29 +8,29 @@ There is no pilot in a simulation, so the daemon selects GUIDED/Offboard and arm
 from __future__ import annotations
 
 import argparse
-import asyncio
 import dataclasses
 import socket
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from companion.config import AUTOPILOTS, Mission, load_mission
+from companion.adapters import AUTOPILOTS
+from companion.commands.arguments import duration_s, make_out_dir, out_dir, speedup
 from companion.errors import MissionError
-from companion.plot import plot_track
-from companion.runtime import serve
-from companion.runtime.clock import ScaledClock
-from companion.seeding import make_rng
-from companion.tracklog import TrackLog
+
+if TYPE_CHECKING:
+    from companion.config import Mission
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sim", help="run the daemon against the mock rover in the mission's [sim] world")
     p.add_argument("mission", help="mission file (TOML) with a [sim] section")
-    p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated seconds of patrol")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="K", help="simulated seconds per wall second "
-                   "(default 1)")
+    p.add_argument("--duration", type=duration_s, required=True, metavar="S", help="simulated seconds of patrol")
+    p.add_argument("--speedup", type=speedup, default=1.0, metavar="K", help="simulated seconds per wall second "
+                   "(PX4: keep it at 10 or below)")
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
+                   help="output directory (made if missing; files in it are replaced)")
     return p
 
 
@@ -60,18 +60,23 @@ def make_rover(mission: Mission, personality: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    for name, value in (("--duration", args.duration), ("--speedup", args.speedup)):
-        if not value > 0:
-            print(f"chaos-patrol: sim: {name}: must be > 0, got {value:g}", file=sys.stderr)
-            return 2
+    import asyncio
+
+    from companion.config import load_mission
+    from companion.console import polled_progress
+    from companion.plot import plot_track
+    from companion.runtime import serve
+    from companion.runtime.clock import ScaledClock
+    from companion.seeding import make_rng
+    from companion.tracklog import TrackLog
+
     mission = load_mission(args.mission)
     if mission.sim is None:
         raise MissionError(mission.path, "sim", "a [sim] section (home, obstacles) is required by `chaos-patrol sim`")
     from sitl_tests.mock_rover import MockRoverServer
 
     personality = args.personality or mission.vehicle.autopilot
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_out_dir(args.out)
     mission = sim_mission(mission, personality, out)
     rover = make_rover(mission, personality)
     if personality == "px4":
@@ -91,10 +96,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} rover at "
           f"x{args.speedup:g}, seed {seed}", file=sys.stderr)
     code = 1
-    with server:
+    clock = ScaledClock(args.speedup)
+    with server, polled_progress(args.duration, "simulating", clock.now_s):
         try:
-            code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(args.speedup),
-                                     duration_s=args.duration))
+            code = asyncio.run(serve(mission, personality, url, log, rng, clock, duration_s=args.duration))
         finally:
             summary = log.close({"seed": seed, "personality": personality, "speedup": args.speedup,
                                  "exit_code": code})

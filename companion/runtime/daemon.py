@@ -10,6 +10,7 @@ import numpy as np
 from companion.adapters import LinkNote
 from companion.config import Mission
 from companion.patrol import MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, ShutdownRequested, Tick
+from companion.runtime.status import StatusLine, log_event
 from companion.tracklog import TrackLog
 
 
@@ -22,6 +23,7 @@ class Daemon:
         self.exit_code: int | None = None
         self._mode = ""
         self._armed = False
+        self._status_line = StatusLine()
 
     def on_events(self, events, now_s: float) -> None:
         for event in events:
@@ -36,6 +38,7 @@ class Daemon:
     def on_tick(self, now_s: float) -> None:
         self._run(self.patrol.handle(Tick(now_s)), now_s)
         self._row(now_s)
+        self._status_line.maybe_log(now_s, self.patrol.status, self.log.summary)
 
     def shutdown(self, now_s: float) -> None:
         self._run(self.patrol.handle(ShutdownRequested(now_s)), now_s)
@@ -58,4 +61,5 @@ class Daemon:
 
     def _log_event(self, t_s: float, kind: str, detail: str) -> None:
         self.log.count_event(kind)
+        log_event(kind, detail)
         self._row(t_s, f"{kind}: {detail}")
