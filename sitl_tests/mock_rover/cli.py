@@ -1,9 +1,14 @@
-"""`mock-rover`: run the mock rover on sockets until SIGINT/SIGTERM, for a ground station to watch."""
+"""mock-rover: a pure-Python MAVLink 2 rover that plays ArduPilot Rover or PX4 on real sockets.
+
+Runs until SIGINT or SIGTERM, for a ground station (QGroundControl, MAVProxy) or chaos-patrol to connect
+to. Every --out is its own MAVLink channel with its own stream rates, as on the real autopilots.
+"""
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import re
 import signal
 import sys
 import threading
@@ -14,6 +19,11 @@ from .config import RoverConfig
 from .rover import MockRover
 from .server import MockRoverServer, parse_url
 from .world import World
+
+# Options whose value may start with a minus (a latitude south of the equator, a longitude west of
+# Greenwich), which argparse would otherwise read as an option of its own.
+COORDINATE_OPTIONS = ("--home",)
+NEGATIVE_NUMBER = re.compile(r"-\.?\d")
 
 
 def _home(text: str) -> tuple[GeoPoint, float]:
@@ -45,28 +55,89 @@ def _key(text: str) -> bytes:
     return hashlib.sha256(text.encode()).digest()
 
 
+def _speedup(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _sysid(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"must be a MAVLink system id 1-255, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
+    defaults = RoverConfig()
     p = argparse.ArgumentParser(prog="mock-rover", description=__doc__)
-    p.add_argument("--personality", choices=("ardupilot", "px4"), default="ardupilot")
+    p.add_argument("--personality", choices=("ardupilot", "px4"), default=defaults.personality,
+                   help="which autopilot to play: its modes, messages, streams and failsafes (default: %(default)s)")
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON[,ALT,HDG]",
-                   help="boot location (default: the world file's sim.home, else ArduPilot SITL's CMAC)")
+                   help="boot position, altitude (m) and compass heading (deg), e.g. -35.363262,149.165237,584,90 "
+                        "(default: the world file's sim.home, else ArduPilot SITL's CMAC field)")
     p.add_argument("--world", metavar="FILE",
                    help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
-    p.add_argument("--frame", choices=("skid", "ackermann"), default="skid")
-    p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--sysid", type=int, default=1)
-    p.add_argument("--signing-passphrase", metavar="TEXT", help="enable MAVLink 2 signing with sha256(TEXT) as key")
+    p.add_argument("--frame", choices=("skid", "ackermann"), default=defaults.frame,
+                   help="skid-steer (turns on the spot) or car-like steering (default: %(default)s)")
+    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="K", help="simulated seconds per wall second (default: %(default)g)")
+    p.add_argument("--seed", type=_seed, default=defaults.seed, metavar="N",
+                   help="seed of the GPS and sensor noise: the same seed gives the same noise (default: %(default)s)")
+    p.add_argument("--sysid", type=_sysid, default=defaults.system_id, metavar="ID",
+                   help="MAVLink system id of the vehicle (default: %(default)s)")
+    p.add_argument("--signing-passphrase", metavar="TEXT",
+                   help="MAVLink 2 signing with key sha256(TEXT), as MAVProxy's `signing setup TEXT`; unsigned "
+                        "input is refused (default: no signing)")
     p.add_argument("--out", action="append", type=_url, required=True, metavar="URL",
-                   help="udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT; repeat for several ground stations")
+                   help="udpout:HOST:PORT (send to a ground station there), udpin:HOST:PORT (listen, reply to "
+                        "the last sender) or tcpin:HOST:PORT (listen); port 0 picks a free one; repeatable")
     return p
 
 
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    """Parse a command line, reading `--home -35.3,149.1` as `--home=-35.3,149.1`: a negative latitude is a
+    value there, not an option."""
+    joined: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in COORDINATE_OPTIONS and i + 1 < len(argv) and NEGATIVE_NUMBER.match(argv[i + 1]):
+            joined.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            joined.append(argv[i])
+            i += 1
+    return build_parser().parse_args(joined)
+
+
+def describe(url: str, bound: tuple[str, int]) -> str:
+    """A listener by the address it bound (port 0 picks one); a sender by where it sends."""
+    if url.startswith("udpout"):
+        return f"{url} (sending)"
+    return f"{url} -> {bound[0]}:{bound[1]} (listening)"
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if not args.speedup > 0:
-        print("mock-rover: --speedup must be positive", file=sys.stderr)
-        return 2
+    try:
+        args = parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exc:
+        return 0 if exc.code is None else int(exc.code)
     world = World()
     if args.world:
         try:
@@ -88,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mock-rover: cannot open sockets: {exc}", file=sys.stderr)
         return 1
     with server:
-        bound = ", ".join(f"{u} -> {h}:{p}" for u, (h, p) in server.addresses.items())
+        bound = ", ".join(describe(u, a) for u, a in server.addresses.items())
         print(f"mock-rover: {args.personality} at {home.lat_deg:.7f},{home.lon_deg:.7f} "
               f"with {len(world.obstacles)} obstacles, x{args.speedup:g}; {bound}", flush=True)
         while not stop.wait(0.2):

@@ -385,6 +385,10 @@ class MockRover:
                        | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_PROXIMITY
                        | M.MAV_SYS_STATUS_PREARM_CHECK)
             health = present
+            if self.personality.name == "ardupilot":
+                # GCS_Common sets the geofence health bit whenever the fence has not failed, present or not;
+                # a ground station reads a clear bit as a breach (MAVProxy says "fence breach").
+                health |= M.MAV_SYS_STATUS_GEOFENCE
             if self.mode == "INITIALISING" or self.personality.can_arm(self) is not None:
                 health &= ~M.MAV_SYS_STATUS_PREARM_CHECK  # what MAVSDK reads as is_armable
             if not self.gps_fix:
