@@ -17,28 +17,43 @@ from companion.cells import build_cells  # noqa: E402
 from companion.config import Mission, Poi  # noqa: E402
 
 SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e"}
+SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen"}
+OBSTACLE_COLOUR = "#555555"
+# A piece of the driven track shorter than this is hidden under the others (the rover barely moves while
+# it engages): it gets no legend entry.
+MIN_DRAWN_M = 1.0
 
 
 def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
-    """Fence (and its shrunk inside), the cells as dashed lines, real and synthetic POIs, sim obstacles."""
+    """Fence (and its shrunk inside), the cells as dashed lines, real and synthetic POIs, sim obstacles; each
+    kind of mark labelled once for the legend."""
     if mission.fence:
         outer = shapely.Polygon(mission.fence.polygon_enu)
         ax.plot(*outer.exterior.xy, color="black", lw=1.2, label="fence")
         inner = outer.buffer(-mission.fence.margin_m)
-        for g in getattr(inner, "geoms", [inner]):
-            ax.plot(*g.exterior.xy, color="black", lw=0.6, ls=":")
+        for i, g in enumerate(getattr(inner, "geoms", [inner])):
+            ax.plot(*g.exterior.xy, color="black", lw=0.6, ls=":",
+                    label=f"fence less its {mission.fence.margin_m:g} m margin (setpoints stay inside)" if i == 0
+                    else None)
     if mission.sim:
+        label = "obstacle ([sim] world)"
         for poly in mission.sim.polygons_enu:
-            ax.fill(*zip(*poly), color="#555555", alpha=0.8, zorder=3)
+            ax.fill(*zip(*poly), color=OBSTACLE_COLOUR, alpha=0.8, zorder=3, label=label)
+            label = None
         for e, n, r in mission.sim.circles_enu:
-            ax.add_patch(plt.Circle((e, n), r, color="#555555", alpha=0.8, zorder=3))
+            ax.add_patch(plt.Circle((e, n), r, color=OBSTACLE_COLOUR, alpha=0.8, zorder=3, label=label))
+            label = None
     if len(mission.pois) > 1:
+        label = "cell: the POI pair whose attractor the path follows"
         for a, b in build_cells(mission):
-            ax.plot([a.east_m, b.east_m], [a.north_m, b.north_m], color="grey", lw=0.8, ls="--", zorder=2)
+            ax.plot([a.east_m, b.east_m], [a.north_m, b.north_m], color="grey", lw=0.8, ls="--", zorder=2,
+                    label=label)
+            label = None
+    labels = {False: "POI", True: "synthetic POI"}
     for poi in list(mission.pois) + list(extra_pois):
         real = not poi.synthetic
-        ax.plot(poi.east_m, poi.north_m, marker="*" if real else "o", ms=14 if real else 8,
-                mfc="red" if real else "none", mec="darkred", zorder=5)
+        ax.plot(poi.east_m, poi.north_m, ls="none", marker="*" if real else "o", ms=14 if real else 8,
+                mfc="red" if real else "none", mec="darkred", zorder=5, label=labels.pop(poi.synthetic, None))
         ax.annotate(poi.name, (poi.east_m, poi.north_m), xytext=(5, 5), textcoords="offset points", fontsize=8,
                     zorder=6)
 
@@ -48,7 +63,8 @@ def plot_plan(path: Path, mission: Mission, pieces: list[dict], extra_pois: list
     for system, colour in SYSTEM_COLOURS.items():
         segments = [p["enu"] for p in pieces if p["system"] == system and len(p["enu"]) > 1]
         if segments:
-            ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6, label=system))
+            ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6,
+                                             label=f"planned path, {SYSTEM_NAMES[system]} segment"))
     draw_map(ax, mission, extra_pois)
     _finish(fig, ax, path, title, fontsize=10)
 
@@ -60,9 +76,10 @@ def _finish(fig, ax, path: Path, title: str, fontsize: int) -> None:
     ax.set_ylabel("north (m)")
     ax.set_title(title, fontsize=fontsize)
     ax.grid(True, lw=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    # Below the map, so the legend never hides a part of the path.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8, frameon=False)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -82,15 +99,19 @@ def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> 
                     sp.append((float(r["sp_east_m"]), float(r["sp_north_m"])))
     fig, ax = plt.subplots(figsize=(9, 9))
     if sp:
-        ax.plot(*np.array(sp).T, color="#bbbbbb", lw=0.4, label="setpoints", zorder=1)
+        ax.plot(*np.array(sp).T, color="#bbbbbb", lw=0.4, label="setpoints sent", zorder=1)
     pieces: dict[str, list] = {}
     for (e0, n0, s0, st0), (e1, n1, _, _) in zip(path_rows, path_rows[1:]):
         key = "avoiding" if st0 == "avoiding" else (s0 or "engaging")
         pieces.setdefault(key, []).append([(e0, n0), (e1, n1)])
     colours = dict(SYSTEM_COLOURS, avoiding="#d62728", engaging="#2ca02c")
+    names = {**{k: f"{v} segment" for k, v in SYSTEM_NAMES.items()}, "avoiding": "avoiding an obstacle",
+             "engaging": "engaging"}
     for key, segs in pieces.items():
-        ax.add_collection(LineCollection(segs, colors=colours.get(key, "black"), linewidths=0.8,
-                                         label=f"rover ({key})", zorder=4))
+        drawn_m = float(np.sum(np.hypot(*np.diff(np.array(segs), axis=1).reshape(-1, 2).T)))
+        label = f"rover, {names.get(key, key)}" if drawn_m >= MIN_DRAWN_M else None
+        ax.add_collection(LineCollection(segs, colors=colours.get(key, "black"), linewidths=0.8, label=label,
+                                         zorder=4))
     if avoid:
         ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
     draw_map(ax, mission)

@@ -17,7 +17,9 @@ CSV_COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "cell", "a", "b", "syst
 # One %-format for a whole chunk of rows: a single C-level formatting call instead of one f-string a row.
 # The labels (cell, a, b, system) come in already joined, since they repeat.
 _ROW_FORMAT = "%.1f,%.8f,%.8f,%.3f,%.3f,%s,%.5f,%.4f,%.4f,%.4f\n"
-PATH_STEP_S = 0.2  # the map and plot keep five points a second: smooth curves at walking speed, far smaller than the CSV
+# The map and the plot keep two points a second: at walking speed that is the spacing of the planner's own
+# knots (0.5 m of path), so the curves lose nothing the Hermite dense output adds, at a fifth of the CSV's rows.
+PATH_STEP_S = 0.5
 GEOJSON_DECIMALS = 7  # degrees: about 1 cm, finer than any GNSS fix
 ENU_DECIMALS = 3  # metres: 1 mm
 TIME_DECIMALS = 1  # seconds: the setpoint period

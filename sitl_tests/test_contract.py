@@ -8,6 +8,7 @@ mock's internals, except where an extra ground-truth check is made `if vehicle.r
 from __future__ import annotations
 
 import asyncio
+import importlib.util
 import math
 import os
 import re
@@ -258,6 +259,8 @@ def test_mavsdk_offboard_position_ned_and_global(vehicle):
     asyncio.run(asyncio.wait_for(scenario(), timeout=90))
 
 
+@pytest.mark.skipif(importlib.util.find_spec("MAVProxy") is None,
+                    reason='MAVProxy is not installed (pip install -e ".[gcs]")')
 def test_mavproxy_reads_mode_position_and_changes_mode(vehicle, tmp_path):
     """MAVProxy, non-interactive: it connects, prints mode and position, and its command changes the mode."""
     # MAVProxy's `mode NAME` passes PX4's (base, main, sub) tuple straight into COMMAND_LONG and fails,
