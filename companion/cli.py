@@ -62,7 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, or a bad command line already reported in one line
         return 0 if exc.code is None else int(exc.code)
     try:
-        return args.handler(args)
+        code = args.handler(args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit-time flush
+        return code
     except (MissionError, UsageError) as exc:
         print(f"chaos-patrol: {exc}", file=sys.stderr)
         return 2
