@@ -68,7 +68,7 @@ def set_interval(m, msg_id, hz):
 
 
 def guided_and_armed(m, timeout_s=40.0):
-    """DO_SET_MODE GUIDED is refused until the EKF has a position: retry, as DESIGN.md says."""
+    """DO_SET_MODE GUIDED is refused until the EKF has a position: retry, as docs/autopilot-facts.md says."""
     deadline = time.monotonic() + timeout_s
     while True:
         m.set_mode("GUIDED")
