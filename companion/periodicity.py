@@ -9,6 +9,8 @@ does.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -52,7 +54,7 @@ class PeriodicityDetector:
             self._last = (t_s, east_m, north_m)
             return None
         t0, e0, n0 = self._last
-        seg = float(np.hypot(east_m - e0, north_m - n0))
+        seg = math.hypot(east_m - e0, north_m - n0)
         found = None
         if seg > 0.0:
             # Place samples every spacing_m along the straight piece from the last point.

@@ -418,9 +418,19 @@ class _Knots:
         for f in self.FIELDS:
             setattr(self, f, [])
 
-    def append(self, *values) -> None:
-        for f, v in zip(self.FIELDS, values):
-            getattr(self, f).append(v)
+    def append(self, t, e, n, ve, vn, tau, x, y, z, system, cell) -> None:
+        # One append a list, spelled out: this runs once per integration step.
+        self.t.append(t)
+        self.e.append(e)
+        self.n.append(n)
+        self.ve.append(ve)
+        self.vn.append(vn)
+        self.tau.append(tau)
+        self.x.append(x)
+        self.y.append(y)
+        self.z.append(z)
+        self.system.append(system)
+        self.cell.append(cell)
 
     def truncate_after(self, t_s: float) -> None:
         keep = bisect.bisect_right(self.t, t_s)

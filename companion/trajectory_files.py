@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from dataclasses import dataclass, field
@@ -38,18 +39,17 @@ class TrajectoryCsv:
     def write(self, rows: dict[str, np.ndarray], lat: np.ndarray, lon: np.ndarray,
               names: dict[int, tuple[str, str]]) -> None:
         """rows from Planner.sample; names: cell index -> (a, b) POI names for every cell in rows."""
-        labels = {}
-        label_column = []
-        for cell, system in zip(rows["cell"].tolist(), rows["system"].tolist()):
-            label = labels.get((cell, system))
-            if label is None:
-                label = labels[(cell, system)] = f"{cell},{names[cell][0]},{names[cell][1]},{system}"
-            label_column.append(label)
+        cells, systems = rows["cell"], rows["system"]
+        # The labels change only where the cell or the system does: one string per run of rows.
+        starts = np.flatnonzero(np.r_[True, (cells[1:] != cells[:-1]) | (systems[1:] != systems[:-1])])
+        label_column: list[str] = []
+        for start, end in zip(starts.tolist(), starts[1:].tolist() + [cells.size]):
+            cell = int(cells[start])
+            label_column += [f"{cell},{names[cell][0]},{names[cell][1]},{systems[start]}"] * (end - start)
         columns = (rows["t_s"].tolist(), lat.tolist(), lon.tolist(), rows["east_m"].tolist(),
                    rows["north_m"].tolist(), label_column, rows["tau"].tolist(), rows["xhat"].tolist(),
                    rows["yhat"].tolist(), rows["zhat"].tolist())
-        values = [v for row in zip(*columns) for v in row]
-        self._fh.write((_ROW_FORMAT * len(label_column)) % tuple(values))
+        self._fh.write((_ROW_FORMAT * len(label_column)) % tuple(itertools.chain.from_iterable(zip(*columns))))
 
     def close(self, complete: bool = True) -> None:
         self._fh.close()
