@@ -2,12 +2,14 @@
 
     python bench/bench_plan_command.py [--hours 24] [--mission config/fig10-five-pois.toml]
 
-Three timings, in this order so the first pays for its own imports as a user's run does:
-  1. the whole `plan` command (imports, planning, trajectory.csv, trajectory.geojson, plan.png),
+Three timings, repeated (--repeat) side by side so that a busy machine slows all three alike:
+  1. the whole `plan` command: the imports it makes, timed once cold before anything else is imported, plus
+     planning and writing trajectory.csv, trajectory.geojson and plan.png,
   2. the planner alone (Planner.sample over the same duration, nothing written),
   3. scipy's DOP853 (rtol 1e-6, atol 1e-9) integrating the standard Lorenz system over the model time
      (tau) the plan covered.
-CPU time is the figure to compare on a shared machine; wall time is printed beside it.
+CPU time is the figure compared (on a shared machine the wall clock mostly measures the neighbours); the
+ratios are printed for each repeat, and their best and median.
 Targets: plan <= 2.5 x DOP853, planner <= 1 x DOP853.
 """
 
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -31,6 +34,18 @@ def timed(fn):
     cpu0, wall0 = time.process_time(), time.perf_counter()
     result = fn()
     return result, time.process_time() - cpu0, time.perf_counter() - wall0
+
+
+def import_plan_modules() -> None:
+    """What `chaos-patrol plan` imports, cold."""
+    import companion.cli  # noqa: F401
+    import companion.commands.plan  # noqa: F401
+    import companion.config  # noqa: F401
+    import companion.console  # noqa: F401
+    import companion.metrics  # noqa: F401
+    import companion.planner  # noqa: F401
+    import companion.plot  # noqa: F401
+    import companion.trajectory_files  # noqa: F401
 
 
 def plan_command(mission: str, duration_s: float, seed: int, out: Path) -> float:
@@ -78,20 +93,30 @@ def main() -> None:
     parser.add_argument("--hours", type=float, default=24.0)
     parser.add_argument("--mission", default=str(ROOT / "config" / "fig10-five-pois.toml"))
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     duration_s = args.hours * 3600.0
-    with tempfile.TemporaryDirectory() as tmp:
-        tau, plan_cpu, plan_wall = timed(lambda: plan_command(args.mission, duration_s, args.seed, Path(tmp)))
-    _, planner_cpu, planner_wall = timed(lambda: planner_alone(args.mission, duration_s, args.seed))
-    steps, ref_cpu, ref_wall = timed(lambda: dop853(tau))
-    print(f"{args.hours:g} h of {Path(args.mission).name}: {tau:.0f} units of model time")
-    print(f"DOP853 (rtol {DOP853_RTOL:g}, atol {DOP853_ATOL:g}, {steps} steps): cpu {ref_cpu:.2f} s, "
-          f"wall {ref_wall:.2f} s")
-    for name, cpu, wall, target in (("plan command", plan_cpu, plan_wall, PLAN_TARGET),
-                                    ("planner alone", planner_cpu, planner_wall, PLANNER_TARGET)):
-        ratio = cpu / ref_cpu
-        print(f"{name:<14} cpu {cpu:6.2f} s, wall {wall:6.2f} s: {ratio:.2f} x DOP853 (cpu), "
-              f"{wall / ref_wall:.2f} x (wall); target <= {target:g} x -> {'met' if ratio <= target else 'MISSED'}")
+    _, import_cpu, _ = timed(import_plan_modules)
+    plan_ratios, planner_ratios = [], []
+    for i in range(args.repeat):
+        with tempfile.TemporaryDirectory() as tmp:
+            tau, plan_cpu, plan_wall = timed(lambda: plan_command(args.mission, duration_s, args.seed, Path(tmp)))
+        _, planner_cpu, _ = timed(lambda: planner_alone(args.mission, duration_s, args.seed))
+        steps, ref_cpu, ref_wall = timed(lambda: dop853(tau))
+        if i == 0:
+            print(f"{args.hours:g} h of {Path(args.mission).name}: {tau:.0f} units of model time; DOP853 "
+                  f"(rtol {DOP853_RTOL:g}, atol {DOP853_ATOL:g}) takes {steps} steps; plan's imports "
+                  f"{import_cpu:.2f} s cpu")
+        plan_ratios.append((import_cpu + plan_cpu) / ref_cpu)
+        planner_ratios.append(planner_cpu / ref_cpu)
+        print(f"repeat {i + 1}: cpu DOP853 {ref_cpu:.2f} s, plan {import_cpu + plan_cpu:.2f} s "
+              f"({plan_ratios[-1]:.2f} x), planner {planner_cpu:.2f} s ({planner_ratios[-1]:.2f} x); "
+              f"wall DOP853 {ref_wall:.2f} s, plan {plan_wall:.2f} s")
+    for name, ratios, target in (("plan command", plan_ratios, PLAN_TARGET),
+                                 ("planner alone", planner_ratios, PLANNER_TARGET)):
+        best, median = min(ratios), statistics.median(ratios)
+        print(f"{name:<14} {best:.2f} x DOP853 at best, {median:.2f} x median (cpu); target <= {target:g} x "
+              f"-> {'met' if median <= target else 'MISSED'}")
 
 
 if __name__ == "__main__":
