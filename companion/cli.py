@@ -10,7 +10,6 @@ import argparse
 import importlib
 import os
 import sys
-from importlib.metadata import PackageNotFoundError, version
 
 from companion.errors import MissionError, UsageError
 
@@ -37,16 +36,27 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def package_version() -> str:
-    try:
-        return version("chaos-patrol")
-    except PackageNotFoundError:
-        return "unknown (not installed)"
+class VersionAction(argparse.Action):
+    """--version, reading the installed version only when asked (importlib.metadata is slow to import)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the installed version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            installed = version("chaos-patrol")
+        except PackageNotFoundError:
+            installed = "unknown (not installed)"
+        print(f"{parser.prog} {installed}")
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="chaos-patrol", description=__doc__, epilog=EPILOG, formatter_class=HelpFormatter)
-    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--version", action=VersionAction)
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         module = importlib.import_module(f"companion.commands.{name}")
