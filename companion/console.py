@@ -36,6 +36,10 @@ class Progress:
             self._bar.update(position - self._done)
             self._done = position
 
+    @property
+    def position(self) -> float:
+        return self._done
+
     def close(self) -> None:
         self._bar.close()
 

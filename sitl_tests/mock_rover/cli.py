@@ -65,24 +65,19 @@ def _speedup(text: str) -> float:
     return value
 
 
-def _sysid(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"must be a MAVLink system id 1-255, got {text!r}")
-    return value
+def _whole_number(low: int, high: int | None, what: str):
+    """An argparse type: a whole number from low to high (no upper end when high is None)."""
 
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+        return value
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,9 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", choices=("skid", "ackermann"), default=defaults.frame,
                    help="skid-steer (turns on the spot) or car-like steering (default: %(default)s)")
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="K", help="simulated seconds per wall second (default: %(default)g)")
-    p.add_argument("--seed", type=_seed, default=defaults.seed, metavar="N",
+    p.add_argument("--seed", type=_whole_number(0, None, ">= 0"), default=defaults.seed, metavar="N",
                    help="seed of the GPS and sensor noise: the same seed gives the same noise (default: %(default)s)")
-    p.add_argument("--sysid", type=_sysid, default=defaults.system_id, metavar="ID",
+    p.add_argument("--sysid", type=_whole_number(1, 255, "a MAVLink system id 1-255"), default=defaults.system_id, metavar="ID",
                    help="MAVLink system id of the vehicle (default: %(default)s)")
     p.add_argument("--signing-passphrase", metavar="TEXT",
                    help="MAVLink 2 signing with key sha256(TEXT), as MAVProxy's `signing setup TEXT`; unsigned "
