@@ -9,7 +9,7 @@ from pathlib import Path
 
 from companion.adapters import AUTOPILOTS
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
-from companion.errors import UsageError
+from companion.errors import MissionError, UsageError
 
 logger = logging.getLogger(LOGGER_NAME)
 
@@ -56,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
 
-    configure_logging("warning" if args.quiet else args.log_level)
     mission = load_mission(args.mission)
     autopilot = args.autopilot or mission.vehicle.autopilot
     url = args.connect or mission.vehicle.connect
@@ -64,9 +63,13 @@ def run(args: argparse.Namespace) -> int:
     problem = check_url(autopilot, url, where)
     if problem:
         raise UsageError(problem)
+    configure_logging("warning" if args.quiet else args.log_level)
     rng, seed = make_rng(mission.seed)
     run_dir = Path(mission.vehicle.log_dir) / time.strftime("run-%Y%m%d-%H%M%S")
-    log = TrackLog(run_dir, mission)
+    try:
+        log = TrackLog(run_dir, mission)
+    except OSError as exc:
+        raise MissionError(mission.path, "vehicle.log_dir", f"cannot write {run_dir}: {exc.strerror}") from None
     logger.info("mission %r, seed %d, log %s", mission.name, seed, run_dir)
     logger.info("connecting to the %s autopilot at %s", autopilot, url)
     code = 1

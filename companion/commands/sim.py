@@ -23,7 +23,11 @@ if TYPE_CHECKING:
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("sim", help="run the daemon against the mock rover in the mission's [sim] world")
+    p = subparsers.add_parser(
+        "sim", help="run the daemon against the mock rover in the mission's [sim] world",
+        description="Run the real daemon against the bundled mock rover over loopback MAVLink, in the obstacles "
+                    "of the mission's [sim] section, for S simulated seconds; the daemon selects GUIDED/Offboard "
+                    "and arms by itself. Writes DIR/track.csv, DIR/track.png and DIR/summary.json.")
     p.add_argument("mission", help="mission file (TOML) with a [sim] section")
     p.add_argument("--duration", type=duration_s, required=True, metavar="S", help="simulated seconds of patrol")
     p.add_argument("--speedup", type=speedup, default=1.0, metavar="K", help="simulated seconds per wall second "
