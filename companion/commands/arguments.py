@@ -26,7 +26,7 @@ def _number(text: str) -> float:
     return value
 
 
-def duration_s(text: str) -> float:
+def positive_seconds(text: str) -> float:
     """Seconds of patrol: finite and positive."""
     value = _number(text)
     if not value > 0:
@@ -34,7 +34,7 @@ def duration_s(text: str) -> float:
     return value
 
 
-def speedup(text: str) -> float:
+def speedup_factor(text: str) -> float:
     """Simulated seconds per wall second."""
     value = _number(text)
     if not 0 < value <= MAX_SPEEDUP:
@@ -42,7 +42,7 @@ def speedup(text: str) -> float:
     return value
 
 
-def seed(text: str) -> int:
+def seed_number(text: str) -> int:
     """A reproducible seed: the integers companion.seeding prints."""
     try:
         value = int(text)

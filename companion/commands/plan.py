@@ -6,7 +6,7 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
-from companion.commands.arguments import duration_s, make_out_dir, out_dir, seed
+from companion.commands.arguments import positive_seconds, make_out_dir, out_dir, seed_number
 
 SETPOINT_RATE_HZ = 10.0
 CHUNK_S = 60.0
@@ -20,8 +20,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "the POIs and the fence, for QGIS or geojson.io) and DIR/plan.png; then print the visits "
                     "to each POI and its longest unwatched gap.")
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--duration", type=duration_s, required=True, metavar="S", help="seconds of patrol to plan")
-    p.add_argument("--seed", type=seed, default=None, metavar="N",
+    p.add_argument("--duration", type=positive_seconds, required=True, metavar="S", help="seconds of patrol to plan")
+    p.add_argument("--seed", type=seed_number, default=None, metavar="N",
                    help="random seed; by default the mission's seed, else fresh entropy (the seed used is printed)")
     p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
                    help="output directory (made if missing; files in it are replaced)")
@@ -29,87 +29,69 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from companion.config import load_mission
-    from companion.seeding import make_rng
-
-    mission = load_mission(args.mission)
-    rng, used_seed = make_rng(args.seed if args.seed is not None else mission.seed)
-    out = make_out_dir(args.out)
-    print(f"planning {args.duration:g} s of {mission.name!r} with seed {used_seed}", flush=True)
-    plan = _plan(mission, rng, args.duration, out / "trajectory.csv")
-
-    from companion.plot import plot_plan
-    from companion.trajectory_files import write_geojson
-
-    write_geojson(out / "trajectory.geojson", mission, plan.pieces, plan.extra_pois)
-    plot_plan(out / "plan.png", mission, plan.pieces.pieces, plan.extra_pois,
-              f"{mission.name}: {args.duration:g} s planned, seed {used_seed}")
-    _print_summary(plan, args.duration, out)
-    return 0
-
-
-class _Plan:
-    """What the planning pass gathers besides the CSV: map pieces, visits, events and path length."""
-
-    def __init__(self, mission):
-        from companion.metrics import VisitCounter
-        from companion.trajectory_files import PathPieces
-
-        self.pieces = PathPieces()
-        self.visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
-        self.extra: dict[tuple, object] = {}
-        self.events: Counter[str] = Counter()
-        self.path_m = 0.0
-
-    @property
-    def extra_pois(self) -> list:
-        return list(self.extra.values())
-
-
-def _plan(mission, rng, duration_s: float, csv_path: Path) -> _Plan:
     import numpy as np
 
+    from companion.config import load_mission
     from companion.console import Progress
+    from companion.metrics import VisitCounter
     from companion.planner import Planner
-    from companion.trajectory_files import TrajectoryCsv
+    from companion.seeding import make_rng
+    from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
+
+    mission = load_mission(args.mission)
+    rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
+    out = make_out_dir(args.out)
+    print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
     planner = Planner(mission, rng)
     frame = mission.frame
-    plan = _Plan(mission)
+    pieces = PathPieces()
+    visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+    extra: dict[tuple, object] = {}
+    events: Counter[str] = Counter()
+    path_m = 0.0
     last = None
-    step_s = 1.0 / SETPOINT_RATE_HZ
-    n_times = int(np.floor(duration_s * SETPOINT_RATE_HZ + 1e-6)) + 1  # both ends, 10 Hz
+    n_times = int(np.floor(args.duration * SETPOINT_RATE_HZ + 1e-6)) + 1  # 10 Hz, both ends
     per_chunk = int(round(CHUNK_S * SETPOINT_RATE_HZ))
-    with TrajectoryCsv(csv_path) as csv, Progress(duration_s, "planning") as progress:
+    with TrajectoryCsv(out / "trajectory.csv") as csv, Progress(args.duration, "planning") as progress:
         for first in range(0, n_times, per_chunk):
-            chunk = np.arange(first, min(first + per_chunk, n_times)) * step_s
+            chunk = np.arange(first, min(first + per_chunk, n_times)) / SETPOINT_RATE_HZ
             rows = planner.sample(chunk)
             cells = {int(c): planner.cell_by_index(int(c)) for c in np.unique(rows["cell"])}
+            names = {index: (cell.a.name, cell.b.name) for index, cell in cells.items()}
             for cell in cells.values():
                 for poi in (cell.a, cell.b):
                     if poi.synthetic and poi not in mission.pois:
-                        plan.extra[(poi.name, round(poi.east_m, 2), round(poi.north_m, 2))] = poi
-            names = {index: (cell.a.name, cell.b.name) for index, cell in cells.items()}
+                        extra[(poi.name, round(poi.east_m, 2), round(poi.north_m, 2))] = poi
             lat, lon, _ = frame.to_geodetic(rows["east_m"], rows["north_m"])
             csv.write(rows, lat, lon, names)
-            plan.pieces.add(rows, names)
+            pieces.add(rows, names)
+            visits.feed(rows["t_s"], rows["east_m"], rows["north_m"])
             e, n = rows["east_m"], rows["north_m"]
-            plan.visits.feed(rows["t_s"], e, n)
             if last is not None:
-                plan.path_m += float(np.hypot(e[0] - last[0], n[0] - last[1]))
-            plan.path_m += float(np.sum(np.hypot(np.diff(e), np.diff(n))))
+                path_m += float(np.hypot(e[0] - last[0], n[0] - last[1]))
+            path_m += float(np.sum(np.hypot(np.diff(e), np.diff(n))))
             last = (e[-1], n[-1])
-            plan.events.update(ev.kind for ev in planner.drain_events())
+            events.update(ev.kind for ev in planner.drain_events())
             planner.forget_before(float(chunk[-1]))
             progress.advance_to(float(chunk[-1]))
-    return plan
+
+    from companion.plot import plot_plan
+
+    extra_pois = list(extra.values())
+    write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
+    plot_plan(out / "plan.png", mission, pieces.pieces, extra_pois,
+              f"{mission.name}: {args.duration:g} s planned, seed {seed}")
+    _print_summary(mission, visits, events, path_m, args.duration, out)
+    return 0
 
 
-def _print_summary(plan: _Plan, duration_s: float, out: Path) -> None:
-    print(f"path {plan.path_m:.0f} m in {duration_s:g} s (mean {plan.path_m / duration_s:.2f} m/s)")
+def _print_summary(mission, visits, events: Counter, path_m: float, duration_s: float,
+                   out: Path) -> None:
+    print(f"path {path_m:.0f} m in {duration_s:g} s (mean {path_m / duration_s:.2f} m/s)")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
-    for s in plan.visits.stats():
+    for s in visits.stats():
         first = "-" if s.first_visit_s is None else f"{s.first_visit_s:.0f}"
         print(f"{s.name:<14} {s.visits:6d} {first:>8} {s.longest_gap_s:14.0f}")
-    print("events: " + (", ".join(f"{k} {v}" for k, v in sorted(plan.events.items())) or "none"))
+    print("events: " + (", ".join(f"{k} {v}" for k, v in sorted(events.items())) or "none"))
     print(f"wrote {out / 'trajectory.csv'}, {out / 'trajectory.geojson'}, {out / 'plan.png'}")

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from companion.adapters import AUTOPILOTS
-from companion.commands.arguments import duration_s, make_out_dir, out_dir, speedup
+from companion.commands.arguments import positive_seconds, make_out_dir, out_dir, speedup_factor
 from companion.errors import MissionError
 
 if TYPE_CHECKING:
@@ -29,8 +29,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "of the mission's [sim] section, for S simulated seconds; the daemon selects GUIDED/Offboard "
                     "and arms by itself. Writes DIR/track.csv, DIR/track.png and DIR/summary.json.")
     p.add_argument("mission", help="mission file (TOML) with a [sim] section")
-    p.add_argument("--duration", type=duration_s, required=True, metavar="S", help="simulated seconds of patrol")
-    p.add_argument("--speedup", type=speedup, default=1.0, metavar="K", help="simulated seconds per wall second "
+    p.add_argument("--duration", type=positive_seconds, required=True, metavar="S", help="simulated seconds of patrol")
+    p.add_argument("--speedup", type=speedup_factor, default=1.0, metavar="K", help="simulated seconds per wall second "
                    "(PX4: keep it at 10 or below)")
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
     p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
