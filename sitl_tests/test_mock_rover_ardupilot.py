@@ -1,4 +1,4 @@
-"""Lockstep tests of the ArduPilot personality against the facts in docs/autopilot-facts.md (memory ports, no sockets)."""
+"""Lockstep tests of the ArduPilot personality against docs/autopilot-facts.md (memory ports, no sockets)."""
 
 import math
 

@@ -6,7 +6,7 @@ import argparse
 from collections import Counter
 from pathlib import Path
 
-from companion.commands.arguments import positive_seconds, make_out_dir, out_dir, seed_number
+from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number
 
 SETPOINT_RATE_HZ = 10.0
 CHUNK_S = 60.0

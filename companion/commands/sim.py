@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from companion.adapters import AUTOPILOTS
-from companion.commands.arguments import positive_seconds, make_out_dir, out_dir, speedup_factor
+from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, speedup_factor
 from companion.errors import MissionError
 
 if TYPE_CHECKING:

@@ -92,10 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
     p.add_argument("--frame", choices=("skid", "ackermann"), default=defaults.frame,
                    help="skid-steer (turns on the spot) or car-like steering (default: %(default)s)")
-    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="K", help="simulated seconds per wall second (default: %(default)g)")
+    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="K",
+                   help="simulated seconds per wall second (default: %(default)g)")
     p.add_argument("--seed", type=_whole_number(0, None, ">= 0"), default=defaults.seed, metavar="N",
                    help="seed of the GPS and sensor noise: the same seed gives the same noise (default: %(default)s)")
-    p.add_argument("--sysid", type=_whole_number(1, 255, "a MAVLink system id 1-255"), default=defaults.system_id, metavar="ID",
+    p.add_argument("--sysid", type=_whole_number(1, 255, "a MAVLink system id 1-255"), default=defaults.system_id,
+                   metavar="ID",
                    help="MAVLink system id of the vehicle (default: %(default)s)")
     p.add_argument("--signing-passphrase", metavar="TEXT",
                    help="MAVLink 2 signing with key sha256(TEXT), as MAVProxy's `signing setup TEXT`; unsigned "
