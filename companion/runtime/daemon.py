@@ -14,6 +14,7 @@ from companion.avoidance import STOP
 from companion.patrol import (MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, RequestHold, ShutdownRequested,
                               Tick)
 from companion.pilot_latch import LatchState
+from companion.runtime.status import StatusLine, log_event
 from companion.safety import Gate
 from companion.tracklog import TrackLog
 
@@ -33,6 +34,7 @@ class Daemon:
         self.exit_code: int | None = None
         self._mode = ""
         self._armed = False
+        self._status_line = StatusLine()
         self._gate_reason = ""
         if latch.latched:
             self._log_event(0.0, "pilot", f"{latch.reason} (from an earlier run): waiting for the pilot to give "
@@ -57,6 +59,7 @@ class Daemon:
             return  # stopped: the shell is winding down, nothing more to command or log
         self._run(self.patrol.handle(Tick(now_s)), now_s)
         self._row(now_s)
+        self._status_line.maybe_log(now_s, self.patrol.status, self.log.summary)
 
     def shutdown(self, now_s: float) -> None:
         self._run(self.patrol.handle(ShutdownRequested(now_s)), now_s)
@@ -108,4 +111,5 @@ class Daemon:
 
     def _log_event(self, t_s: float, kind: str, detail: str) -> None:
         self.log.count_event(kind)
+        log_event(kind, detail)
         self._row(t_s, f"{kind}: {detail}")
