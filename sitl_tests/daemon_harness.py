@@ -12,11 +12,8 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.adapters.ardupilot import ArduPilotCodec
-from companion.commands.sim import make_rover, sim_mission
+from companion.commands.sim import lockstep_daemon, make_rover, sim_mission
 from companion.config import load_mission
-from companion.runtime.daemon import Daemon
-from companion.runtime.lockstep import Lockstep
 from companion.tracklog import TrackLog
 
 SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
@@ -61,10 +58,10 @@ class LockstepRun:
         self.rover = make_rover(self.mission, personality)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
         self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
-        self.codec = ArduPilotCodec(self.mission.frame)
-        self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
-                             prestream=False)
-        self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
+        self.lockstep = lockstep_daemon(self.mission, self.rover, self.log, np.random.default_rng(self.mission.seed),
+                                        self.port)
+        self.daemon = self.lockstep.daemon
+        self.codec = self.daemon.adapter
         self.out = out
 
     @property

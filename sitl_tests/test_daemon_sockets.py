@@ -123,21 +123,43 @@ def test_figure_10_on_px4_visits_all_five_pois_within_one_cycle(tmp_path):
 
 def test_sim_writes_track_png_and_summary(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["sim", FIG12, "--duration", "60", "--speedup", "10", "--out", str(out)]) == 0
+    assert main(["sim", FIG12, "--duration", "60", "--out", str(out)]) == 0
     rows = read_track(out / "track.csv")
     assert set("t_s,lat,lon,east_m,north_m,yaw_deg,mode,state,cell,system,sp_lat,sp_lon,contacts".split(",")) <= set(
         rows[0].keys())
     assert any(r["state"] == "patrolling" and r["sp_lat"] for r in rows)
+    assert rows[-1]["state"] == "stopped" and "mode HOLD" in rows[-1]["event"]
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["pois"]) == {"A", "B"} and summary["contacts"] == 0
     assert "longest_gap_s" in summary["pois"]["A"] and "time_avoiding_s" in summary
+    assert summary["clock"] == "lockstep" and summary["exit_code"] == 0
     assert (out / "track.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "visits A" in capsys.readouterr().err
+
+
+def test_sim_same_seed_gives_the_same_track_byte_for_byte(tmp_path):
+    tracks = []
+    for name in ("a", "b"):
+        assert main(["sim", FIG12, "--duration", "45", "--seed", "4", "--out", str(tmp_path / name)]) == 0
+        tracks.append((tmp_path / name / "track.csv").read_bytes())
+    assert tracks[0] == tracks[1]
+    assert main(["sim", FIG12, "--duration", "45", "--seed", "5", "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "track.csv").read_bytes() != tracks[0]
+
+
+def test_sim_realtime_serves_the_mock_on_sockets(tmp_path):
+    out = tmp_path / "out"
+    assert main(["sim", FIG12, "--duration", "30", "--realtime", "--speedup", "4", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["speedup"] == 4 and summary["exit_code"] == 0
+    assert summary["time_in_state_s"].get("patrolling", 0) > 10.0 and summary["setpoints_sent"] > 100
 
 
 @pytest.mark.parametrize("argv, needle", [
     (["sim", "config/fig9-two-pois.toml", "--duration", "5", "--out", "X"], "fig9-two-pois.toml: sim:"),
     (["sim", FIG12, "--duration", "0", "--out", "X"], "--duration"),
+    (["sim", FIG12, "--duration", "5", "--speedup", "10", "--out", "X"], "--realtime"),
+    (["sim", FIG12, "--duration", "5", "--personality", "px4", "--speedup", "20", "--out", "X"], "x10"),
     (["sim", "config/nope.toml", "--duration", "5", "--out", "X"], "nope.toml"),
     (["run", FIG12, "--connect", "udp:nowhere"], "--connect"),
     (["run", FIG12, "--connect", "udpout:127.0.0.1:99999"], "99999"),

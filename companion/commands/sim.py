@@ -1,8 +1,14 @@
-"""`chaos-patrol sim MISSION --duration S [--speedup K] [--personality ardupilot|px4] --out DIR`.
+"""`chaos-patrol sim MISSION --duration S [--seed N] [--realtime [--speedup K]] [--personality P] --out DIR`.
 
-Starts the mock rover in the mission's [sim] world behind loopback sockets and runs the real daemon against
-it, as it would run against an autopilot; then writes DIR/track.csv, DIR/track.png and DIR/summary.json.
-There is no pilot in a simulation, so the daemon selects GUIDED/Offboard and arms by itself.
+Runs the real daemon against the mock rover in the mission's [sim] world; then writes DIR/track.csv,
+DIR/track.png and DIR/summary.json. There is no pilot in a simulation, so the daemon selects GUIDED/Offboard
+and arms by itself.
+
+By default (ArduPilot) the daemon and the mock advance in lockstep on the mock's simulated clock through a
+memory port: as fast as the CPU allows, and the same seed gives the same track.csv byte for byte whatever
+the machine's load. `--realtime` serves the mock on loopback UDP paced at `--speedup` times the wall clock
+instead, so a ground station can watch. PX4 always runs that way: mavsdk paces its own setpoint stream on
+the wall clock, and above PX4_MAX_SPEEDUP its gaps trip the mock's 1 s Offboard-loss failsafe.
 """
 
 from __future__ import annotations
@@ -14,21 +20,35 @@ import socket
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from companion.adapters.ardupilot import ArduPilotCodec
 from companion.config import AUTOPILOTS, Mission, load_mission
 from companion.errors import MissionError
 from companion.plot import plot_track
 from companion.runtime import serve
 from companion.runtime.clock import ScaledClock
+from companion.runtime.daemon import Daemon
+from companion.runtime.lockstep import Lockstep
 from companion.seeding import make_rng
 from companion.tracklog import TrackLog
+
+# Measured on two loaded cores (README, Simulating): above this, mavsdk's wall-clock-paced stream leaves
+# gaps longer than the mock's 1 s (simulated) COM_OF_LOSS_T.
+PX4_MAX_SPEEDUP = 10.0
+SHUTDOWN_GRACE_S = 10.0  # simulated seconds the daemon gets to hand the rover back in HOLD
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("sim", help="run the daemon against the mock rover in the mission's [sim] world")
     p.add_argument("mission", help="mission file (TOML) with a [sim] section")
     p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated seconds of patrol")
-    p.add_argument("--speedup", type=float, default=1.0, metavar="K", help="simulated seconds per wall second "
-                   "(default 1)")
+    p.add_argument("--seed", type=int, default=None, metavar="N", help="random seed of the patrol and the mock "
+                   "(default: the mission's, else fresh entropy)")
+    p.add_argument("--realtime", action="store_true", help="serve the mock on loopback UDP, paced by the wall "
+                   "clock, instead of lockstep (always so for PX4)")
+    p.add_argument("--speedup", type=float, default=1.0, metavar="K", help="with --realtime: simulated seconds "
+                   f"per wall second (default 1; PX4 at most {PX4_MAX_SPEEDUP:g})")
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     return p
@@ -46,7 +66,8 @@ def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
     return dataclasses.replace(mission, vehicle=vehicle)
 
 
-def make_rover(mission: Mission, personality: str):
+def make_rover(mission: Mission, personality: str, seed: int | None = None):
+    """The mock in the mission's [sim] world; seed defaults to the mission's (1 without one)."""
     from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
 
     # The mission's obstacles are ENU about the mission origin; the mock's world is ENU about its home.
@@ -55,51 +76,86 @@ def make_rover(mission: Mission, personality: str):
     polygons = [Polygon([(e - he, n - hn) for e, n in p]) for p in mission.sim.polygons_enu]
     circles = [Circle(e - he, n - hn, r) for e, n, r in mission.sim.circles_enu]
     world = World(polygons + circles, home=home)
-    seed = 1 if mission.seed is None else mission.seed
+    if seed is None:
+        seed = 1 if mission.seed is None else mission.seed
     return MockRover(RoverConfig(personality=personality, home=mission.sim.home, seed=seed), world=world)
 
 
-def run(args: argparse.Namespace) -> int:
+def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None) -> Lockstep:
+    """The ArduPilot daemon and the mock on one simulated clock, through a memory port (or the given one)."""
+    codec = ArduPilotCodec(mission.frame)
+    daemon = Daemon(mission, codec, log, rng, prestream=False)
+    port = rover.open_memory_port("companion") if port is None else port
+    return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
+
+
+def run_lockstep(lockstep: Lockstep, duration_s: float) -> int:
+    """Patrol duration_s simulated seconds, then stop as SIGTERM would; returns the daemon's exit code."""
+    lockstep.run_for(duration_s)
+    if lockstep.daemon.exit_code is None:
+        lockstep.shutdown()
+        lockstep.run_for(SHUTDOWN_GRACE_S, until=lambda: lockstep.daemon.exit_code is not None)
+    return 1 if lockstep.daemon.exit_code is None else lockstep.daemon.exit_code
+
+
+def _run_sockets(mission: Mission, personality: str, rover, log: TrackLog, rng, speedup: float,
+                 duration_s: float) -> int:
+    from sitl_tests.mock_rover import MockRoverServer
+
+    if personality == "px4":
+        port = _free_udp_port()
+        server = MockRoverServer(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=speedup)
+        url = f"udpin://127.0.0.1:{port}"
+    else:
+        server = MockRoverServer(rover, urls=["udpin:127.0.0.1:0"], speedup=speedup)
+        url = f"udpout:127.0.0.1:{server.addresses['udpin:127.0.0.1:0'][1]}"
+    with server:
+        code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(speedup), duration_s=duration_s))
+    if server.error is not None:
+        raise server.error
+    return code
+
+
+def _refusal(args: argparse.Namespace, personality: str) -> str | None:
     for name, value in (("--duration", args.duration), ("--speedup", args.speedup)):
         if not value > 0:
-            print(f"chaos-patrol: sim: {name}: must be > 0, got {value:g}", file=sys.stderr)
-            return 2
+            return f"{name}: must be > 0, got {value:g}"
+    if personality == "px4" and args.speedup > PX4_MAX_SPEEDUP:
+        return (f"--speedup: PX4 runs through mavsdk on the wall clock and keeps Offboard only up to "
+                f"x{PX4_MAX_SPEEDUP:g}, got x{args.speedup:g}")
+    if args.speedup != 1.0 and not args.realtime and personality != "px4":
+        return "--speedup: only with --realtime (lockstep runs as fast as the CPU allows)"
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     if mission.sim is None:
         raise MissionError(mission.path, "sim", "a [sim] section (home, obstacles) is required by `chaos-patrol sim`")
-    from sitl_tests.mock_rover import MockRoverServer
-
     personality = args.personality or mission.vehicle.autopilot
+    refusal = _refusal(args, personality)
+    if refusal is not None:
+        print(f"chaos-patrol: sim: {refusal}", file=sys.stderr)
+        return 2
+    realtime = args.realtime or personality == "px4"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mission = sim_mission(mission, personality, out)
-    rover = make_rover(mission, personality)
-    if personality == "px4":
-        port = _free_udp_port()
-        server = MockRoverServer(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=args.speedup)
-        url = f"udpin://127.0.0.1:{port}"
-    else:
-        server = MockRoverServer(rover, urls=["udpin:127.0.0.1:0"], speedup=args.speedup)
-        url = f"udpout:127.0.0.1:{server.addresses['udpin:127.0.0.1:0'][1]}"
-
-    def contacts() -> int:
-        with server.lock:
-            return rover.truth.contacts
-
-    rng, seed = make_rng(mission.seed)
-    log = TrackLog(out, mission, contacts=contacts)
-    print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} rover at "
-          f"x{args.speedup:g}, seed {seed}", file=sys.stderr)
+    rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
+    rover = make_rover(mission, personality, seed)
+    log = TrackLog(out, mission, contacts=lambda: rover.kinematics.contacts)
+    pace = f"at x{args.speedup:g} over loopback UDP" if realtime else "in lockstep"
+    print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} "
+          f"({rover.config.frame}) rover {pace}, seed {seed}", file=sys.stderr)
     code = 1
-    with server:
-        try:
-            code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(args.speedup),
-                                     duration_s=args.duration))
-        finally:
-            summary = log.close({"seed": seed, "personality": personality, "speedup": args.speedup,
-                                 "exit_code": code})
-    if server.error is not None:
-        raise server.error
+    try:
+        if realtime:
+            code = _run_sockets(mission, personality, rover, log, rng, args.speedup, args.duration)
+        else:
+            code = run_lockstep(lockstep_daemon(mission, rover, log, rng), args.duration)
+    finally:
+        clock = {"speedup": args.speedup} if realtime else {"clock": "lockstep"}
+        summary = log.close({"seed": seed, "personality": personality, **clock, "exit_code": code})
     plot_track(out / "track.png", mission, out / "track.csv", summary)
     visits = ", ".join(f"{name} {p['visits']} (longest gap {p['longest_gap_s']:.0f} s)"
                        for name, p in summary["pois"].items())
