@@ -92,11 +92,17 @@ class ObstacleSpec:
     stale_s: float = 1.0
 
 
+SIM_FRAMES = ("ackermann", "skid")
+
+
 @dataclass(frozen=True)
 class SimSpec:
+    """The simulated world: where the mock boots, how it steers, obstacles in ENU about the mission origin."""
+
     home: GeoPoint
     polygons_enu: tuple[tuple[tuple[float, float], ...], ...] = ()
     circles_enu: tuple[tuple[float, float, float], ...] = ()
+    frame: str = "ackermann"  # ArduPilot's SITL rover and most RC-car rovers steer like a car
 
 
 @dataclass(frozen=True)
@@ -279,14 +285,17 @@ def _read_pois(doc: _Table, section: str, synthetic: bool) -> list[dict[str, Any
 def load_mission(path: str | Path) -> Mission:
     """Read and validate a mission file; raises MissionError with a one-line reason."""
     path_s = str(path)
+    return parse_mission(_read_toml(path_s), path_s)
+
+
+def _read_toml(path: str) -> dict[str, Any]:
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except OSError as exc:
-        raise MissionError(path_s, "-", f"cannot read the file ({exc.strerror})") from None
+        raise MissionError(path, "-", f"cannot read the file ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
-        raise MissionError(path_s, "-", f"not valid TOML ({exc})") from None
-    return parse_mission(data, path_s)
+        raise MissionError(path, "-", f"not valid TOML ({exc})") from None
 
 
 def parse_mission(data: dict[str, Any], path: str = "<mission>") -> Mission:
@@ -457,8 +466,12 @@ def _read_obstacles(doc: _Table) -> ObstacleSpec:
 def _read_sim(doc: _Table, origin: GeoPoint) -> SimSpec | None:
     if not doc.has("sim"):
         return None
-    t = doc.table("sim")
+    return _read_sim_table(doc.table("sim"), origin)
+
+
+def _read_sim_table(t: _Table, origin: GeoPoint) -> SimSpec:
     home = _geo_point(t.table("home"), origin.alt_m) if t.has("home") else origin
+    frame = t.string("frame", SimSpec.frame, choices=SIM_FRAMES)
     polygons, circles = [], []
     raw = t.raw("obstacles", [])
     if not isinstance(raw, list):
@@ -477,7 +490,23 @@ def _read_sim(doc: _Table, origin: GeoPoint) -> SimSpec | None:
             raise o.error("polygon_enu", "each obstacle needs polygon_enu or circle_enu")
         o.finish()
     t.finish()
-    return SimSpec(home, tuple(polygons), tuple(circles))
+    return SimSpec(home, tuple(polygons), tuple(circles), frame)
+
+
+def load_sim_world(path: str | Path, default_home: GeoPoint) -> tuple[SimSpec, GeoPoint]:
+    """The world of a mission file (its [sim] section), or of a file holding only a [sim] table or the same
+    keys at top level, and the origin its obstacles are ENU about: the mission's, or a bare world's own home
+    (default_home without one). Raises MissionError naming the file and the key."""
+    path_s = str(path)
+    data = _read_toml(path_s)
+    if "mission" in data:
+        mission = parse_mission(data, path_s)
+        if mission.sim is None:
+            raise MissionError(path_s, "sim", "the mission has no [sim] section")
+        return mission.sim, mission.origin
+    t = _Table(path_s, "sim", data.get("sim", data))
+    origin = _geo_point(_Table(path_s, t.sub("home"), t.data["home"])) if "home" in t.data else default_home
+    return _read_sim_table(t, origin), origin
 
 
 def _check_cells(mission: Mission) -> None:

@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
+from companion.config import load_mission, load_sim_world
+from companion.errors import MissionError
+from geo.enu import GeoPoint
 from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
 from sitl_tests.mock_rover.client import LockstepClient
 
@@ -31,34 +34,41 @@ def test_clearance_and_inside():
     assert world.touches(5.0, 1.3, 0.35)
 
 
-def test_from_sim_table_and_errors(tmp_path):
-    table = {"home": {"lat": 45.0, "lon": 7.0}, "obstacles": [
-        {"polygon_enu": [[0, 0], [1, 0], [1, 1]]}, {"circle_enu": [3, 4, 0.5]}]}
-    world = World.from_sim_table(table)
-    assert world.home.lat_deg == 45.0 and len(world.obstacles) == 2
-    with pytest.raises(ValueError, match=r"sim.obstacles\[0\].circle_enu"):
-        World.from_sim_table({"obstacles": [{"circle_enu": [1, 2]}]})
-    with pytest.raises(ValueError, match=r"sim.obstacles\[1\].polygon_enu"):
-        World.from_sim_table({"obstacles": [{"circle_enu": [1, 2, 3]}, {"polygon_enu": [[0, 0], [1, 1]]}]})
-    with pytest.raises(ValueError, match=r"sim.home"):
-        World.from_sim_table({"home": {"lat": 1.0}})
-    with pytest.raises(ValueError, match=r"sim.obstacles\[0\]"):
-        World.from_sim_table({"obstacles": [{"square": 1}]})
-    mission = tmp_path / "mission.toml"
-    mission.write_text('[sim]\nhome = { lat = 45.0, lon = 7.0 }\nobstacles = [ { circle_enu = [3.0, 4.0, 0.5] } ]\n')
-    assert World.from_toml_file(mission).obstacles == (Circle(3.0, 4.0, 0.5),)
-    bare = tmp_path / "world.toml"
+def load_world(path):
+    sim, origin = load_sim_world(path, GeoPoint(45.0, 7.0, 0.0))
+    return World.from_sim(sim, origin), sim
+
+
+def test_world_files_and_their_errors(tmp_path):
+    cases = [('obstacles = [ { circle_enu = [1, 2] } ]', r"sim.obstacles\[0\].circle_enu"),
+             ('obstacles = [ { circle_enu = [1, 2, 3] }, { polygon_enu = [[0, 0], [1, 1]] } ]',
+              r"sim.obstacles\[1\].polygon_enu"),
+             ('[sim]\nhome = { lat = 1.0 }', r"sim.home.lon"),
+             ('obstacles = [ { square = 1 } ]', r"sim.obstacles\[0\]"),
+             ('frame = "tank"', r"sim.frame: must be one of ackermann, skid")]
+    for text, needle in cases:
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text + "\n")
+        with pytest.raises(MissionError, match=needle):
+            load_world(bad)
+    world_file = tmp_path / "world.toml"
+    world_file.write_text('[sim]\nhome = { lat = 45.0, lon = 7.0 }\nframe = "skid"\n'
+                          'obstacles = [ { circle_enu = [3.0, 4.0, 0.5] }, { polygon_enu = [[0, 0], [1, 0], [1, 1]] } ]\n')
+    world, sim = load_world(world_file)
+    assert world.home.lat_deg == 45.0 and sim.frame == "skid"
+    assert world.obstacles[1] == Circle(3.0, 4.0, 0.5) and isinstance(world.obstacles[0], Polygon)
+    bare = tmp_path / "bare.toml"
     bare.write_text('obstacles = [ { polygon_enu = [[0, 0], [2, 0], [2, 2]] } ]\n')
-    assert len(World.from_toml_file(bare).obstacles) == 1
+    world, sim = load_world(bare)
+    assert len(world.obstacles) == 1 and sim.frame == "ackermann" and world.home.lat_deg == 45.0
 
 
-def test_the_example_mission_world_loads():
+def test_a_mission_world_is_read_by_the_mission_reader_and_moved_about_the_mock_home():
     mission = Path(__file__).resolve().parents[1] / "config" / "fig12-obstacles.toml"
-    if not mission.exists():
-        pytest.skip("example mission not present")
-    world = World.from_toml_file(mission)
-    assert world.home is not None and world.home.alt_m != 0.0
-    assert len(world.obstacles) >= 1 and all(isinstance(o, (Polygon, Circle)) for o in world.obstacles)
+    world, sim = load_world(mission)
+    assert sim == load_mission(mission).sim  # one reader for the mock and the mission loader
+    assert world.home == sim.home and world.home.alt_m != 0.0
+    assert len(world.obstacles) == len(sim.polygons_enu) + len(sim.circles_enu) >= 1
 
 
 def drive_at_wall(personality="ardupilot", frame="skid"):

@@ -68,17 +68,12 @@ def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
 
 def make_rover(mission: Mission, personality: str, seed: int | None = None):
     """The mock in the mission's [sim] world; seed defaults to the mission's (1 without one)."""
-    from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
+    from sitl_tests.mock_rover import MockRover, RoverConfig, World
 
-    # The mission's obstacles are ENU about the mission origin; the mock's world is ENU about its home.
-    home = mission.sim.home
-    he, hn, _ = mission.frame.to_enu(home.lat_deg, home.lon_deg)
-    polygons = [Polygon([(e - he, n - hn) for e, n in p]) for p in mission.sim.polygons_enu]
-    circles = [Circle(e - he, n - hn, r) for e, n, r in mission.sim.circles_enu]
-    world = World(polygons + circles, home=home)
     if seed is None:
         seed = 1 if mission.seed is None else mission.seed
-    return MockRover(RoverConfig(personality=personality, home=mission.sim.home, seed=seed), world=world)
+    config = RoverConfig(personality=personality, home=mission.sim.home, frame=mission.sim.frame, seed=seed)
+    return MockRover(config, world=World.from_sim(mission.sim, mission.origin))
 
 
 def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None) -> Lockstep:

@@ -40,7 +40,8 @@ Interface (stable; the daemon's integration tests build against it)::
 
 Mode names are the autopilot's own: ArduPilot MANUAL, HOLD, GUIDED, RTL, ... (custom_mode numbers);
 PX4 MANUAL, HOLD, OFFBOARD, RTL, ... (custom_mode = main << 16 | sub << 24). The world is ENU metres
-about `RoverConfig.home`; `World.from_sim_table(table)` reads a mission file's [sim] table.
+about `RoverConfig.home`; `World.from_sim(spec, origin)` builds it from `companion.config.load_sim_world(path)`
+(a mission file's [sim] section or a bare world file: the one reader of the world format).
 """
 
 from .config import RoverConfig

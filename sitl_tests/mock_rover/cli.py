@@ -8,6 +8,8 @@ import signal
 import sys
 import threading
 
+from companion.config import SimSpec, load_sim_world
+from companion.errors import MissionError
 from geo.enu import GeoPoint
 
 from .config import RoverConfig
@@ -52,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="boot location (default: the world file's sim.home, else ArduPilot SITL's CMAC)")
     p.add_argument("--world", metavar="FILE",
                    help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
-    p.add_argument("--frame", choices=("skid", "ackermann"), default="skid")
+    p.add_argument("--frame", choices=("skid", "ackermann"), default=None,
+                   help=f"steering (default: the world file's sim.frame, else {SimSpec.frame})")
     p.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--sysid", type=int, default=1)
@@ -67,15 +70,17 @@ def main(argv: list[str] | None = None) -> int:
     if not args.speedup > 0:
         print("mock-rover: --speedup must be positive", file=sys.stderr)
         return 2
-    world = World()
+    world, frame = World(), SimSpec.frame
     if args.world:
         try:
-            world = World.from_toml_file(args.world)
-        except (OSError, ValueError) as exc:
-            print(f"mock-rover: {args.world}: {exc}", file=sys.stderr)
+            sim, origin = load_sim_world(args.world, RoverConfig().home)
+            world = World.from_sim(sim, origin)
+        except (MissionError, ValueError) as exc:
+            print(f"mock-rover: {exc}", file=sys.stderr)
             return 2
+        frame = sim.frame
     home, heading = args.home if args.home else (world.home or RoverConfig().home, 0.0)
-    config = RoverConfig(personality=args.personality, home=home, heading_deg=heading, frame=args.frame,
+    config = RoverConfig(personality=args.personality, home=home, heading_deg=heading, frame=args.frame or frame,
                          seed=args.seed, system_id=args.sysid,
                          signing_key=_key(args.signing_passphrase) if args.signing_passphrase else None)
     rover = MockRover(config, world)

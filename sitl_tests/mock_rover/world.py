@@ -6,14 +6,13 @@ of rays many times a simulated second and a one-hour lockstep run must stay fast
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import shapely
 
-from geo.enu import GeoPoint
+from companion.config import SimSpec
+from geo.enu import GeoPoint, LocalFrame
 
 
 @dataclass(frozen=True)
@@ -65,54 +64,13 @@ class World:
             shapely.prepare(self._solid)
 
     @classmethod
-    def from_sim_table(cls, table: dict) -> "World":
-        """Build from a mission file's [sim] table.
-
-        Shape: {home = {lat, lon[, alt_m]}, obstacles = [{polygon_enu = [[e, n], ...]} | {circle_enu = [e, n, r]}]}.
-        """
-        if not isinstance(table, dict):
-            raise ValueError("sim: expected a table")
-        home = None
-        if "home" in table:
-            h = table["home"]
-            if not isinstance(h, dict) or "lat" not in h or "lon" not in h:
-                raise ValueError("sim.home: expected a table with lat and lon")
-            try:
-                home = GeoPoint(float(h["lat"]), float(h["lon"]), float(h.get("alt_m", h.get("alt", 0.0))))
-            except (TypeError, ValueError) as exc:
-                raise ValueError(f"sim.home: lat/lon/alt_m must be numbers ({exc})") from None
-            if not (-90 <= home.lat_deg <= 90 and -180 <= home.lon_deg <= 180):
-                raise ValueError("sim.home: lat/lon out of range")
-        raw = table.get("obstacles", [])
-        if not isinstance(raw, list):
-            raise ValueError("sim.obstacles: expected an array of tables")
-        obstacles = []
-        for i, item in enumerate(raw):
-            where = f"sim.obstacles[{i}]"
-            if not isinstance(item, dict) or len({"polygon_enu", "circle_enu"} & item.keys()) != 1:
-                raise ValueError(f"{where}: expected exactly one of polygon_enu or circle_enu")
-            try:
-                if "polygon_enu" in item:
-                    pts = item["polygon_enu"]
-                    if not all(isinstance(p, list) and len(p) == 2 for p in pts):
-                        raise ValueError("each vertex must be [east, north]")
-                    obstacles.append(Polygon(pts))
-                else:
-                    c = item["circle_enu"]
-                    if not (isinstance(c, list) and len(c) == 3):
-                        raise ValueError("expected [east, north, radius]")
-                    obstacles.append(Circle(float(c[0]), float(c[1]), float(c[2])))
-            except (TypeError, ValueError) as exc:
-                key = "polygon_enu" if "polygon_enu" in item else "circle_enu"
-                raise ValueError(f"{where}.{key}: {exc}") from None
-        return cls(obstacles, home=home)
-
-    @classmethod
-    def from_toml_file(cls, path: str | Path) -> "World":
-        """A mission file (its [sim] table is used) or a file with the same keys at top level."""
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-        return cls.from_sim_table(data["sim"] if "sim" in data else data)
+    def from_sim(cls, sim: SimSpec, origin: GeoPoint) -> "World":
+        """The world of a mission's [sim] section, whose obstacles are ENU about `origin`, moved to be ENU
+        about the mock's home."""
+        he, hn, _ = LocalFrame(origin).to_enu(sim.home.lat_deg, sim.home.lon_deg)
+        polygons = [Polygon([(e - he, n - hn) for e, n in p]) for p in sim.polygons_enu]
+        circles = [Circle(e - he, n - hn, r) for e, n, r in sim.circles_enu]
+        return cls(polygons + circles, home=sim.home)
 
     def raycast(self, east_m: float, north_m: float, angles_rad, max_range_m: float) -> np.ndarray:
         """Distance along each ENU angle (from east, CCW) to the first obstacle; inf beyond max_range_m."""
