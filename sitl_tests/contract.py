@@ -32,6 +32,8 @@ class Vehicle:
 
 
 def mock_vehicle(personality: str, speedup: float = MOCK_SPEEDUP, **config) -> Vehicle:
+    """The mock on UDP; car-like by default, as ArduPilot's SITL rover and PX4's SIH rover the suite met."""
+    config = {"frame": "ackermann", **config}
     rover = MockRover(RoverConfig(personality=personality, ekf_settle_s=3.0, gps_fix_delay_s=0.5, **config))
     server = MockRoverServer(rover, ["udpin:127.0.0.1:0"], speedup=speedup).start()
     host, port = server.addresses["udpin:127.0.0.1:0"]

@@ -28,6 +28,13 @@ from sitl_tests.mavutil_wait import wait_for  # noqa: E402
 
 M = mavutil.mavlink
 GUIDED = 15
+# Real ArduPilot SITL did not answer one parameter request within 5 s (README, Contract suite): requests are
+# re-sent each second for this long, and a full list may take as long as the link needs.
+PARAM_TIMEOUT_S = 15.0
+PARAM_LIST_TIMEOUT_S = 60.0
+# Cross-track p95 of the square on real ArduPilot SITL (its default car-like rover) was 1.12 m: sharp
+# corners at 1 m/s make a car swing wide. The bound leaves room for that, not for a rover that loses the path.
+SQUARE_P95_MAX_M = 1.5
 
 
 def require(vehicle, personality: str, why: str):
@@ -130,25 +137,37 @@ def test_mavutil_guided_arming_and_telemetry(vehicle):
         m.close()
 
 
+def param_value(m, name, send, timeout_s=PARAM_TIMEOUT_S, cond=lambda p: True):
+    """The PARAM_VALUE answering `send()`, re-sent every second as the parameter protocol asks of a client
+    (a request or its answer may be lost, and a real autopilot may be busy streaming)."""
+    deadline = time.monotonic() + timeout_s
+    while (left := deadline - time.monotonic()) > 0:
+        send()
+        got = wait_for(m, "PARAM_VALUE", min(left, 1.0), lambda p: p.param_id == name and cond(p))
+        if got is not None:
+            return got
+    raise AssertionError(f"no PARAM_VALUE for {name} within {timeout_s} s")
+
+
 def test_parameters(vehicle):
     m = connect(vehicle)
     name, value, new = (("GUID_TIMEOUT", 3.0, 2.5) if vehicle.personality == "ardupilot"
                         else ("COM_OF_LOSS_T", 1.0, 1.5))
     try:
-        m.param_fetch_one(name)
-        got = recv(m, "PARAM_VALUE", 5.0, lambda p: p.param_id == name)
+        got = param_value(m, name, lambda: m.param_fetch_one(name))
         assert got.param_value == pytest.approx(value) and got.param_type == M.MAV_PARAM_TYPE_REAL32
-        m.param_set_send(name, new, M.MAV_PARAM_TYPE_REAL32)
-        got = recv(m, "PARAM_VALUE", 5.0, lambda p: p.param_id == name)
+        got = param_value(m, name, lambda: m.param_set_send(name, new, M.MAV_PARAM_TYPE_REAL32),
+                          cond=lambda p: abs(p.param_value - new) < 1e-6)
         assert got.param_value == pytest.approx(new)
-        m.param_set_send(name, value, M.MAV_PARAM_TYPE_REAL32)
-        recv(m, "PARAM_VALUE", 5.0, lambda p: p.param_id == name and abs(p.param_value - value) < 1e-6)
+        param_value(m, name, lambda: m.param_set_send(name, value, M.MAV_PARAM_TYPE_REAL32),
+                    cond=lambda p: abs(p.param_value - value) < 1e-6)
         m.mav.param_request_list_send(m.target_system, 1)
-        first = recv(m, "PARAM_VALUE")
+        first = recv(m, "PARAM_VALUE", PARAM_TIMEOUT_S)
         names = {first.param_id}
-        deadline = time.monotonic() + 10
+        # ArduPilot streams its ~1000 parameters paced by the link's bandwidth: give the list time.
+        deadline = time.monotonic() + PARAM_LIST_TIMEOUT_S
         while len(names) < first.param_count and time.monotonic() < deadline:
-            names.add(recv(m, "PARAM_VALUE").param_id)
+            names.add(recv(m, "PARAM_VALUE", PARAM_TIMEOUT_S).param_id)
         assert len(names) == first.param_count and name in names
     finally:
         m.close()
@@ -189,7 +208,8 @@ def test_square_track_by_global_int_targets(vehicle):
         moving = [(e, n) for t, e, n in track if t > 3.0]
         errors = sorted(path.distance(shapely.Point(e, n)) for e, n in moving)
         p95 = errors[int(0.95 * (len(errors) - 1))]
-        assert p95 < 0.8, f"cross-track p95 {p95:.2f} m"
+        print(f"square cross-track p95 {p95:.2f} m")
+        assert p95 < SQUARE_P95_MAX_M, f"cross-track p95 {p95:.2f} m"
         for ce, cn in corners[1:4]:
             closest = min(math.hypot(e - ce, n - cn) for e, n in moving)
             assert closest < 2.0, f"corner ({ce}, {cn}) missed by {closest:.2f} m"

@@ -24,8 +24,12 @@ class RoverConfig:
     decel_max_m_s2: float = 3.0
     turn_rate_max_rad_s: float = 2.0
     yaw_accel_max_rad_s2: float = 6.0
-    wheelbase_m: float = 0.5  # Ackermann only
-    steer_max_rad: float = 0.6  # Ackermann only: ~34 degrees of wheel lock
+    # Ackermann steering: wheelbase, wheel lock, the servo's first-order lag and slew rate. None: the car of
+    # the personality's own simulator (ArduPilot's SITL rover or PX4's SIH rover, personality.py).
+    wheelbase_m: float | None = None
+    steer_max_rad: float | None = None
+    steer_lag_s: float | None = None
+    steer_slew_rad_s: float | None = None
     lat_accel_max_m_s2: float = 2.0  # ArduPilot ATC_TURN_MAX_G ~0.2 g
     body_radius_m: float = 0.35  # footprint used for contact with obstacles
     # Boot timing: the GPS gets a 3D fix, then the EKF sets its origin and has a position.

@@ -59,6 +59,14 @@ class Personality:
     capabilities = 0
     flight_sw_version = 0
     result_unknown_message = FAILED
+    # Whether guidance to a position target also follows the target's own motion. ArduPilot ignores the
+    # velocity of a target with a position (GCS_MAVLink_Rover.cpp) and chases the point; PX4 Offboard
+    # takes the daemon's velocity feed-forward.
+    position_feed_forward = True
+    heading_p_1_s = 3.0  # heading error -> turn rate demand
+    # The car the autopilot's simulator drives, tuned so that the mock's cross-track error on the setpoint
+    # paths of real SITL runs matches what those runs measured (bench/bench_mock_tracking.py).
+    steering: dict[str, float] = {}
 
     def boot_mode(self) -> str:
         raise NotImplementedError
@@ -79,6 +87,10 @@ class ArduPilotRover(Personality):
 
     name = "ardupilot"
     autopilot = M.MAV_AUTOPILOT_ARDUPILOTMEGA
+    position_feed_forward = False
+    # SITL's rover takes curves late and settles slowly: 0.15 m median, 0.65 m p95 cross-track at 1 m/s.
+    heading_p_1_s = 0.7
+    steering = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
     numbers = {v: k for k, v in modes.items()}
@@ -331,6 +343,9 @@ class PX4Rover(Personality):
 
     name = "px4"
     autopilot = M.MAV_AUTOPILOT_PX4
+    # SIH's Ackermann rover under PX4's pure pursuit is tight: 0.04 m median, 0.16 m p95.
+    heading_p_1_s = 5.0
+    steering = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0}
     set_mode_ack_command = M.MAV_CMD_DO_SET_MODE  # SET_MODE becomes a DO_SET_MODE vehicle command
     result_unknown_message = DENIED
     # (main, sub) -> name, custom_mode = main << 16 | sub << 24
@@ -553,5 +568,8 @@ class PX4Rover(Personality):
             step, 0.0, M.MAV_FRAME_BODY_FRD)]
 
 
+PERSONALITIES = {"ardupilot": ArduPilotRover, "px4": PX4Rover}
+
+
 def make_personality(name: str, rover: "MockRover") -> Personality:
-    return {"ardupilot": ArduPilotRover, "px4": PX4Rover}[name](rover)
+    return PERSONALITIES[name](rover)

@@ -6,6 +6,7 @@ move through Port objects (see link.py) that a test or the socket server drains.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ from geo.enu import GeoPoint, LocalFrame
 from .config import RoverConfig
 from .faults import Faults
 from .link import Port
-from .personality import ACCEPTED, DENIED, FAILED, UNSUPPORTED, PX4Rover, make_personality
+from .personality import ACCEPTED, DENIED, FAILED, PERSONALITIES, UNSUPPORTED, PX4Rover, make_personality
 from .sensors import Gps, RangeSensors
 from .vehicle import (Controller, HeadingSpeedTarget, Kinematics, NavParams, PositionTarget, Stop,
                       TurnRateSpeedTarget, VehicleState)
@@ -112,6 +113,8 @@ class Guided:
 
 class MockRover:
     def __init__(self, config: RoverConfig = RoverConfig(), world: World | None = None):
+        steering = PERSONALITIES[config.personality].steering
+        config = dataclasses.replace(config, **{k: v for k, v in steering.items() if getattr(config, k) is None})
         self.config = config
         self.world = world if world is not None else World()
         self.frame = LocalFrame(config.home)
@@ -286,8 +289,10 @@ class MockRover:
             s = self.state
             est = VehicleState(est_e, est_n, s.yaw_rad, s.speed_m_s, s.yaw_rate_rad_s)
             angle, rate = self.personality.pivot(self)
-            nav = NavParams(self.personality.speed_max(self), angle, rate)
+            nav = NavParams(self.personality.speed_max(self), angle, rate, heading_p_1_s=self.personality.heading_p_1_s)
             target = self.guided.current(self.now_s)
+            if isinstance(target, PositionTarget) and not self.personality.position_feed_forward:
+                target = PositionTarget(target.east_m, target.north_m)
             speed, yaw_rate = self.controller.demand(est, target, nav)
             if isinstance(target, PositionTarget) and speed == 0.0 and yaw_rate == 0.0 and not self.guided.reached:
                 self.guided.reached = True

@@ -71,6 +71,8 @@ class Controller:
 
     PIVOT_DONE_RAD = math.radians(10)  # AR_PivotTurn finishes once the heading error is this small
 
+    CAR_SPEED_FLOOR = 0.3  # a car pointing the wrong way keeps this share of the speed, so it can still turn
+
     def __init__(self, skid_steer: bool):
         self.skid_steer = skid_steer
         self._pivoting = False
@@ -114,8 +116,8 @@ class Controller:
             if self._pivoting:
                 return 0.0, math.copysign(nav.pivot_rate_rad_s, err)
         yaw_rate = nav.heading_p_1_s * err
-        # Slow down while pointing the wrong way; a car keeps a crawl so it can still turn.
-        scale = max(math.cos(err), 0.0 if self.skid_steer else 0.3)
+        # Slow down while pointing the wrong way.
+        scale = max(math.cos(err), 0.0 if self.skid_steer else self.CAR_SPEED_FLOOR)
         return speed_m_s * scale, yaw_rate
 
 
@@ -129,6 +131,7 @@ class Kinematics:
         self.state = state
         self.in_contact = False
         self.contacts = 0
+        self.steer_rad = 0.0  # Ackermann: the front wheels' angle, positive to the left
         self._free_m = 0.0  # distance the rover can travel before it could touch anything
 
     def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
@@ -142,13 +145,11 @@ class Kinematics:
         rate_limit = c.turn_rate_max_rad_s
         if abs(s.speed_m_s) > 0.05:
             rate_limit = min(rate_limit, c.lat_accel_max_m_s2 / abs(s.speed_m_s))
-        if c.frame == "ackermann":
-            # A car turns only while rolling: yaw rate = v * tan(steer) / wheelbase.
-            rate_limit = min(rate_limit, abs(s.speed_m_s) * math.tan(c.steer_max_rad) / c.wheelbase_m)
         rate_des = max(-rate_limit, min(rate_limit, yaw_rate_des_rad_s))
-        dr_max = c.yaw_accel_max_rad_s2 * dt_s
-        s.yaw_rate_rad_s += max(-dr_max, min(dr_max, rate_des - s.yaw_rate_rad_s))
-        s.yaw_rate_rad_s = max(-rate_limit, min(rate_limit, s.yaw_rate_rad_s))
+        if c.frame == "ackermann":
+            self._steer(dt_s, rate_des)
+        else:
+            self._skid_turn(dt_s, rate_des, rate_limit)
         yaw_mid = s.yaw_rad + 0.5 * s.yaw_rate_rad_s * dt_s
         new_e = s.east_m + s.speed_m_s * math.cos(yaw_mid) * dt_s
         new_n = s.north_m + s.speed_m_s * math.sin(yaw_mid) * dt_s
@@ -175,3 +176,24 @@ class Kinematics:
                 self._free_m = new_clear - c.body_radius_m
         s.east_m, s.north_m = new_e, new_n
         return started
+
+    def _steer(self, dt_s: float, rate_des: float) -> None:
+        """A car: the steering servo lags and slews towards the wheel angle the turn rate needs, and the
+        rover turns only while rolling (yaw rate = v tan(steer) / wheelbase)."""
+        c, s = self.config, self.state
+        v = s.speed_m_s
+        if abs(v) > 0.05:
+            steer_des = math.atan(rate_des * c.wheelbase_m / v)
+        else:
+            steer_des = self.steer_rad  # nothing to steer by: the wheels stay where they are
+        steer_des = max(-c.steer_max_rad, min(c.steer_max_rad, steer_des))
+        lagged = self.steer_rad + (steer_des - self.steer_rad) * min(1.0, dt_s / c.steer_lag_s)
+        slew = c.steer_slew_rad_s * dt_s
+        self.steer_rad += max(-slew, min(slew, lagged - self.steer_rad))
+        s.yaw_rate_rad_s = v * math.tan(self.steer_rad) / c.wheelbase_m
+
+    def _skid_turn(self, dt_s: float, rate_des: float, rate_limit: float) -> None:
+        c, s = self.config, self.state
+        dr_max = c.yaw_accel_max_rad_s2 * dt_s
+        s.yaw_rate_rad_s += max(-dr_max, min(dr_max, rate_des - s.yaw_rate_rad_s))
+        s.yaw_rate_rad_s = max(-rate_limit, min(rate_limit, s.yaw_rate_rad_s))
