@@ -201,3 +201,25 @@ def test_ackermann_cannot_turn_on_the_spot_and_turns_on_a_radius():
     radius_m = abs(t.speed_m_s / rover.state.yaw_rate_rad_s) if rover.state.yaw_rate_rad_s else math.inf
     c = rover.config
     assert radius_m >= c.wheelbase_m / math.tan(c.steer_max_rad) - 1e-6
+
+
+def test_ackermann_reverses_on_velocity_with_yaw_rate_and_negative_thrust_not_on_a_yaw_rate_alone():
+    rover, client = guided_armed(frame="ackermann", heading_deg=0.0)
+
+    def target(type_mask, vx, yaw_rate, seconds):
+        for _ in range(int(seconds * 10)):
+            client.send(client.mav.set_position_target_local_ned_encode(
+                0, 1, 1, M.MAV_FRAME_BODY_NED, type_mask, 0, 0, 0, vx, 0, 0, 0, 0, 0, 0, yaw_rate))
+            client.run(0.1)
+
+    target(0x07FF, 0, 0.5, 2.0)  # yaw rate alone: speed 0, and a car does not turn standing still
+    assert abs(rover.truth.yaw_rad - math.pi / 2) < 1e-6 and abs(rover.truth.speed_m_s) < 0.01
+    target(0x07C7, -0.5, 0.3, 3.0)  # velocity + yaw rate, vx < 0: backs up while turning
+    t = rover.truth
+    assert t.speed_m_s < -0.3 and t.north_m < -0.5
+    assert abs(t.yaw_rad - math.pi / 2) > 0.1  # the car turned while rolling backwards
+    for _ in range(20):  # SET_ATTITUDE_TARGET: thrust -0.25 of CRUISE_SPEED, i.e. reverse at 0.5 m/s
+        client.send(client.mav.set_attitude_target_encode(0, 1, 1, 0x80 | 0x01 | 0x02, [1, 0, 0, 0], 0, 0, 0.0,
+                                                          -0.25))
+        client.run(0.1)
+    assert rover.truth.speed_m_s == pytest.approx(-0.5, abs=0.1)

@@ -1,7 +1,9 @@
 """Lockstep tests of the PX4 personality: custom_mode encoding, Offboard entry and loss, params, PING."""
 
+import math
 import struct
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as M
 
@@ -62,20 +64,82 @@ def test_offboard_needs_more_than_a_second_of_a_2hz_stream():
     assert rover.truth.mode == "OFFBOARD"
 
 
-def test_offboard_drives_and_falls_back_to_hold_after_com_of_loss_t():
+def offboard_driving(**params):
     rover, client = booted()
+    rover.params.update(params)
     assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
     stream(client, 1.3)
     assert offboard(client).result == M.MAV_RESULT_ACCEPTED
     stream(client, 8.0)
     assert rover.truth.north_m == pytest.approx(5.0, abs=0.6)
-    client.run(0.9)
-    assert rover.truth.mode == "OFFBOARD"  # COM_OF_LOSS_T is 1 s
-    client.run(0.3)
+    return rover, client
+
+
+def test_offboard_loss_drives_on_then_holds_with_com_obl_rc_act_5():
+    rover, client = offboard_driving(COM_OBL_RC_ACT=5)
+    client.run(1.3)
+    assert rover.truth.mode == "OFFBOARD"  # COM_OF_LOSS_T (1 s), and the failsafe's half-second delay
+    client.run(0.4)
     assert rover.truth.mode == "HOLD"
     client.run(1.1)
     assert client.last("HEARTBEAT").custom_mode == HOLD
     assert any("offboard" in m.text.lower() for m in client.received["STATUSTEXT"])
+
+
+def test_offboard_loss_without_rc_returns_to_launch_fast():
+    rover, client = offboard_driving()
+    client.run(1.7)
+    assert rover.truth.mode == "RTL"
+    top_speed = 0.0
+    for _ in range(80):
+        client.run(0.1)
+        top_speed = max(top_speed, rover.truth.speed_m_s)
+    assert top_speed > 2.0  # PX4's RTL drives home at about 3 m/s, above the Offboard speed limit
+    assert abs(rover.truth.north_m) < 1.0
+
+
+def test_do_set_mode_is_acked_accepted_first_then_with_the_real_result():
+    rover, client = booted()
+    offboard(client)  # no setpoint stream: refused
+    acks = [m.result for _, m in client.log if m.get_type() == "COMMAND_ACK"]
+    assert acks == [M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_TEMPORARILY_REJECTED]
+    assert rover.truth.mode == "HOLD"
+
+
+def test_yaw_only_setpoints_are_no_setpoints():
+    rover, client = booted()
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    stream(client, 1.3)
+    assert offboard(client).result == M.MAV_RESULT_ACCEPTED
+    for _ in range(30):  # yaw only (position and velocity ignored), then yaw rate only
+        client.send(client.mav.set_position_target_local_ned_encode(
+            0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x0BFF, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1.0, 0))
+        client.send(client.mav.set_position_target_local_ned_encode(
+            0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x07FF, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.5))
+        client.run(0.1)
+    assert rover.truth.mode == "RTL"  # the Offboard-loss failsafe: nothing valid arrived
+
+
+def test_hold_on_a_car_loops_round_the_hold_point():
+    rover, client = booted(frame="ackermann")
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    for i in range(110):
+        setpoint(client, north_m=0.1 * i)
+        client.run(0.1)
+    assert offboard(client).result == M.MAV_RESULT_ACCEPTED or rover.truth.mode == "OFFBOARD"
+    for i in range(100):
+        setpoint(client, north_m=1.0 + 0.1 * i)
+        client.run(0.1)
+    assert client.command(M.MAV_CMD_DO_SET_MODE, 1, 4, 3).result == M.MAV_RESULT_ACCEPTED
+    hold_e, hold_n = rover.truth.east_m, rover.truth.north_m
+    yaws, moved = [], 0.0
+    for _ in range(60):
+        client.run(0.1)
+        yaws.append(rover.truth.yaw_rad)
+        moved = max(moved, math.hypot(rover.truth.east_m - hold_e, rover.truth.north_m - hold_n))
+    assert rover.truth.mode == "HOLD"
+    assert moved > 0.6  # it overshoots and comes back round: a car cannot stop and turn on the spot
+    assert max(abs(math.atan2(math.sin(y - yaws[0]), math.cos(y - yaws[0]))) for y in yaws) > math.pi / 2
 
 
 def test_setpoints_outside_offboard_do_not_move_the_rover():
@@ -147,3 +211,20 @@ def test_offboard_velocity_setpoints_ned_and_body():
         0, 1, 1, M.MAV_FRAME_BODY_NED, 0x0DF8, 5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))  # body positions: ignored
     client.run(0.1)
     assert rover.guided.kind == "attitude"
+
+
+def test_a_car_cannot_reverse_in_offboard_and_circles_forward_instead():
+    rover, client = booted(frame="ackermann")
+    client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    stream(client, 1.3)
+    assert offboard(client).result == M.MAV_RESULT_ACCEPTED
+    yaws, speeds = [], []
+    for _ in range(60):  # body vx = -1 m/s: "behind me", turned by the heading of the moment, every time
+        client.send(client.mav.set_position_target_local_ned_encode(
+            0, 1, 1, M.MAV_FRAME_BODY_NED, 0x0DC7, 0, 0, 0, -1.0, 0, 0, 0, 0, 0, 0, 0))
+        client.run(0.1)
+        yaws.append(rover.truth.yaw_rad)
+        speeds.append(rover.truth.speed_m_s)
+    assert min(speeds) >= 0.0 and max(speeds) > 0.25  # forward only
+    turned = np.unwrap(yaws)
+    assert abs(turned[-1] - turned[0]) > math.pi  # it keeps turning after a direction it never faces

@@ -57,7 +57,7 @@ class LockstepClient:
             0, 0, 0, 0, 0, 0, 0, 0, 0))
 
     def command(self, command: int, *params: float, target_component: int = 1):
-        """COMMAND_LONG, step once, and return the matching COMMAND_ACK (or None)."""
+        """COMMAND_LONG, step until answered, and return the matching (final) COMMAND_ACK, or None."""
         p = list(params) + [0.0] * (7 - len(params))
         self.send(self.mav.command_long_encode(self.rover.config.system_id, target_component, command, 0, *p))
         return self._await_ack(command)
@@ -68,10 +68,12 @@ class LockstepClient:
         return self._await_ack(command)
 
     def _await_ack(self, command: int, timeout_s: float = 1.0):
+        """The last matching COMMAND_ACK of the first step that brings one: PX4 answers DO_SET_MODE twice,
+        ACCEPTED and then the real result."""
         end = self.rover.now_s + timeout_s
         while self.rover.now_s < end:
             self.rover.step(0.02)
-            for m in self.pump():
-                if m.get_type() == "COMMAND_ACK" and m.command == command:
-                    return m
+            acks = [m for m in self.pump() if m.get_type() == "COMMAND_ACK" and m.command == command]
+            if acks:
+                return acks[-1]
         return None

@@ -13,7 +13,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .sensors import PROXIMITY_RAYS, RangeReadings
-from .vehicle import wrap_pi
+from .vehicle import NavParams, wrap_pi
 
 if TYPE_CHECKING:
     from .rover import MockRover
@@ -67,6 +67,8 @@ class Personality:
     # The car the autopilot's simulator drives, tuned so that the mock's cross-track error on the setpoint
     # paths of real SITL runs matches what those runs measured (bench/bench_mock_tracking.py).
     steering: dict[str, float] = {}
+    # PX4 answers DO_SET_MODE with COMMAND_ACK ACCEPTED at once, then again with the real result.
+    acks_mode_command_first = False
 
     def boot_mode(self) -> str:
         raise NotImplementedError
@@ -206,8 +208,9 @@ class ArduPilotRover(Personality):
         wp = float(rover.params.get("WP_SPEED", 0.0))
         return wp if wp > 0 else float(rover.params.get("CRUISE_SPEED", 2.0))
 
-    def pivot(self, rover):
-        return math.radians(float(rover.params["WP_PIVOT_ANGLE"])), math.radians(float(rover.params["WP_PIVOT_RATE"]))
+    def nav_params(self, rover) -> NavParams:
+        return NavParams(self.speed_max(rover), math.radians(float(rover.params["WP_PIVOT_ANGLE"])),
+                         math.radians(float(rover.params["WP_PIVOT_RATE"])), heading_p_1_s=self.heading_p_1_s)
 
     # -- setpoints (GUIDED only, silently dropped otherwise) --------------------------------------------
     def handle_setpoint(self, rover: "MockRover", msg) -> None:
@@ -386,6 +389,14 @@ class PX4Rover(Personality):
     BOOT_INIT_S = 0.0
     OFFBOARD_MIN_RATE_HZ = 2.0
     OFFBOARD_MIN_STREAM_S = 1.0
+    acks_mode_command_first = True
+    # Measured on SIH (DESIGN.md): once COM_OF_LOSS_T has passed the rover drives on at the last setpoint for
+    # about half a second more, then the failsafe acts: RTL at about 3 m/s with no RC, Hold with
+    # COM_OBL_RC_ACT = 5.
+    FAILSAFE_DELAY_S = 0.5
+    OBL_ACTION_HOLD = 5
+    RTL_SPEED_M_S = 3.0
+    HOLD_CAR_POS_P_1_S = 2.0
 
     def __init__(self, rover: "MockRover"):
         self.rover = rover
@@ -455,9 +466,16 @@ class PX4Rover(Personality):
     def speed_max(self, rover: "MockRover") -> float:
         return float(rover.params["RO_SPEED_LIM"])
 
-    def pivot(self, rover):
+    def nav_params(self, rover) -> NavParams:
         rate = math.radians(float(rover.params["RO_YAW_RATE_LIM"]))
-        return math.radians(60), rate
+        if rover.mode == "RTL":
+            return NavParams(self.RTL_SPEED_M_S, math.radians(60), rate, heading_p_1_s=self.heading_p_1_s)
+        if rover.mode == "HOLD" and rover.config.frame == "ackermann":
+            # A car cannot turn on the spot to face a hold point it has passed: it loops round it rather
+            # than standing still (SIH circled at up to 2.8 m/s; the mock's loop is slower).
+            return NavParams(self.speed_max(rover), 0.0, rate, pos_p_1_s=self.HOLD_CAR_POS_P_1_S,
+                             heading_p_1_s=self.heading_p_1_s)
+        return NavParams(self.speed_max(rover), math.radians(60), rate, heading_p_1_s=self.heading_p_1_s)
 
     def handle_setpoint(self, rover: "MockRover", msg) -> None:
         """Setpoints are accepted in any mode (they make Offboard available) and used only in OFFBOARD."""
@@ -509,9 +527,12 @@ class PX4Rover(Personality):
 
     def update(self, rover: "MockRover") -> None:
         now = rover.now_s
-        if rover.mode == "OFFBOARD" and now - self._last_setpoint_s > float(rover.params["COM_OF_LOSS_T"]):
-            rover.statustext(M.MAV_SEVERITY_CRITICAL, "Failsafe activated: no offboard signal")
-            rover.change_mode("HOLD")
+        loss_s = float(rover.params["COM_OF_LOSS_T"]) + self.FAILSAFE_DELAY_S
+        if rover.mode == "OFFBOARD" and now - self._last_setpoint_s > loss_s:
+            hold = int(rover.params["COM_OBL_RC_ACT"]) == self.OBL_ACTION_HOLD
+            rover.statustext(M.MAV_SEVERITY_CRITICAL, "Failsafe activated: no offboard signal, "
+                             + ("hold" if hold else "return to launch"))
+            rover.change_mode("HOLD" if hold else "RTL")
         if rover.mode in self.position_modes and rover.ekf_failsafe:
             rover.statustext(M.MAV_SEVERITY_CRITICAL, "Failsafe activated: no global position")
             rover.change_mode("MANUAL")

@@ -20,8 +20,8 @@ from .faults import Faults
 from .link import Port
 from .personality import ACCEPTED, DENIED, FAILED, PERSONALITIES, UNSUPPORTED, PX4Rover, make_personality
 from .sensors import Gps, RangeSensors
-from .vehicle import (Controller, HeadingSpeedTarget, Kinematics, NavParams, PositionTarget, Stop,
-                      TurnRateSpeedTarget, VehicleState)
+from .vehicle import (Controller, HeadingSpeedTarget, Kinematics, PositionTarget, Stop, TurnRateSpeedTarget,
+                      VehicleState)
 from .world import World
 
 M = mavlink2
@@ -288,8 +288,7 @@ class MockRover:
             est_e, est_n = self.estimated_enu()
             s = self.state
             est = VehicleState(est_e, est_n, s.yaw_rad, s.speed_m_s, s.yaw_rate_rad_s)
-            angle, rate = self.personality.pivot(self)
-            nav = NavParams(self.personality.speed_max(self), angle, rate, heading_p_1_s=self.personality.heading_p_1_s)
+            nav = self.personality.nav_params(self)
             target = self.guided.current(self.now_s)
             if isinstance(target, PositionTarget) and not self.personality.position_feed_forward:
                 target = PositionTarget(target.east_m, target.north_m)
@@ -538,6 +537,8 @@ class MockRover:
             if name is None:
                 result = FAILED
             else:
+                if self.personality.acks_mode_command_first:
+                    self._ack(port, msg, command, ACCEPTED)
                 ok = self.change_mode(name)
                 result = ACCEPTED if ok else (FAILED if self.config.personality == "ardupilot"
                                               else M.MAV_RESULT_TEMPORARILY_REJECTED)
