@@ -7,6 +7,7 @@ the patrol or the end of a visit to the start of the next visit (or the end of t
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,3 +76,37 @@ class VisitCounter:
             first = None if np.isnan(self._first_visit_s[k]) else float(self._first_visit_s[k])
             out.append(VisitStats(name, int(self._visits[k]), float(gap), first))
         return out
+
+
+class SharpestTurn:
+    """The largest heading change per metre of path, fed point by point or chunk by chunk.
+
+    The path is taken at points at least `step_m` apart, so that a rover creeping near an equilibrium (a few
+    millimetres per sample) does not turn rounding noise into huge rates; a heading jump at a switch shows
+    as a turn of many degrees within one step.
+    """
+
+    def __init__(self, step_m: float = 0.1):
+        self._step_m = step_m
+        self._points: list[tuple[float, float, float]] = []  # the last two points kept: (t_s, east, north)
+        self.deg_per_m = 0.0
+        self.at_t_s: float | None = None
+
+    def feed(self, t_s, east_m, north_m) -> None:
+        for t, e, n in zip(np.atleast_1d(t_s), np.atleast_1d(east_m), np.atleast_1d(north_m)):
+            self._feed_point(float(t), float(e), float(n))
+
+    def _feed_point(self, t: float, e: float, n: float) -> None:
+        pts = self._points
+        if pts and math.hypot(e - pts[-1][1], n - pts[-1][2]) < self._step_m:
+            return
+        pts.append((t, e, n))
+        if len(pts) < 3:
+            return
+        (_, e0, n0), (t1, e1, n1), (_, e2, n2) = pts
+        turn = abs(math.remainder(math.atan2(n2 - n1, e2 - e1) - math.atan2(n1 - n0, e1 - e0), 2 * math.pi))
+        length = 0.5 * (math.hypot(e1 - e0, n1 - n0) + math.hypot(e2 - e1, n2 - n1))
+        rate = math.degrees(turn) / length
+        if rate > self.deg_per_m:
+            self.deg_per_m, self.at_t_s = rate, t1
+        pts.pop(0)

@@ -56,6 +56,14 @@ DWELL_RADIUS_FRACTION = 0.25  # of mu
 HISTORY_S = 60.0  # knots kept behind the newest query, for look-back queries and re-seeding
 STEER_CANDIDATES = 24
 STEER_MIN_COS = 0.5  # a re-drawn zhat must turn the velocity within 60 degrees of the inward normal
+# At a system or cell switch the new segment starts heading within 45 degrees of the old one, so the rover is
+# never asked for a turn sharper than it can steer; a due system switch may wait this long for such a point.
+SWITCH_MAX_TURN_RAD = math.radians(45.0)
+SWITCH_SEARCH_S = 15.0
+SWITCH_SPACING_S = 3.0  # at least this long between a cell switch and the next system switch
+# zhat values (in z*) a switch may jump to: the attractor's usual range, then, as the fence steering does, a
+# wider one. A waiting switch first looks for a point where the carried-over zhat already fits.
+ZHAT_RANGES = ((0.25, 1.75), (0.0, 6.0))
 
 
 @dataclass(frozen=True)
@@ -106,6 +114,9 @@ class Planner:
         self._reseeds: list[tuple[float, float, float, float]] = []  # (t_s, east_m, north_m, arc_m)
         self._steer_failures = 0
         self._dwell_since_s = None
+        self._upcoming_cell: Cell | None = None  # drawn at a due cell switch that waits for its heading
+        self._least_turn_zhat = 0.0
+        self._switch_zhat: float | None = None  # found by the check that let a due switch go ahead
         self._enter_cell(self._schedule.current)
         first = self._schedule.current.a
         east = first.east_m if start_east_m is None else start_east_m
@@ -225,10 +236,11 @@ class Planner:
         self._knots.drop_before(t_s - HISTORY_S)
 
     def _step(self) -> None:
-        if self._t_s >= self._cell_end_s:
+        if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
             self._next_cell()
             return
-        if self._t_s >= self._segment_end_s:
+        # A cell switch waiting for its heading holds the system switch back, so that the two never add up.
+        if self._t_s >= self._segment_end_s and self._upcoming_cell is None and not self._system_switch_waits():
             self._next_segment("segment")
             return
         x, y, z = self._state
@@ -296,9 +308,9 @@ class Planner:
 
     def _next_cell(self) -> None:
         east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
-        self._enter_cell(self._schedule.advance())
+        self._enter_cell(self._take_upcoming_cell())
         x, y = self.cell.frame.to_local(east, north)
-        self._set_state(x, y, self._state[2])
+        self._set_state(x, y, self._start_aligned(x, y, self._state[2]))
         self._append_knot(east, north)
         self._detector.reset()
         self._event("cell", f"{self.cell.label} for {self.cell.time_s:.0f} s")
@@ -307,9 +319,88 @@ class Planner:
         self._order_index = (self._order_index + 1) % len(self._order)
         self._use_system(self._order[self._order_index])
         self._segment_end_s = self._t_s + self._draw_segment_time()
-        self._set_state(*self._state)
+        x, y, z = self._state
+        self._set_state(x, y, self._start_aligned(x, y, z))
         self._append_knot()
         self._event(kind, f"{self._system.name} until t = {self._segment_end_s:.1f} s")
+
+    # -- turns a rover can follow at switches -----------------------------------------------------------
+
+    def _system_switch_waits(self) -> bool:
+        """A due system switch waits (the current system runs on, up to SWITCH_SEARCH_S) while the next
+        system cannot start here within SWITCH_MAX_TURN_RAD of the path's heading."""
+        waited_s = self._t_s - self._segment_end_s
+        if waited_s >= SWITCH_SEARCH_S:
+            return False
+        name = self._order[(self._order_index + 1) % len(self._order)]
+        upcoming = AdaptedSystem(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
+        x, y, z = self._state
+        self._switch_zhat = self._aligned_zhat(upcoming, self.cell.frame, x, y, z, _zhat_ranges(waited_s))
+        return self._switch_zhat is None
+
+    def _cell_switch_waits(self) -> bool:
+        """The same for a due cell switch: the next cell is drawn now and entered once its system can start
+        here, in its frame, within SWITCH_MAX_TURN_RAD of the heading (or after SWITCH_SEARCH_S)."""
+        waited_s = self._t_s - self._cell_end_s
+        if waited_s >= SWITCH_SEARCH_S:
+            return False
+        if self._upcoming_cell is None:
+            self._upcoming_cell = self._schedule.advance()
+        cell = self._upcoming_cell
+        x, y = cell.frame.to_local(*self.cell.frame.to_enu(self._state[0], self._state[1]))
+        self._switch_zhat = self._aligned_zhat(self._system_in(cell), cell.frame, x, y, self._state[2],
+                                               _zhat_ranges(waited_s))
+        return self._switch_zhat is None
+
+    def _system_in(self, cell: Cell) -> AdaptedSystem:
+        return AdaptedSystem(self._standard[self._order[self._order_index]], cell.frame.mu_m,
+                             self._mission.chaos.lateral_scale)
+
+    def _take_upcoming_cell(self) -> Cell:
+        cell = self._upcoming_cell if self._upcoming_cell is not None else self._schedule.advance()
+        self._upcoming_cell = None
+        # A system switch held back meanwhile comes a little later, so that two turns never add up.
+        self._segment_end_s = max(self._segment_end_s, self._t_s + SWITCH_SPACING_S)
+        return cell
+
+    def _start_aligned(self, x: float, y: float, z: float) -> float:
+        """zhat for the segment starting now at (x, y): the one a waiting switch found, else one aligned with
+        the heading if any can be, else the one that turns the path least."""
+        aligned, self._switch_zhat = self._switch_zhat, None
+        if aligned is None:
+            aligned = self._aligned_zhat(self._system, self.cell.frame, x, y, z, ZHAT_RANGES)
+        return aligned if aligned is not None else self._least_turn_zhat
+
+    def _aligned_zhat(self, system: AdaptedSystem, frame, x: float, y: float, z: float,
+                      ranges: tuple[tuple[float, float], ...]) -> float | None:
+        """A zhat with which `system`'s planar velocity at (x, y) of `frame` lies within SWITCH_MAX_TURN_RAD
+        of the path's heading: z itself if it does, else a seeded draw among those that do from the given
+        ranges (in z*). The hidden coordinate jumps, as in Pseudocode 2; the path stays a solution of the
+        system. None if no draw does (the least turning one is kept in _least_turn_zhat)."""
+        k = self._knots
+        hx, hy = frame.rotate_to_local(k.ve[-1], k.vn[-1])
+        self._least_turn_zhat = z
+        if math.hypot(hx, hy) < 1e-9:
+            return z
+        ux, uy, wx, wy = system.planar_field_in_z(x, y)
+        min_cos = math.cos(SWITCH_MAX_TURN_RAD)
+
+        def cos_to_heading(zs):
+            vx, vy = ux + zs * wx, uy + zs * wy
+            return (vx * hx + vy * hy) / np.maximum(np.hypot(vx, vy) * math.hypot(hx, hy), 1e-12)
+
+        best_cos = float(cos_to_heading(z))
+        if best_cos >= min_cos:
+            return z
+        for low, high in ranges:
+            candidates = self._rng.uniform(low * system.z_star, high * system.z_star, STEER_CANDIDATES)
+            cos = cos_to_heading(candidates)
+            good = np.flatnonzero(cos >= min_cos)
+            if good.size:
+                return float(candidates[self._rng.choice(good)])
+            if cos.max() > best_cos:
+                self._least_turn_zhat, best_cos = float(candidates[int(np.argmax(cos))]), float(cos.max())
+        return None
 
     def _escape_trap(self, x: float, y: float, z: float) -> bool:
         """Pseudocode 2. At the twin equilibria a jump of zhat restarts the motion. At the origin it cannot:
@@ -341,7 +432,7 @@ class Planner:
         elif self._t_s - self._dwell_since_s > DWELL_LIMIT_S:
             self._dwell_since_s = None
             self._event("trap", f"circling {'B' if x > 0 else 'A'} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
-            self._next_segment("segment")
+            self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:
         x, y, _ = self._state
@@ -391,12 +482,15 @@ class Planner:
                               f"a loop of {loop_m:.0f} m")
 
     def _on_periodic(self, what: str) -> None:
+        if self._upcoming_cell is not None:  # the cell is being left anyway, which ends the loop
+            self._next_cell()
+            return
         self._periodic_hits += 1
         self._detector.reset()
         self._reseeds.clear()
         if self._periodic_hits == 1:
             self._event("periodic_switch", f"{what}: ending the {self._system.name} segment early")
-            self._next_segment("segment")
+            self._segment_end_s = min(self._segment_end_s, self._t_s)
         else:
             s = self._schedule.insert_detour()
             self._event("periodic_detour", f"{what}, again: synthetic POI {s.name} at "
@@ -451,3 +545,9 @@ def _hermite(k: _Knots, i: int, j: int, s: float, h: float) -> tuple[float, floa
     ve = (d00 * k.e[i] + d01 * k.e[j]) / h + d10 * k.ve[i] + d11 * k.ve[j]
     vn = (d00 * k.n[i] + d01 * k.n[j]) / h + d10 * k.vn[i] + d11 * k.vn[j]
     return east, north, ve, vn
+
+
+def _zhat_ranges(waited_s: float) -> tuple[tuple[float, float], ...]:
+    """What a due switch may do after waiting waited_s: keep zhat, then jump it within the usual range, then
+    within the wide one (each for a third of SWITCH_SEARCH_S)."""
+    return ZHAT_RANGES[:int(3 * waited_s / SWITCH_SEARCH_S)]

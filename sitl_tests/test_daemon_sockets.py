@@ -23,6 +23,9 @@ from sitl_tests.mock_rover import MockRoverServer
 
 FIG10 = "config/fig10-five-pois.toml"
 FIG12 = "config/fig12-obstacles.toml"
+# These tests check sockets and mavsdk, not failsafe timing: at x5-x10 PX4's 1 s Offboard loss would be
+# 100-200 ms of wall time, which a loaded machine can miss. The patrol logic is tested in lockstep.
+SOCKET_OFFBOARD_LOSS_S = 5.0
 
 
 def _free_port():
@@ -75,6 +78,7 @@ def _px4_run(tmp_path, mission_path, duration_s, speedup, stop_when=None):
     is true, when the test sends itself SIGTERM as an operator would."""
     mission = sim_mission(load_mission(mission_path), "px4", tmp_path)
     rover = make_rover(mission, "px4")
+    rover.params["COM_OF_LOSS_T"] = SOCKET_OFFBOARD_LOSS_S
     port = _free_port()
     log = TrackLog(tmp_path, mission, contacts=lambda: rover.truth.contacts)
 
@@ -107,6 +111,7 @@ def test_px4_through_mavsdk_patrols_and_stops_cleanly(tmp_path):
     assert {r["mode"] for r in rows if r["state"] == "patrolling"} == {"OFFBOARD"}
 
 
+@pytest.mark.slow  # the same patrol logic runs in lockstep in test_daemon_lockstep.py
 def test_figure_10_on_px4_visits_all_five_pois_within_one_cycle(tmp_path):
     cycle_s = 225 + 225 + 239 + 176 + 599
 

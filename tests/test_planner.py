@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from companion.metrics import VisitCounter
-from companion.planner import Planner
+from companion.planner import SWITCH_SEARCH_S, Planner
 from helpers import five_poi_mission, two_poi_mission
 
 
@@ -38,7 +38,9 @@ def test_segments_alternate_in_order_with_durations_from_the_range():
     durations = np.diff(rows["t_s"][changes])
     step_s = 0.5 + 0.1  # a switch waits for the end of the RK4 step (ARC_STEP_M at 1 m/s) and the next row
     trap_cut = durations < 20.0 - step_s
-    assert np.all(durations[~trap_cut] <= 40.0 + step_s)
+    # ... and, for at most SWITCH_SEARCH_S, for a point where the next system starts within 45 degrees
+    assert np.all(durations[~trap_cut] <= 40.0 + SWITCH_SEARCH_S + step_s)
+    assert np.median(durations[~trap_cut]) <= 40.0
     assert np.mean(trap_cut) < 0.2  # only trap escapes end a segment before its drawn time
 
 
@@ -48,10 +50,32 @@ def test_state_carries_over_at_a_system_switch_and_position_is_continuous():
     step = np.hypot(np.diff(rows["east_m"]), np.diff(rows["north_m"]))
     assert step.max() < 0.11
     changes = np.flatnonzero(rows["system"][1:] != rows["system"][:-1])
-    assert np.all(np.abs(np.diff(rows["zhat"])[changes]) < 1.0)
+    # zhat carries over, unless the new system would then start off more than 45 degrees from the heading
+    assert np.mean(np.abs(np.diff(rows["zhat"])[changes]) < 1.0) > 0.5
 
 
-def test_cell_change_keeps_the_position_and_zhat_and_reframes_the_state():
+def heading_turns_at_switches(mission, seed, duration_s):
+    """The heading change across every system and cell switch: just before against just after."""
+    p = Planner(mission, np.random.default_rng(seed))
+    turns = []
+    for start in np.arange(0.0, duration_s, 10.0):
+        p.sample(np.arange(start, start + 10.0, 0.1))
+        for ev in p.drain_events():
+            if ev.kind in ("segment", "cell"):
+                a, b = p.setpoint_at(ev.t_s - 1e-3), p.setpoint_at(ev.t_s + 1e-3)
+                turns.append(abs(math.degrees(math.remainder(b.yaw_rad - a.yaw_rad, 2 * math.pi))))
+        p.forget_before(start)
+    return turns
+
+
+@pytest.mark.parametrize("mission", [two_poi_mission(), five_poi_mission()], ids=["two", "five"])
+def test_no_heading_jump_sharper_than_45_degrees_at_switches(mission):
+    turns = [t for seed in range(1, 9) for t in heading_turns_at_switches(mission, seed, 1200.0)]
+    assert len(turns) > 100
+    assert max(turns) <= 45.0 + 1.0, sorted(turns)[-5:]  # 1 degree: the path's own turning within 2 ms
+
+
+def test_cell_change_keeps_the_position_and_reframes_the_state():
     m = five_poi_mission()
     p = Planner(m, np.random.default_rng(7))
     rows = run(p, 800.0)
@@ -59,7 +83,6 @@ def test_cell_change_keeps_the_position_and_zhat_and_reframes_the_state():
     assert len(changes) >= 2
     for i in changes:
         assert math.hypot(rows["east_m"][i + 1] - rows["east_m"][i], rows["north_m"][i + 1] - rows["north_m"][i]) < 0.11
-        assert abs(rows["zhat"][i + 1] - rows["zhat"][i]) < 1.0
         cell = p.cell_by_index(int(rows["cell"][i + 1]))
         assert cell.frame.to_enu(rows["xhat"][i + 1], rows["yhat"][i + 1]) == pytest.approx(
             (rows["east_m"][i + 1], rows["north_m"][i + 1]), abs=0.02)
@@ -210,7 +233,10 @@ def test_rover_sent_back_to_the_same_spot_by_obstacles_counts_as_a_loop():
         p.setpoint_at(t)
         p.reseed(t, 2.0 + 0.3 * len(kinds), 3.0)  # back within a metre or so, as a real rover would be
         kinds += [e.kind for e in p.drain_events()]
-    assert kinds.count("reseed") == 3 and kinds[-1] == "segment" and "periodic_switch" in kinds
+    p.setpoint_at(t + SWITCH_SEARCH_S + 1.0)  # the switch comes where the next system starts on the heading
+    kinds += [e.kind for e in p.drain_events()]
+    assert kinds.count("reseed") == 3 and "periodic_switch" in kinds
+    assert kinds[kinds.index("periodic_switch"):].count("segment") == 1
 
 
 def test_reseeds_at_one_obstacle_in_quick_succession_are_not_a_loop():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections import Counter
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from companion.config import Mission, Poi, load_mission
-from companion.metrics import VisitCounter
+from companion.metrics import SharpestTurn, VisitCounter
 from companion.planner import Planner
 from companion.plot import plot_plan
 from companion.seeding import make_rng
@@ -45,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     csv = TrajectoryCsv(out / "trajectory.csv")
     pieces = PathPieces()
     visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+    turn = SharpestTurn()
     extra: dict[tuple, Poi] = {}
     events: Counter[str] = Counter()
     progress = sys.stderr.isatty()
@@ -68,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
             csv.write(rows, lat, lon, a, b)
             pieces.add(rows, a, b)
             visits.feed(rows["t_s"], rows["east_m"], rows["north_m"])
+            turn.feed(rows["t_s"], rows["east_m"], rows["north_m"])
             e, n = rows["east_m"], rows["north_m"]
             if last is not None:
                 path_m += float(np.hypot(e[0] - last[0], n[0] - last[1]))
@@ -87,13 +90,20 @@ def run(args: argparse.Namespace) -> int:
     write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
     plot_plan(out / "plan.png", mission, pieces.pieces, extra_pois,
               f"{mission.name}: {args.duration:g} s planned, seed {seed}")
-    _print_summary(mission, visits, events, path_m, args.duration, out)
+    _print_summary(mission, visits, events, path_m, turn, args.duration, out)
     return 0
 
 
-def _print_summary(mission: Mission, visits: VisitCounter, events: Counter, path_m: float, duration_s: float,
-                   out: Path) -> None:
+def _radius_m(deg_per_m: float) -> str:
+    return "-" if deg_per_m <= 0 else f"{180.0 / (math.pi * deg_per_m):.2f} m"
+
+
+def _print_summary(mission: Mission, visits: VisitCounter, events: Counter, path_m: float, turn: SharpestTurn,
+                   duration_s: float, out: Path) -> None:
     print(f"path {path_m:.0f} m in {duration_s:g} s (mean {path_m / duration_s:.2f} m/s)")
+    where = "" if turn.at_t_s is None else f" at t = {turn.at_t_s:.1f} s"
+    print(f"sharpest turn {turn.deg_per_m:.0f} deg per metre of path{where} "
+          f"(a turn radius of {_radius_m(turn.deg_per_m)})")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
     for s in visits.stats():
         first = "-" if s.first_visit_s is None else f"{s.first_visit_s:.0f}"
