@@ -15,6 +15,7 @@ from sitl_tests.mock_rover import MockRover, MockRoverServer, RoverConfig
 SITL_URL_ENV = "CHAOS_PATROL_SITL_URL"
 SITL_PERSONALITY_ENV = "CHAOS_PATROL_SITL_PERSONALITY"
 MOCK_SPEEDUP = 3.0
+SOCKET_OFFBOARD_LOSS_S = 5.0  # simulated seconds: what socket tests give PX4's COM_OF_LOSS_T
 
 
 @dataclass
@@ -35,6 +36,10 @@ def mock_vehicle(personality: str, speedup: float = MOCK_SPEEDUP, **config) -> V
     """The mock on UDP; car-like by default, as ArduPilot's SITL rover and PX4's SIH rover the suite met."""
     config = {"frame": "ackermann", **config}
     rover = MockRover(RoverConfig(personality=personality, ekf_settle_s=3.0, gps_fix_delay_s=0.5, **config))
+    if personality == "px4":
+        # The suite tests clients and sockets, not failsafe timing: at x3 PX4's 1 s Offboard loss would be a
+        # third of a wall second, which a loaded machine can let pass between two of mavsdk's setpoints.
+        rover.params["COM_OF_LOSS_T"] = SOCKET_OFFBOARD_LOSS_S
     server = MockRoverServer(rover, ["udpin:127.0.0.1:0"], speedup=speedup).start()
     host, port = server.addresses["udpin:127.0.0.1:0"]
     return Vehicle(personality, f"udpout:{host}:{port}", rover, server, speedup)

@@ -18,14 +18,14 @@ from companion.config import load_mission
 from companion.runtime import serve
 from companion.runtime.clock import ScaledClock
 from companion.tracklog import COLUMNS, TrackLog
+from sitl_tests.contract import SOCKET_OFFBOARD_LOSS_S
 from sitl_tests.daemon_harness import events, read_track
 from sitl_tests.mock_rover import MockRoverServer
 
 FIG10 = "config/fig10-five-pois.toml"
 FIG12 = "config/fig12-obstacles.toml"
-# These tests check sockets and mavsdk, not failsafe timing: at x5-x10 PX4's 1 s Offboard loss would be
-# 100-200 ms of wall time, which a loaded machine can miss. The patrol logic is tested in lockstep.
-SOCKET_OFFBOARD_LOSS_S = 5.0
+# These tests check sockets and mavsdk, not failsafe timing (at x5-x10 PX4's 1 s Offboard loss would be
+# 100-200 ms of wall time, which a loaded machine can let pass); the patrol logic is tested in lockstep.
 
 
 def _free_port():
