@@ -122,7 +122,8 @@ class Controller:
 
 
 class Kinematics:
-    """Integrates speed and turn rate under acceleration, turn-rate and steering limits; stops at contact."""
+    """Integrates speed and turn rate under acceleration and turn-rate limits, a car's steering servo (lag,
+    slew, wheel lock) or a skid-steer's yaw acceleration; stops at contact."""
 
     CONTACT_RELEASE_M = 0.05
 
