@@ -12,12 +12,9 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.adapters.ardupilot import ArduPilotCodec
-from companion.commands.sim import make_rover, sim_mission
+from companion.commands.sim import lockstep_daemon, make_rover, sim_mission
 from companion.config import load_mission
-from companion.runtime.daemon import Daemon
 from companion.runtime.latch_store import LatchStore
-from companion.runtime.lockstep import Lockstep
 from companion.tracklog import TrackLog
 
 SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
@@ -67,10 +64,10 @@ class LockstepRun:
 
     def _start_daemon(self, log_name: str) -> None:
         self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name)
-        self.codec = ArduPilotCodec(self.mission.frame)
-        self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
-                             prestream=False, latch_store=self.latch_store)
-        self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
+        self.lockstep = lockstep_daemon(self.mission, self.rover, self.log, np.random.default_rng(self.mission.seed),
+                                        self.port, latch_store=self.latch_store)
+        self.daemon = self.lockstep.daemon
+        self.codec = self.daemon.adapter
 
     def restart_daemon(self) -> None:
         """The daemon process dies and systemd starts a new one (its log in track-restarted.csv)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from collections import Counter
 from pathlib import Path
 
@@ -33,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.config import load_mission
     from companion.console import Progress
-    from companion.metrics import VisitCounter
+    from companion.metrics import SharpestTurn, VisitCounter
     from companion.planner import Planner
     from companion.seeding import make_rng
     from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
@@ -47,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     frame = mission.frame
     pieces = PathPieces()
     visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+    turn = SharpestTurn()
     extra: dict[tuple, object] = {}
     events: Counter[str] = Counter()
     path_m = 0.0
@@ -67,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
             csv.write(rows, lat, lon, names)
             pieces.add(rows, names)
             visits.feed(rows["t_s"], rows["east_m"], rows["north_m"])
+            turn.feed(rows["t_s"], rows["east_m"], rows["north_m"])
             e, n = rows["east_m"], rows["north_m"]
             if last is not None:
                 path_m += float(np.hypot(e[0] - last[0], n[0] - last[1]))
@@ -82,13 +85,20 @@ def run(args: argparse.Namespace) -> int:
     write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
     plot_plan(out / "plan.png", mission, pieces.pieces, extra_pois,
               f"{mission.name}: {args.duration:g} s planned, seed {seed}")
-    _print_summary(mission, visits, events, path_m, args.duration, out)
+    _print_summary(mission, visits, events, path_m, turn, args.duration, out)
     return 0
 
 
-def _print_summary(mission, visits, events: Counter, path_m: float, duration_s: float,
+def _radius_m(deg_per_m: float) -> str:
+    return "-" if deg_per_m <= 0 else f"{180.0 / (math.pi * deg_per_m):.2f} m"
+
+
+def _print_summary(mission, visits, events: Counter, path_m: float, turn, duration_s: float,
                    out: Path) -> None:
     print(f"path {path_m:.0f} m in {duration_s:g} s (mean {path_m / duration_s:.2f} m/s)")
+    where = "" if turn.at_t_s is None else f" at t = {turn.at_t_s:.1f} s"
+    print(f"sharpest turn {turn.deg_per_m:.0f} deg per metre of path{where} "
+          f"(a turn radius of {_radius_m(turn.deg_per_m)})")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
     for s in visits.stats():
         first = "-" if s.first_visit_s is None else f"{s.first_visit_s:.0f}"

@@ -13,6 +13,8 @@ import signal
 import sys
 import threading
 
+from companion.config import SimSpec, load_sim_world
+from companion.errors import MissionError
 from geo.enu import GeoPoint
 
 from .config import RoverConfig
@@ -90,8 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the world file's sim.home, else ArduPilot SITL's CMAC field)")
     p.add_argument("--world", metavar="FILE",
                    help="TOML with obstacles: a mission file's [sim] table or the same keys at top level")
-    p.add_argument("--frame", choices=("skid", "ackermann"), default=defaults.frame,
-                   help="skid-steer (turns on the spot) or car-like steering (default: %(default)s)")
+    p.add_argument("--frame", choices=("skid", "ackermann"), default=None,
+                   help=f"skid-steer (turns on the spot) or car-like steering (default: the world file's "
+                        f"sim.frame, else {SimSpec.frame})")
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="K",
                    help="simulated seconds per wall second (default: %(default)g)")
     p.add_argument("--seed", type=_whole_number(0, None, ">= 0"), default=defaults.seed, metavar="N",
@@ -135,15 +138,17 @@ def main(argv: list[str] | None = None) -> int:
         args = parse_args(sys.argv[1:] if argv is None else argv)
     except SystemExit as exc:
         return 0 if exc.code is None else int(exc.code)
-    world = World()
+    world, frame = World(), SimSpec.frame
     if args.world:
         try:
-            world = World.from_toml_file(args.world)
-        except (OSError, ValueError) as exc:
-            print(f"mock-rover: {args.world}: {exc}", file=sys.stderr)
+            sim, origin = load_sim_world(args.world, RoverConfig().home)
+            world = World.from_sim(sim, origin)
+        except (MissionError, ValueError) as exc:
+            print(f"mock-rover: {exc}", file=sys.stderr)
             return 2
+        frame = sim.frame
     home, heading = args.home if args.home else (world.home or RoverConfig().home, 0.0)
-    config = RoverConfig(personality=args.personality, home=home, heading_deg=heading, frame=args.frame,
+    config = RoverConfig(personality=args.personality, home=home, heading_deg=heading, frame=args.frame or frame,
                          seed=args.seed, system_id=args.sysid,
                          signing_key=_key(args.signing_passphrase) if args.signing_passphrase else None)
     rover = MockRover(config, world)
