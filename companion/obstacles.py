@@ -97,8 +97,11 @@ class ObstacleView:
         bearings = np.radians(angle_offset_deg + step_deg * np.arange(len(raw)))
         if frame != MAV_FRAME_BODY_FRD:
             bearings = bearings - heading_rad  # north-aligned (MAV_FRAME_GLOBAL / LOCAL_NED) to body
+        # The message definition: UINT16_MAX = unknown, 0 = an obstacle practically touching the sensor,
+        # max_distance + 1 = nothing within range (proves the beam clear up to max_distance).
         dist = np.clip(raw, min_cm, max_cm) / 100.0
-        dist[(raw == UINT16_UNKNOWN) | (raw == 0)] = np.nan
+        dist[raw == 0] = 0.0
+        dist[raw == UINT16_UNKNOWN] = np.nan
         self._sources[("od", component)] = _Beams(
             now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist)
 

@@ -112,3 +112,16 @@ def test_obstacle_distance_unknown_sectors_and_offset():
     d[18] = 120
     v.obstacle_distance(0.1, d, 0, 10.0, -180.0, 20, 1000, MAV_FRAME_BODY_FRD, heading_rad=0.0)
     assert v.ahead(0.1).state is Sector.BLOCKED
+
+
+def test_obstacle_distance_zero_means_touching_and_uint16_max_means_unknown():
+    view = ObstacleView(2.0, 4.0, 60.0, 1.0)
+    distances = [65535] * 72
+    distances[0] = 0  # right ahead, practically touching the sensor
+    view.obstacle_distance(0.0, distances, 5, 5.0, 0.0, 20, 1200, 12, 0.0)
+    ahead = view.ahead(0.1)
+    assert ahead.state is Sector.BLOCKED and ahead.nearest_m == 0.0
+    view.obstacle_distance(0.2, [65535] * 72, 5, 5.0, 0.0, 20, 1200, 12, 0.0)
+    assert view.ahead(0.3).state is Sector.UNKNOWN  # all unknown proves nothing
+    view.obstacle_distance(0.4, [1201] * 72, 5, 5.0, 0.0, 20, 1200, 12, 0.0)
+    assert view.ahead(0.5).state is Sector.CLEAR  # max + 1: nothing within range
