@@ -5,6 +5,12 @@ Kinds of schedule:
 - ring: the chain closed by (Pn,P1), as in Figure 10;
 - random: K is every pair of POIs; each next cell is drawn uniformly among the cells that share exactly
   one POI with the current one, so the rover always hands over from a POI it is already near;
+- maxent: K is every pair of POIs, as for random; the next cell shares the POI the rover is nearest to, and
+  is drawn from the maximum-entropy-per-second chain over cells (companion.maxent; a move's time is the
+  next cell's time) tilted towards the POI that has waited longest: p(c) ~ p_maxent(c) exp(IDLE_TILT w_c),
+  w_c the idleness of c's new POI over the largest among the choices. Among all draws that bring in as much
+  waiting on average, this is the one of largest entropy relative to the maximum-entropy chain (a Gibbs
+  tilt), so IDLE_TILT alone trades unpredictability for idleness;
 - custom: the mission's own list of pairs, in order, repeated.
 
 One real POI and no synthetic one: a synthetic POI is placed at a random bearing and distance inside the
@@ -19,6 +25,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from companion.maxent import max_entropy_chain
 from geo.cellframe import CellFrame
 from geo.fence import Fence
 
@@ -30,6 +37,8 @@ EQ_2_8_FACTOR = 15.0
 AUTO_CELL_TIME_MARGIN = 1.5
 AUTO_SYNTHETIC_NAME = "S-auto"
 DETOUR_SYNTHETIC_PREFIX = "S-detour"
+IDLE_TILT = 8.0
+MAXENT_CELL_TIME_MARGIN = 1.1  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
 
 
 def distance_m(a: "Poi", b: "Poi") -> float:
@@ -77,6 +86,46 @@ def _synthetic(mission: "Mission", name: str, east_m: float, north_m: float) -> 
     return Poi(name, float(east_m), float(north_m), float(lat), float(lon), synthetic=True)
 
 
+def shares_one_poi(a: tuple["Poi", "Poi"], b: tuple["Poi", "Poi"]) -> bool:
+    return len({a[0].name, a[1].name} & {b[0].name, b[1].name}) == 1
+
+
+def cell_time_s(mission: "Mission", a: "Poi", b: "Poi") -> float:
+    """The cell's time: the mission's, else "auto": the margin above eq. (2.8), or with cell_end = "visits"
+    the bound itself, the time by which the cell has surely done its job."""
+    if mission.schedule.cell_time_s:
+        return float(mission.schedule.cell_time_s)
+    bound = min_cell_time_s(a, b, mission.speed_m_s)
+    if mission.schedule.cell_end == "visits":
+        return float(math.ceil(bound))
+    if mission.schedule.kind == "maxent":
+        return float(math.ceil(MAXENT_CELL_TIME_MARGIN * bound))
+    return float(auto_cell_time_s(a, b, mission.speed_m_s))
+
+
+def cell_chain(mission: "Mission") -> tuple[list[tuple["Poi", "Poi"]], np.ndarray]:
+    """The schedule as a Markov chain over build_cells(): the transition matrix (before any idleness tilt)."""
+    cells = build_cells(mission)
+    n = len(cells)
+    kind = mission.schedule.kind
+    if kind in ("random", "maxent") and n > 1 and not needs_auto_synthetic(mission):
+        allowed = np.array([[shares_one_poi(c, d) for d in cells] for c in cells])
+        if kind == "random":
+            return cells, allowed / allowed.sum(axis=1, keepdims=True)
+        hold = np.array([cell_time_s(mission, *c) for c in cells])
+        return cells, max_entropy_chain(allowed, np.broadcast_to(hold, (n, n)))[0]
+    return cells, np.roll(np.eye(n), 1, axis=1)  # in order, then again
+
+
+@dataclass(frozen=True)
+class Handover:
+    """What the planner tells the schedule as a cell ends: the cell POI the rover is nearest to, and how
+    long every POI has gone unwatched."""
+
+    near: str
+    idle_s: dict[str, float]
+
+
 @dataclass(frozen=True)
 class Cell:
     """One visit of the schedule: the pair (A, B), its frame, and how long the rover stays."""
@@ -99,7 +148,7 @@ class Schedule:
         self._mission = mission
         self._rng = rng
         self._fence = Fence(mission.fence.polygon_enu, mission.fence.margin_m) if mission.fence else None
-        self._cells = build_cells(mission)
+        self._cells, self._chain = cell_chain(mission)
         self._position = -1  # index into self._cells of the current cell
         self._detours: list[tuple["Poi", "Poi"]] = []
         self._visits = 0
@@ -109,14 +158,16 @@ class Schedule:
     @property
     def cycle_length(self) -> int | None:
         """Cells in one full cycle, or None for a random schedule, which has no cycle."""
-        if self._mission.schedule.kind == "random" and not needs_auto_synthetic(self._mission):
+        if self._mission.schedule.kind in ("random", "maxent") and not needs_auto_synthetic(self._mission):
             return None
         return len(self._cells)
 
-    def advance(self) -> Cell:
+    def advance(self, handover: Handover | None = None) -> Cell:
         """Leave the current cell for the next one."""
         if self._detours:
             a, b = self._detours.pop(0)
+        elif self._mission.schedule.kind == "maxent" and self._position >= 0 and len(self._cells) > 1:
+            a, b = self._next_maxent_pair(handover)
         else:
             a, b = self._next_pair()
         self.current = self._make_cell(a, b)
@@ -140,8 +191,7 @@ class Schedule:
             return p, self._place_synthetic(AUTO_SYNTHETIC_NAME, p.east_m, p.north_m, avoid=(p,))
         if m.schedule.kind == "random" and self._position >= 0:
             cur = self._cells[self._position]
-            options = [i for i, c in enumerate(self._cells) if len({c[0].name, c[1].name} &
-                                                                    {cur[0].name, cur[1].name}) == 1]
+            options = [i for i, c in enumerate(self._cells) if shares_one_poi(c, cur)]
             if options:
                 self._position = int(self._rng.choice(options))
                 return self._cells[self._position]
@@ -149,11 +199,25 @@ class Schedule:
         self._position = (self._position + 1) % len(self._cells)
         return self._cells[self._position]
 
+    def _next_maxent_pair(self, handover: Handover | None) -> tuple["Poi", "Poi"]:
+        cur = self._cells[self._position]
+        options = [i for i, c in enumerate(self._cells) if shares_one_poi(c, cur)]
+        if handover is not None:
+            # Hand over from the POI the rover is at: the next cell holds it, so the rover is already home.
+            options = [i for i in options if handover.near in (self._cells[i][0].name, self._cells[i][1].name)]
+        weights = self._chain[self._position, options]
+        if handover is not None:
+            new = [self._cells[i][1] if self._cells[i][0].name == handover.near else self._cells[i][0]
+                   for i in options]
+            idle = np.array([handover.idle_s.get(p.name, 0.0) for p in new])
+            if idle.max() > 0.0:
+                weights = weights * np.exp(IDLE_TILT * (idle / idle.max() - 1.0))
+        self._position = int(self._rng.choice(options, p=weights / weights.sum()))
+        return self._cells[self._position]
+
     def _make_cell(self, a: "Poi", b: "Poi") -> Cell:
-        m = self._mission
-        time_s = m.schedule.cell_time_s or auto_cell_time_s(a, b, m.speed_m_s)
         frame = CellFrame.from_points(a.east_m, a.north_m, b.east_m, b.north_m)
-        return Cell(self._visits, a, b, float(time_s), frame)
+        return Cell(self._visits, a, b, cell_time_s(self._mission, a, b), frame)
 
     def _place_synthetic(self, name: str, center_east_m: float, center_north_m: float,
                          avoid: tuple["Poi", ...]) -> "Poi":

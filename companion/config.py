@@ -20,7 +20,8 @@ from companion.errors import MissionError
 from geo.enu import GeoPoint, LocalFrame
 
 SYSTEMS = ("lorenz", "chen")
-SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
+SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
+CELL_ENDS = ("time", "visits")
 AUTOPILOTS = ("ardupilot", "px4")
 ENGAGE_MODES = ("wait", "switch")
 
@@ -66,6 +67,8 @@ class ScheduleSpec:
     cells: tuple[tuple[str, str], ...] = ()
     cell_time_s: float | None = None  # None = "auto"
     synthetic_distance_m: tuple[float, float] = (8.0, 15.0)
+    cell_end: str = "time"  # "visits": also end a cell once both its POIs were visited visits_per_cell times
+    visits_per_cell: int = 2
 
 
 @dataclass(frozen=True)
@@ -375,8 +378,14 @@ def _read_schedule(doc: _Table, pois: list[Poi]) -> ScheduleSpec:
         raise t.error("cell_time_s", f"must be \"auto\" or a number of seconds, got {cell_time!r}")
     cell_time_s = None if cell_time == "auto" else _check_number(t, "cell_time_s", cell_time, gt=0.0)
     synthetic_distance_m = _range_pair(t, "synthetic_distance_m", ScheduleSpec.synthetic_distance_m)
+    cell_end = t.string("cell_end", ScheduleSpec.cell_end, CELL_ENDS)
+    visits_per_cell = t.raw("visits_per_cell", ScheduleSpec.visits_per_cell)
+    if isinstance(visits_per_cell, bool) or not isinstance(visits_per_cell, int) or visits_per_cell < 1:
+        raise t.error("visits_per_cell", f"must be an integer >= 1, got {visits_per_cell!r}")
+    if t.has("visits_per_cell") and cell_end != "visits":
+        raise t.error("visits_per_cell", f"only used with cell_end = \"visits\", not {cell_end!r}")
     t.finish()
-    return ScheduleSpec(kind, tuple(cells), cell_time_s, synthetic_distance_m)
+    return ScheduleSpec(kind, tuple(cells), cell_time_s, synthetic_distance_m, cell_end, visits_per_cell)
 
 
 def _read_chaos(doc: _Table) -> ChaosSpec:

@@ -1,41 +1,89 @@
-"""Visits to POIs along a path: how often each POI was watched and the longest time it was not.
+"""How well a path watches its POIs: visits, idleness and coverage (sans-IO, arrays in, numbers out).
 
-A visit starts when the path comes within `radius_m` of the POI and ends when it goes farther than
-`EXIT_FACTOR * radius_m`, so a path wobbling on the circle counts once. A gap is the time from the start of
-the patrol or the end of a visit to the start of the next visit (or the end of the patrol).
+One definition of a visit, used by `plan`, the `sim`/`run` summaries, `report` and the planner itself
+(VISIT_RULE says it in words): a visit starts when the path comes within `radius_m` of the POI, and the
+next one counts only after the path has gone farther than `EXIT_FACTOR * radius_m`, so a path wobbling on
+the circle counts once. A path that starts inside the radius (a plan starts on its first POI) does not
+count a visit there: nothing arrived.
+
+Idleness, as the patrolling literature uses it (Chevaleyre 2004): the time a POI goes unwatched. A POI is
+watched from the start of a visit to its end (leaving twice the radius); its idle gaps run from the start
+of the patrol or the end of a visit to the start of the next visit, so the time before the first visit
+counts. The worst idleness also counts the gap still open when the path ends.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-EXIT_FACTOR = 1.5
+EXIT_FACTOR = 2.0
+VISIT_RULE = (f"a visit is an entry within visit_radius_m of a POI; the next one counts only after the rover has "
+              f"been farther than {EXIT_FACTOR:g} x visit_radius_m; starting inside the radius is not a visit")
+COVERAGE_GRID_M = 1.0
 
 
 @dataclass(frozen=True)
 class VisitStats:
     name: str
     visits: int
-    longest_gap_s: float
+    longest_gap_s: float  # the worst idleness
+    mean_gap_s: float
     first_visit_s: float | None
 
 
 class VisitCounter:
-    """Fed with the path chunk by chunk (arrays) or point by point; keeps only O(POIs) state."""
+    """Fed with the path chunk by chunk (arrays) or point by point (`feed_point`, cheap enough for the
+    planner's inner loop); keeps the start and end times of every visit."""
 
     def __init__(self, pois: list[tuple[str, float, float]], radius_m: float):
-        self._names = [p[0] for p in pois]
+        self.names = [p[0] for p in pois]
         self._xy = np.array([(p[1], p[2]) for p in pois], dtype=float).reshape(-1, 2)
+        self._x = [float(p[1]) for p in pois]
+        self._y = [float(p[2]) for p in pois]
         self._radius_m = radius_m
+        self._enter_d2 = radius_m * radius_m
+        self._exit_d2 = (EXIT_FACTOR * radius_m) ** 2
         n = len(pois)
-        self._visiting = np.zeros(n, dtype=bool)
-        self._visits = np.zeros(n, dtype=int)
-        self._gap_start_s = np.full(n, np.nan)  # when the current unwatched stretch began
-        self._longest_gap_s = np.zeros(n)
-        self._first_visit_s = np.full(n, np.nan)
-        self._last_t_s = None
+        self._inside = [False] * n
+        self._counted = [False] * n  # inside because of a counted visit (not because the path began there)
+        self.starts: list[list[float]] = [[] for _ in range(n)]
+        self.ends: list[list[float]] = [[] for _ in range(n)]
+        self._gap_start_s = [0.0] * n
+        self.first_t_s: float | None = None
+        self.last_t_s: float | None = None
+
+    def _begin(self, t_s: float, east_m: float, north_m: float) -> None:
+        self.first_t_s = t_s
+        for k in range(len(self.names)):
+            d2 = (east_m - self._x[k]) ** 2 + (north_m - self._y[k]) ** 2
+            self._inside[k] = d2 < self._enter_d2
+            self._gap_start_s[k] = t_s
+
+    def _enter(self, k: int, t_s: float) -> None:
+        self._inside[k] = self._counted[k] = True
+        self.starts[k].append(t_s)
+
+    def _leave(self, k: int, t_s: float) -> None:
+        if self._counted[k]:
+            self.ends[k].append(t_s)
+            self._gap_start_s[k] = t_s
+        self._inside[k] = self._counted[k] = False
+
+    def feed_point(self, t_s: float, east_m: float, north_m: float) -> None:
+        if self.first_t_s is None:
+            self._begin(t_s, east_m, north_m)
+        for k in range(len(self._x)):
+            dx, dy = east_m - self._x[k], north_m - self._y[k]
+            d2 = dx * dx + dy * dy
+            if self._inside[k]:
+                if d2 > self._exit_d2:
+                    self._leave(k, t_s)
+            elif d2 < self._enter_d2:
+                self._enter(k, t_s)
+        self.last_t_s = t_s
 
     def feed(self, t_s, east_m, north_m) -> None:
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
@@ -43,35 +91,99 @@ class VisitCounter:
         n = np.atleast_1d(np.asarray(north_m, dtype=float))
         if t.size == 0:
             return
-        if self._last_t_s is None:
-            self._gap_start_s[:] = t[0]
-        for k in range(len(self._names)):
+        if self.first_t_s is None:
+            self._begin(float(t[0]), float(e[0]), float(n[0]))
+        for k in range(len(self.names)):
             d = np.hypot(e - self._xy[k, 0], n - self._xy[k, 1])
             label = np.where(d < self._radius_m, 1, np.where(d > EXIT_FACTOR * self._radius_m, -1, 0))
             # Between the two circles the state does not change: carry the last decided label forward.
-            carry = 1 if self._visiting[k] else -1
-            label = np.concatenate([[carry], label])
+            label = np.concatenate([[1 if self._inside[k] else -1], label])
             idx = np.where(label != 0, np.arange(label.size), 0)
             state = label[np.maximum.accumulate(idx)] == 1
-            starts = np.flatnonzero(~state[:-1] & state[1:])
-            ends = np.flatnonzero(state[:-1] & ~state[1:])
-            for i in np.sort(np.concatenate([starts, ends])):
+            changes = np.flatnonzero(state[:-1] != state[1:])
+            for i in changes:
                 if state[i + 1]:
-                    self._longest_gap_s[k] = max(self._longest_gap_s[k], t[i] - self._gap_start_s[k])
-                    self._visits[k] += 1
-                    if np.isnan(self._first_visit_s[k]):
-                        self._first_visit_s[k] = t[i]
+                    self._enter(k, float(t[i]))
                 else:
-                    self._gap_start_s[k] = t[i]
-            self._visiting[k] = state[-1]
-        self._last_t_s = float(t[-1])
+                    self._leave(k, float(t[i]))
+        self.last_t_s = float(t[-1])
+
+    def visit_count(self, k: int) -> int:
+        return len(self.starts[k])
+
+    def idle_s(self, k: int, t_s: float) -> float:
+        """How long POI k has gone unwatched at t_s (0 during a visit)."""
+        return 0.0 if self._counted[k] else t_s - self._gap_start_s[k]
+
+    def gaps_s(self, k: int) -> list[float]:
+        """The closed idle gaps of POI k: from the start (or a visit's end) to the next visit's start."""
+        if self.first_t_s is None:
+            return []
+        return [s - e for s, e in zip(self.starts[k], [self.first_t_s] + self.ends[k])]
+
+    def open_gap_s(self, k: int) -> float:
+        return 0.0 if self._counted[k] or self.last_t_s is None else self.last_t_s - self._gap_start_s[k]
 
     def stats(self) -> list[VisitStats]:
         out = []
-        for k, name in enumerate(self._names):
-            gap = self._longest_gap_s[k]
-            if not self._visiting[k] and self._last_t_s is not None:
-                gap = max(gap, self._last_t_s - self._gap_start_s[k])
-            first = None if np.isnan(self._first_visit_s[k]) else float(self._first_visit_s[k])
-            out.append(VisitStats(name, int(self._visits[k]), float(gap), first))
+        for k, name in enumerate(self.names):
+            gaps, open_gap = self.gaps_s(k), self.open_gap_s(k)
+            first = self.starts[k][0] if self.starts[k] else None
+            out.append(VisitStats(name, self.visit_count(k), float(max(gaps + [open_gap])),
+                                  float(np.mean(gaps)) if gaps else float(open_gap), first))
         return out
+
+    def sequence(self) -> list[str]:
+        """The POI names in the order their visits started."""
+        events = sorted((s, k) for k in range(len(self.names)) for s in self.starts[k])
+        return [self.names[k] for _, k in events]
+
+    def idle_timeline(self, times_s: np.ndarray) -> np.ndarray:
+        """Idleness of every POI at the given times, shape (POIs, times): for plots."""
+        times_s = np.asarray(times_s, dtype=float)
+        out = np.zeros((len(self.names), times_s.size))
+        for k in range(len(self.names)):
+            starts = np.asarray(self.starts[k])
+            ends = np.asarray(self.ends[k] + [np.inf] * (len(starts) - len(self.ends[k])))
+            # The end of the last visit started by t (the patrol start if none): t before it is inside a visit.
+            since = np.concatenate([[self.first_t_s], ends])[np.searchsorted(starts, times_s, side="right")]
+            out[k] = np.where(times_s < since, 0.0, times_s - since)
+        return out
+
+
+def coverage(east_m: np.ndarray, north_m: np.ndarray, cells: list[tuple[tuple[float, float],
+             tuple[float, float]]], grid_m: float = COVERAGE_GRID_M) -> float:
+    """The share of the cells' region that the path passed over, on a grid of `grid_m` squares.
+
+    A cell's region is the disc around its midpoint with the cell's length as radius: it holds both
+    equilibria and the inner turns of both lobes, where the attractor spends most of its time."""
+    discs = [((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, math.hypot(b[0] - a[0], b[1] - a[1])) for a, b in cells]
+    west = min(c[0] - c[2] for c in discs)
+    south = min(c[1] - c[2] for c in discs)
+    east_end = max(c[0] + c[2] for c in discs)
+    north_end = max(c[1] + c[2] for c in discs)
+    ge = np.arange(west + grid_m / 2, east_end, grid_m)
+    gn = np.arange(south + grid_m / 2, north_end, grid_m)
+    ce, cn = np.meshgrid(ge, gn)
+    region = np.zeros(ce.shape, dtype=bool)
+    for x, y, r in discs:
+        region |= np.hypot(ce - x, cn - y) <= r
+    i = np.floor((np.asarray(north_m) - south) / grid_m).astype(int)
+    j = np.floor((np.asarray(east_m) - west) / grid_m).astype(int)
+    ok = (i >= 0) & (i < gn.size) & (j >= 0) & (j < ge.size)
+    seen = np.zeros(ce.shape, dtype=bool)
+    seen[i[ok], j[ok]] = True
+    return float((seen & region).sum() / max(region.sum(), 1))
+
+
+def path_length_m(east_m: np.ndarray, north_m: np.ndarray) -> float:
+    return float(np.sum(np.hypot(np.diff(east_m), np.diff(north_m))))
+
+
+def farthest_from_pois_m(east_m: np.ndarray, north_m: np.ndarray, pois_xy: np.ndarray) -> float:
+    """The largest distance, along the path, from the path to its nearest POI."""
+    pois_xy = np.asarray(pois_xy, dtype=float)
+    nearest = np.full(np.shape(east_m), np.inf)
+    for x, y in pois_xy:
+        nearest = np.minimum(nearest, np.hypot(east_m - x, north_m - y))
+    return float(nearest.max())

@@ -31,9 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.cells import Cell, Schedule
+from companion.cells import Cell, Handover, Schedule
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
+from companion.metrics import VisitCounter
 from companion.periodicity import PeriodicityDetector
 from geo.fence import Fence
 
@@ -56,6 +57,10 @@ DWELL_RADIUS_FRACTION = 0.25  # of mu
 HISTORY_S = 60.0  # knots kept behind the newest query, for look-back queries and re-seeding
 STEER_CANDIDATES = 24
 STEER_MIN_COS = 0.5  # a re-drawn zhat must turn the velocity within 60 degrees of the inward normal
+# A cell entered this far (in units of its mu) from both its POIs is reached by steering zhat towards it,
+# until the rover is within HOME_FACTOR * mu of one of them.
+FAR_FACTOR = 2.0
+HOME_FACTOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,11 @@ class Planner:
         self._reseeds: list[tuple[float, float, float, float]] = []  # (t_s, east_m, north_m, arc_m)
         self._steer_failures = 0
         self._dwell_since_s = None
+        self._homing = False
+        needs_watch = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
+        self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
+                                   mission.visit_radius_m) if needs_watch else None
+        self._watch_index = {p.name: i for i, p in enumerate(mission.pois)}
         self._enter_cell(self._schedule.current)
         first = self._schedule.current.a
         east = first.east_m if start_east_m is None else start_east_m
@@ -231,6 +241,8 @@ class Planner:
         if self._t_s >= self._segment_end_s:
             self._next_segment("segment")
             return
+        if self._homing:
+            self._steer_home()
         x, y, z = self._state
         k = self._k
         speed = math.hypot(k[0], k[1])
@@ -254,6 +266,8 @@ class Planner:
         self._arc_m += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
         self._state, self._k = new, k_new
         self._append_knot(east, north)
+        if self._watch is not None:
+            self._watch_visits(east, north)
         self._watch_dwell(new[0], new[1])
         period_m = self._detector.feed(self._t_s, east, north)
         if period_m is not None:
@@ -293,15 +307,70 @@ class Planner:
         self._periodic_hits = 0
         self._reseeds.clear()
         self._use_system(self._order[self._order_index])
+        if self._watch is not None:
+            self._cell_visits_from = [self._visits_of(p.name) for p in (cell.a, cell.b)]
 
     def _next_cell(self) -> None:
         east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
-        self._enter_cell(self._schedule.advance())
+        self._enter_cell(self._schedule.advance(self._handover(east, north)))
         x, y = self.cell.frame.to_local(east, north)
         self._set_state(x, y, self._state[2])
         self._append_knot(east, north)
         self._detector.reset()
         self._event("cell", f"{self.cell.label} for {self.cell.time_s:.0f} s")
+        self._start_homing_if_far(x, y)
+
+    # -- cells that end when both POIs were seen, and cells entered from far away ------------------
+
+    def _visits_of(self, name: str) -> int | None:
+        k = self._watch_index.get(name)
+        return None if k is None else self._watch.visit_count(k)
+
+    def _watch_visits(self, east: float, north: float) -> None:
+        """Feed the visit counter; with cell_end = "visits" end the cell once both POIs were seen enough."""
+        self._watch.feed_point(self._t_s, east, north)
+        if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
+            return
+        need = self._mission.schedule.visits_per_cell
+        if all(self._visits_of(p.name) - start >= need
+               for p, start in zip((self.cell.a, self.cell.b), self._cell_visits_from)):
+            self._cell_end_s = min(self._cell_end_s, self._t_s)
+
+    def _handover(self, east: float, north: float) -> Handover | None:
+        if self._watch is None:
+            return None
+        a, b = self.cell.a, self.cell.b
+        near = a if math.hypot(east - a.east_m, north - a.north_m) <= math.hypot(east - b.east_m,
+                                                                                 north - b.north_m) else b
+        idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        return Handover(near.name, idle)
+
+    def _start_homing_if_far(self, x: float, y: float) -> None:
+        """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can
+        take the rover on a loop hundreds of metres out before it settles on the new attractor."""
+        mu = self._system.mu_m
+        self._homing = min(math.hypot(x - mu, y), math.hypot(x + mu, y)) > FAR_FACTOR * mu
+        if self._homing:
+            self._event("far_entry", f"{self.cell.label} entered {math.hypot(x, y):.0f} m from its centre; "
+                                     f"steering zhat towards it")
+
+    def _steer_home(self) -> None:
+        """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's
+        centre, among values that turn it towards the centre: the fence's steering, aimed at the cell."""
+        x, y, _ = self._state
+        mu = self._system.mu_m
+        if min(math.hypot(x - mu, y), math.hypot(x + mu, y)) <= HOME_FACTOR * mu:
+            self._homing = False
+            return
+        k = self._k
+        if k[0] * -x + k[1] * -y >= 0.0:
+            return
+        r = math.hypot(x, y)
+        new_z = self._zhat_turning_to(x, y, -x / r, -y / r)
+        if new_z is not None:
+            self._set_state(x, y, new_z)
+            self._append_knot()
+            self._event("home_steer", f"zhat -> {new_z:.2f}")
 
     def _next_segment(self, kind: str) -> None:
         self._order_index = (self._order_index + 1) % len(self._order)
@@ -347,22 +416,13 @@ class Planner:
         x, y, _ = self._state
         n_e, n_n = self._fence.inward_normal(east_out, north_out)
         nx, ny = self.cell.frame.rotate_to_local(n_e, n_n)
-        ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
-        z_star = self._system.z_star
-        # First within the attractor's usual zhat range; far from the cell the flow only turns back with a
-        # large zhat (as it would on its own, the x z term bending the orbit home), so then a wider range.
-        for low, high, min_cos in ((0.25, 1.75, STEER_MIN_COS), (0.0, 6.0, 0.0)):
-            z = self._rng.uniform(low * z_star, high * z_star, STEER_CANDIDATES)
-            vx, vy = ux + z * wx, uy + z * wy
-            cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
-            good = np.flatnonzero(cos > min_cos)
-            if good.size:
-                new_z = float(z[self._rng.choice(good)])
-                self._set_state(x, y, new_z)
-                self._append_knot()
-                self._steer_failures = 0
-                self._event("fence_steer", f"zhat -> {new_z:.2f}")
-                return
+        new_z = self._zhat_turning_to(x, y, nx, ny)
+        if new_z is not None:
+            self._set_state(x, y, new_z)
+            self._append_knot()
+            self._steer_failures = 0
+            self._event("fence_steer", f"zhat -> {new_z:.2f}")
+            return
         self._steer_failures += 1
         if self._steer_failures <= len(self._order):
             self._event("fence_steer", f"no zhat turns {self._system.name} inward; switching system")
@@ -379,6 +439,21 @@ class Planner:
         self._append_knot(velocity=(self._speed_m_s * away_e, self._speed_m_s * away_n))
         self._steer_failures = 0
         self._event("fence_steer", "one step straight back from the fence")
+
+    def _zhat_turning_to(self, x: float, y: float, nx: float, ny: float) -> float | None:
+        """A seeded zhat that turns the planar velocity at (x, y) towards the local direction (nx, ny)."""
+        ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
+        z_star = self._system.z_star
+        # First within the attractor's usual zhat range; far from the cell the flow only turns back with a
+        # large zhat (as it would on its own, the x z term bending the orbit home), so then a wider range.
+        for low, high, min_cos in ((0.25, 1.75, STEER_MIN_COS), (0.0, 6.0, 0.0)):
+            z = self._rng.uniform(low * z_star, high * z_star, STEER_CANDIDATES)
+            vx, vy = ux + z * wx, uy + z * wy
+            cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
+            good = np.flatnonzero(cos > min_cos)
+            if good.size:
+                return float(z[self._rng.choice(good)])
+        return None
 
     def _watch_reseeds(self, east_m: float, north_m: float) -> None:
         self._reseeds = [r for r in self._reseeds if self._t_s - r[0] <= RESEED_WINDOW_S]
