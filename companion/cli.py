@@ -9,7 +9,7 @@ import sys
 from companion.errors import MissionError
 
 # Each module provides `add_parser(subparsers)` and `run(args) -> int`.
-COMMANDS = ("check", "plan", "run", "sim")
+COMMANDS = ("check", "plan", "run", "sim", "report", "compare")
 
 
 def build_parser() -> argparse.ArgumentParser:

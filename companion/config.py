@@ -7,6 +7,7 @@ falls back to a default.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass
@@ -511,3 +512,10 @@ def _check_cells(mission: Mission) -> None:
                 mission.path, "schedule.cell_time_s",
                 f"{mission.schedule.cell_time_s:g} s is not above the bound of eq. (2.8) for cell "
                 f"{a.name}-{b.name}: 15 x {dist:.2f} m / {mission.speed_m_s:g} m/s = {bound:.1f} s")
+
+
+def with_schedule(mission: Mission, **changes: Any) -> Mission:
+    """The mission with other schedule settings (kind, cell_end...), checked as a loaded one would be."""
+    changed = dataclasses.replace(mission, schedule=dataclasses.replace(mission.schedule, **changes))
+    _check_cells(changed)
+    return changed

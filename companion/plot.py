@@ -16,7 +16,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from companion.cells import build_cells  # noqa: E402
 from companion.config import Mission, Poi  # noqa: E402
 
-SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e"}
+SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e", "tour": "#2ca02c", "random": "#9467bd", "maxent-walk": "#8c564b"}
 
 
 def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:

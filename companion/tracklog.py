@@ -2,7 +2,7 @@
 JSON summary at exit (per-POI visits and longest gap, time avoiding, contacts, events).
 
 A crash loses at most the last second of rows. The summary's visits come from the rover's reported
-positions (companion.metrics.VisitCounter), not from the plan.
+positions, counted by the rule every command uses (companion.metrics.VISIT_RULE), not from the plan.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 from companion.config import Mission
-from companion.metrics import VisitCounter
+from companion.metrics import VISIT_RULE, VisitCounter
 from companion.patrol import Position, PositionTarget, State
 
 COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "yaw_deg", "speed_m_s", "mode", "armed", "state", "cell",
@@ -98,6 +98,7 @@ class TrackLog:
             "mission": self.mission.name,
             "duration_s": round(duration, 2),
             "distance_m": round(self._distance_m, 2),
+            "visit_rule": VISIT_RULE,
             "pois": {s.name: {"visits": s.visits, "longest_gap_s": round(s.longest_gap_s, 2),
                               "first_visit_s": None if s.first_visit_s is None else round(s.first_visit_s, 2)}
                      for s in self._visits.stats()},

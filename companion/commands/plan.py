@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
+from companion.baselines import STRATEGIES, WaypointPlanner
 from companion.config import Mission, Poi, load_mission
-from companion.metrics import VisitCounter
+from companion.metrics import VISIT_RULE, VisitCounter
 from companion.planner import Planner
 from companion.plot import plot_plan
 from companion.seeding import make_rng
@@ -27,7 +28,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, metavar="N", help="random seed (default: the mission's, "
                    "else fresh entropy)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--strategy", choices=STRATEGIES, default="chaotic",
+                   help="chaotic (the method) or a straight-line baseline: tour (shortest waypoint loop), "
+                        "random (uniform next POI), maxent-walk (maximum-entropy chain over POIs); "
+                        "default chaotic")
     return p
+
+
+def make_planner(mission: Mission, strategy: str, rng):
+    return Planner(mission, rng) if strategy == "chaotic" else WaypointPlanner(mission, strategy, rng)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}")
 
-    planner = Planner(mission, rng)
+    planner = make_planner(mission, args.strategy, rng)
     frame = mission.frame
     csv = TrajectoryCsv(out / "trajectory.csv")
     pieces = PathPieces()
@@ -94,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
 def _print_summary(mission: Mission, visits: VisitCounter, events: Counter, path_m: float, duration_s: float,
                    out: Path) -> None:
     print(f"path {path_m:.0f} m in {duration_s:g} s (mean {path_m / duration_s:.2f} m/s)")
+    print(f"visits: {VISIT_RULE}")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
     for s in visits.stats():
         first = "-" if s.first_visit_s is None else f"{s.first_visit_s:.0f}"
