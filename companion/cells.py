@@ -50,10 +50,6 @@ def min_cell_time_s(a: "Poi", b: "Poi", speed_m_s: float) -> float:
     return EQ_2_8_FACTOR * distance_m(a, b) / speed_m_s
 
 
-def auto_cell_time_s(a: "Poi", b: "Poi", speed_m_s: float) -> float:
-    return math.ceil(AUTO_CELL_TIME_MARGIN * min_cell_time_s(a, b, speed_m_s))
-
-
 def needs_auto_synthetic(mission: "Mission") -> bool:
     return len(mission.pois) == 1
 
@@ -90,17 +86,19 @@ def shares_one_poi(a: tuple["Poi", "Poi"], b: tuple["Poi", "Poi"]) -> bool:
     return len({a[0].name, a[1].name} & {b[0].name, b[1].name}) == 1
 
 
+def auto_margin(mission: "Mission") -> float:
+    """The factor above the bound of eq. (2.8) that an "auto" cell time takes."""
+    if mission.schedule.cell_end == "visits":
+        return 1.0
+    return MAXENT_CELL_TIME_MARGIN if mission.schedule.kind == "maxent" else AUTO_CELL_TIME_MARGIN
+
+
 def cell_time_s(mission: "Mission", a: "Poi", b: "Poi") -> float:
     """The cell's time: the mission's, else "auto": the margin above eq. (2.8), or with cell_end = "visits"
     the bound itself, the time by which the cell has surely done its job."""
     if mission.schedule.cell_time_s:
         return float(mission.schedule.cell_time_s)
-    bound = min_cell_time_s(a, b, mission.speed_m_s)
-    if mission.schedule.cell_end == "visits":
-        return float(math.ceil(bound))
-    if mission.schedule.kind == "maxent":
-        return float(math.ceil(MAXENT_CELL_TIME_MARGIN * bound))
-    return float(auto_cell_time_s(a, b, mission.speed_m_s))
+    return float(math.ceil(auto_margin(mission) * min_cell_time_s(a, b, mission.speed_m_s)))
 
 
 def cell_chain(mission: "Mission") -> tuple[list[tuple["Poi", "Poi"]], np.ndarray]:

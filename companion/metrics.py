@@ -14,10 +14,10 @@ counts. The worst idleness also counts the gap still open when the path ends.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 EXIT_FACTOR = 2.0
 VISIT_RULE = (f"a visit is an entry within visit_radius_m of a POI; the next one counts only after the rover has "
@@ -151,29 +151,33 @@ class VisitCounter:
         return out
 
 
-def coverage(east_m: np.ndarray, north_m: np.ndarray, cells: list[tuple[tuple[float, float],
-             tuple[float, float]]], grid_m: float = COVERAGE_GRID_M) -> float:
-    """The share of the cells' region that the path passed over, on a grid of `grid_m` squares.
+def coverage_region(pois_xy: np.ndarray) -> shapely.Polygon:
+    """The region a patrol of these POIs should cover, the same for every schedule and strategy: their convex
+    hull grown by the mean distance from a POI to its nearest neighbour."""
+    pois_xy = np.asarray(pois_xy, dtype=float).reshape(-1, 2)
+    if len(pois_xy) > 1:
+        d = np.hypot(pois_xy[:, None, 0] - pois_xy[None, :, 0], pois_xy[:, None, 1] - pois_xy[None, :, 1])
+        np.fill_diagonal(d, np.inf)
+        grow_m = float(d.min(axis=1).mean())
+    else:
+        grow_m = 10.0 * COVERAGE_GRID_M
+    return shapely.MultiPoint([tuple(p) for p in pois_xy]).convex_hull.buffer(grow_m)
 
-    A cell's region is the disc around its midpoint with the cell's length as radius: it holds both
-    equilibria and the inner turns of both lobes, where the attractor spends most of its time."""
-    discs = [((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, math.hypot(b[0] - a[0], b[1] - a[1])) for a, b in cells]
-    west = min(c[0] - c[2] for c in discs)
-    south = min(c[1] - c[2] for c in discs)
-    east_end = max(c[0] + c[2] for c in discs)
-    north_end = max(c[1] + c[2] for c in discs)
-    ge = np.arange(west + grid_m / 2, east_end, grid_m)
-    gn = np.arange(south + grid_m / 2, north_end, grid_m)
-    ce, cn = np.meshgrid(ge, gn)
-    region = np.zeros(ce.shape, dtype=bool)
-    for x, y, r in discs:
-        region |= np.hypot(ce - x, cn - y) <= r
+
+def coverage(east_m: np.ndarray, north_m: np.ndarray, pois_xy: np.ndarray,
+             grid_m: float = COVERAGE_GRID_M) -> float:
+    """The share of the squares of a `grid_m` grid over coverage_region() that the path passed over."""
+    region = coverage_region(pois_xy)
+    west, south, east_end, north_end = region.bounds
+    ce, cn = np.meshgrid(np.arange(west + grid_m / 2, east_end, grid_m),
+                         np.arange(south + grid_m / 2, north_end, grid_m))
+    inside = shapely.contains_xy(region, ce, cn)
     i = np.floor((np.asarray(north_m) - south) / grid_m).astype(int)
     j = np.floor((np.asarray(east_m) - west) / grid_m).astype(int)
-    ok = (i >= 0) & (i < gn.size) & (j >= 0) & (j < ge.size)
+    ok = (i >= 0) & (i < ce.shape[0]) & (j >= 0) & (j < ce.shape[1])
     seen = np.zeros(ce.shape, dtype=bool)
     seen[i[ok], j[ok]] = True
-    return float((seen & region).sum() / max(region.sum(), 1))
+    return float((seen & inside).sum() / max(inside.sum(), 1))
 
 
 def path_length_m(east_m: np.ndarray, north_m: np.ndarray) -> float:

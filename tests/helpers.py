@@ -16,7 +16,8 @@ def two_poi_mission(**sections) -> Mission:
     return parse_mission(doc)
 
 
-def five_poi_mission(kind: str = "ring", **sections) -> Mission:
+def five_poi_mission(kind: str = "ring", schedule: dict | None = None, **sections) -> Mission:
+    """Figure 10's POIs; `schedule` adds keys to [schedule] beside the kind."""
     pois = [("POI1", -5.0, 0.0), ("POI2", 5.0, 0.0), ("POI3", 5.0, 10.0), ("POI4", 12.5, 17.5), ("POI5", 18.5, 12.5)]
     return two_poi_mission(poi=[{"name": n, "east_m": e, "north_m": nn} for n, e, nn in pois],
-                           schedule={"kind": kind}, **sections)
+                           schedule={"kind": kind} | (schedule or {}), **sections)

@@ -3,7 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from companion.cells import (AUTO_CELL_TIME_MARGIN, Schedule, auto_cell_time_s, build_cells, min_cell_time_s)
+from companion.cells import (AUTO_CELL_TIME_MARGIN, MAXENT_CELL_TIME_MARGIN, Handover, Schedule, build_cells,
+                             cell_time_s, min_cell_time_s, shares_one_poi)
 from helpers import five_poi_mission, two_poi_mission
 
 
@@ -54,7 +55,7 @@ def test_auto_cell_time_is_a_margin_above_the_bound_of_2_8():
     for a, b in build_cells(m):
         bound = 15.0 * math.hypot(b.east_m - a.east_m, b.north_m - a.north_m) / m.speed_m_s
         assert min_cell_time_s(a, b, m.speed_m_s) == pytest.approx(bound)
-        assert auto_cell_time_s(a, b, m.speed_m_s) >= AUTO_CELL_TIME_MARGIN * bound
+        assert cell_time_s(m, a, b) >= AUTO_CELL_TIME_MARGIN * bound
 
 
 def test_explicit_cell_time_is_used_for_every_cell():
@@ -86,3 +87,42 @@ def test_detour_brings_in_a_synthetic_poi_and_two_cells():
     assert (first.a.name, first.b.name) == ("A", poi.name)
     assert (second.a.name, second.b.name) == (poi.name, "B")
     assert back.label == "A-B"
+
+
+def test_auto_cell_time_of_maxent_and_of_cells_that_end_on_visits():
+    maxent = five_poi_mission("maxent")
+    visits = five_poi_mission("ring", schedule={"cell_end": "visits"})
+    for a, b in build_cells(maxent):
+        bound = min_cell_time_s(a, b, 1.0)
+        assert bound * MAXENT_CELL_TIME_MARGIN <= cell_time_s(maxent, a, b) < bound * MAXENT_CELL_TIME_MARGIN + 1
+    for a, b in build_cells(visits):
+        assert min_cell_time_s(a, b, 1.0) <= cell_time_s(visits, a, b) < min_cell_time_s(a, b, 1.0) + 1
+
+
+def test_maxent_hands_over_from_the_poi_the_rover_is_at():
+    m = five_poi_mission("maxent")
+    s = Schedule(m, np.random.default_rng(3))
+    prev = s.current
+    for i in range(100):
+        near = prev.a.name if i % 2 else prev.b.name
+        cell = s.advance(Handover(near, {p.name: 10.0 for p in m.pois}))
+        assert near in (cell.a.name, cell.b.name)
+        assert shares_one_poi((cell.a, cell.b), (prev.a, prev.b))
+        prev = cell
+
+
+def test_maxent_favours_the_poi_that_has_waited_longest():
+    m = five_poi_mission("maxent")
+    picks = {"tilted": 0, "flat": 0}
+    for label, idle in (("tilted", {"POI3": 10.0, "POI4": 10.0, "POI5": 900.0}), ("flat", {})):
+        s = Schedule(m, np.random.default_rng(5))  # starts in POI1-POI2
+        for _ in range(300):
+            s._position = 0
+            cell = s.advance(Handover("POI1", idle))
+            picks[label] += "POI5" in (cell.a.name, cell.b.name)
+    assert picks["tilted"] > 0.9 * 300
+    assert picks["flat"] < 0.5 * 300
+
+
+def test_maxent_schedule_has_no_cycle():
+    assert Schedule(five_poi_mission("maxent"), np.random.default_rng(0)).cycle_length is None

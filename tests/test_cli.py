@@ -48,3 +48,70 @@ def test_plan_is_reproducible_with_a_seed(tmp_path):
 def test_plan_rejects_a_non_positive_duration(tmp_path, capsys):
     assert main(["plan", str(ROOT / "config" / "fig9-two-pois.toml"), "--duration", "0", "--out", str(tmp_path)]) == 2
     assert "--duration" in capsys.readouterr().err
+
+
+FIG10 = str(ROOT / "config" / "fig10-five-pois.toml")
+
+
+@pytest.mark.parametrize("strategy", ["tour", "random", "maxent-walk"])
+def test_plan_runs_the_baselines(strategy, tmp_path, capsys):
+    assert main(["plan", FIG10, "--duration", "300", "--seed", "1", "--strategy", strategy, "--out",
+                 str(tmp_path)]) == 0
+    with open(tmp_path / "trajectory.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["system"] for r in rows} == {strategy}
+    assert "a visit is an entry within visit_radius_m" in capsys.readouterr().out
+
+
+def test_check_prints_the_expected_return_time_of_every_poi(capsys):
+    assert main(["check", FIG10]) == 0
+    line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("expected return time"))
+    assert all(f"POI{i}" in line for i in range(1, 6))
+    assert "POI1 1464 s" in line  # the ring's whole cycle: 1.5 x (150 + 150 + 160 + 118 + 400) s
+
+
+def test_report_of_a_plan_has_the_keys_and_the_plots(tmp_path, capsys):
+    assert main(["plan", FIG10, "--duration", "900", "--seed", "2", "--out", str(tmp_path / "plan")]) == 0
+    assert main(["report", str(tmp_path / "plan" / "trajectory.csv"), "--mission", FIG10, "--out",
+                 str(tmp_path / "rep")]) == 0
+    r = json.loads((tmp_path / "rep" / "report.json").read_text())
+    for name in ("POI1", "POI5"):
+        assert {"visits", "worst_idle_s", "mean_idle_s"} <= set(r["pois"][name])
+    assert {"worst_idle_s", "mean_idle_s", "entropy_rate_bits", "coverage", "path_m"} <= set(r)
+    assert set(r["forecast_error_ratio"]) == {"5", "10", "30", "60"}
+    assert r["worst_idle_s"] == max(p["worst_idle_s"] for p in r["pois"].values())
+    assert 800 < r["path_m"] < 1000  # 900 s at 1 m/s
+    assert "| POI1 |" in (tmp_path / "rep" / "report.md").read_text()
+    assert (tmp_path / "rep" / "report.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_reads_a_daemon_track_with_event_rows(tmp_path):
+    track = tmp_path / "track.csv"
+    lines = ["t_s,east_m,north_m,state,contacts,event"]
+    lines += [f"{t / 10:.1f},{-5 + t / 10:.2f},0.0,{'avoiding' if 30 <= t < 50 else 'patrolling'},1," for t in range(101)]
+    lines.insert(20, "1.9,,,patrolling,1,avoid_start")
+    track.write_text("\n".join(lines) + "\n")
+    assert main(["report", str(track), "--mission", FIG10, "--out", str(tmp_path / "rep")]) == 0
+    r = json.loads((tmp_path / "rep" / "report.json").read_text())
+    assert r["pois"]["POI2"]["visits"] == 1 and r["pois"]["POI1"]["visits"] == 0  # started on POI1
+    assert r["time_avoiding_s"] == pytest.approx(2.0) and r["contacts"] == 1
+
+
+def test_report_of_a_file_without_positions_is_a_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("a,b\n1,2\n")
+    assert main(["report", str(bad), "--mission", FIG10, "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "east_m" in err
+
+
+def test_compare_runs_every_strategy_and_writes_the_table_and_chart(tmp_path, capsys):
+    assert main(["compare", FIG10, "--duration", "400", "--seeds", "2", "--workers", "2", "--out",
+                 str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "compare.json").read_text())
+    assert {"tour", "random walk", "maxent walk", "chaotic ring", "chaotic maxent + visits"} <= set(doc)
+    for stats in doc.values():
+        assert stats["worst_idle_s"]["min"] <= stats["worst_idle_s"]["mean"] <= stats["worst_idle_s"]["max"]
+    assert doc["tour"]["entropy_rate_bits"]["max"] == 0.0
+    assert "| chaotic maxent + visits |" in (tmp_path / "compare.md").read_text()
+    assert (tmp_path / "compare.png").read_bytes()[:4] == b"\x89PNG"

@@ -79,6 +79,11 @@ BAD = [
     ("cell time below bound", BASE + '\n[schedule]\ncell_time_s = 100.0\n', "schedule.cell_time_s",
      "bound of eq. (2.8) for cell A-B: 15 x 10.00 m / 1 m/s = 150.0 s"),
     ("bad schedule kind", BASE + '\n[schedule]\nkind = "zigzag"\n', "schedule.kind", "must be one of"),
+    ("bad cell end", BASE + '\n[schedule]\ncell_end = "never"\n', "schedule.cell_end", "must be one of time, visits"),
+    ("no visits per cell", BASE + '\n[schedule]\ncell_end = "visits"\nvisits_per_cell = 0\n',
+     "schedule.visits_per_cell", "must be an integer >= 1"),
+    ("visits per cell without visits", BASE + '\n[schedule]\nvisits_per_cell = 3\n', "schedule.visits_per_cell",
+     'only used with cell_end = "visits"'),
     ("bad system", BASE + '\n[chaos]\norder = ["lorenz", "rossler"]\n', "chaos.order", "must be a non-empty"),
     ("segment range reversed", BASE + '\n[chaos]\nsegment_time_s = [60.0, 30.0]\n', "chaos.segment_time_s",
      "must not exceed"),
@@ -122,3 +127,10 @@ def test_missing_file_is_a_one_line_error_from_the_console_script(tmp_path):
                            "--duration", "10", "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.strip().count("\n") == 0 and "cannot read the file" in proc.stderr
+
+
+def test_schedule_reads_maxent_and_cells_that_end_on_visits(tmp_path):
+    m = load_mission(write(tmp_path, BASE + '\n[schedule]\nkind = "maxent"\ncell_end = "visits"\nvisits_per_cell = 3\n'))
+    assert (m.schedule.kind, m.schedule.cell_end, m.schedule.visits_per_cell) == ("maxent", "visits", 3)
+    default = load_mission(write(tmp_path, BASE, "d.toml")).schedule
+    assert (default.cell_end, default.visits_per_cell) == ("time", 2)

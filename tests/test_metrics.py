@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from companion.metrics import VisitCounter
+from companion.metrics import VisitCounter, coverage, coverage_region, farthest_from_pois_m, path_length_m
 
 
 def test_visits_count_entries_with_hysteresis_and_longest_gap():
@@ -25,3 +25,73 @@ def test_never_visited_poi_has_the_whole_run_as_gap():
     counter.feed(np.arange(0.0, 50.0), np.zeros(50), np.zeros(50))
     (stats,) = counter.stats()
     assert stats.visits == 0 and stats.first_visit_s is None and stats.longest_gap_s == 49.0
+
+
+def test_a_visit_ends_only_beyond_twice_the_radius():
+    d = np.array([10.0, 1.0, 3.9, 1.0, 4.1, 1.0, 10.0])  # 3.9 m is still the visit, 4.1 m ends it
+    counter = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0)
+    counter.feed(np.arange(d.size, dtype=float), d, np.zeros(d.size))
+    assert counter.starts[0] == [1.0, 5.0] and counter.ends[0] == [4.0, 6.0]
+
+
+def test_a_path_that_starts_on_the_poi_has_no_visit_at_the_start_and_is_idle_from_the_start():
+    d = np.array([0.0, 1.0, 5.0, 8.0, 1.0, 5.0])
+    for feed in ("feed", "feed_point"):
+        counter = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0)
+        t = np.arange(d.size, dtype=float) * 10.0
+        if feed == "feed":
+            counter.feed(t, d, np.zeros(d.size))
+        else:
+            for ti, di in zip(t, d):
+                counter.feed_point(ti, di, 0.0)
+        (stats,) = counter.stats()
+        assert stats.visits == 1 and stats.first_visit_s == 40.0
+        assert counter.gaps_s(0) == [40.0]  # from the start, not from leaving the start
+        assert stats.mean_gap_s == 40.0 and stats.longest_gap_s == 40.0
+
+
+def test_point_by_point_and_chunked_feeds_agree_on_a_random_path():
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 2000.0, 0.5)
+    e = 8.0 * np.sin(0.013 * t) + rng.normal(0, 1.0, t.size)
+    n = 6.0 * np.sin(0.021 * t) + rng.normal(0, 1.0, t.size)
+    pois = [("A", 0.0, 0.0), ("B", 5.0, 5.0), ("C", -8.0, 3.0)]
+    chunked, pointwise = VisitCounter(pois, 2.0), VisitCounter(pois, 2.0)
+    for chunk in np.array_split(np.arange(t.size), 13):
+        chunked.feed(t[chunk], e[chunk], n[chunk])
+    for ti, ei, ni in zip(t, e, n):
+        pointwise.feed_point(ti, ei, ni)
+    assert chunked.starts == pointwise.starts and chunked.ends == pointwise.ends
+    assert chunked.stats() == pointwise.stats()
+    assert sum(len(s) for s in chunked.starts) > 20
+
+
+def test_idle_timeline_is_zero_during_visits_and_grows_between_them():
+    counter = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0)
+    d = np.array([10.0, 10.0, 1.0, 1.0, 10.0, 10.0, 10.0])
+    counter.feed(np.arange(d.size, dtype=float), d, np.zeros(d.size))
+    idle = counter.idle_timeline(np.array([0.0, 1.5, 2.5, 3.5, 5.0, 6.0]))[0]
+    assert idle.tolist() == [0.0, 1.5, 0.0, 0.0, 1.0, 2.0]
+    assert counter.idle_s(0, 6.0) == 2.0
+
+
+def test_visit_sequence_is_in_time_order():
+    counter = VisitCounter([("A", 0.0, 0.0), ("B", 10.0, 0.0)], radius_m=1.0)
+    e = np.array([5.0, 10.0, 5.0, 0.0, 5.0, 10.0])
+    counter.feed(np.arange(e.size, dtype=float), e, np.zeros(e.size))
+    assert counter.sequence() == ["B", "A", "B"]
+
+
+def test_coverage_of_a_path_through_every_square_is_one_and_of_a_point_is_nearly_zero():
+    pois = np.array([[0.0, 0.0], [10.0, 0.0]])
+    region = coverage_region(pois)
+    west, south, east, north = region.bounds
+    ge, gn = np.meshgrid(np.arange(west, east, 0.25), np.arange(south, north, 0.25))
+    assert coverage(ge.ravel(), gn.ravel(), pois) == pytest.approx(1.0)
+    assert coverage(np.zeros(10), np.zeros(10), pois) < 0.01
+
+
+def test_farthest_from_pois_and_path_length():
+    e, n = np.array([0.0, 3.0, 3.0]), np.array([0.0, 0.0, 4.0])
+    assert path_length_m(e, n) == 7.0
+    assert farthest_from_pois_m(e, n, [(0.0, 0.0), (3.0, 0.0)]) == 4.0

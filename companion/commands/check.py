@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from companion.cells import (AUTO_CELL_TIME_MARGIN, AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_cell_time_s,
-                             build_cells, distance_m, min_cell_time_s, needs_auto_synthetic)
-from companion.config import load_mission
+import numpy as np
+
+from companion.cells import (AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_margin, build_cells, cell_chain,
+                             cell_time_s, distance_m, min_cell_time_s, needs_auto_synthetic)
+from companion.config import Mission, load_mission
+from companion.maxent import expected_return_s
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -32,10 +35,10 @@ def run(args: argparse.Namespace) -> int:
     print()
     chosen = "auto" if m.schedule.cell_time_s is None else f"{m.schedule.cell_time_s:g} s"
     print(f"cells (cell time {chosen}; bound of eq. 2.8 = {EQ_2_8_FACTOR:g} x dist / speed"
-          f"{f'; auto = {AUTO_CELL_TIME_MARGIN:g} x bound' if m.schedule.cell_time_s is None else ''}):")
+          f"{f'; auto = {auto_margin(m):g} x bound' if m.schedule.cell_time_s is None else ''}):")
     print(f"{'cell':<28} {'dist_m':>8} {'mu_m':>7} {'min_s':>8} {'time_s':>8}")
     for a, b in build_cells(m):
-        time_s = m.schedule.cell_time_s or auto_cell_time_s(a, b, m.speed_m_s)
+        time_s = cell_time_s(m, a, b)
         far = " (at most)" if b.name == AUTO_SYNTHETIC_NAME else ""
         print(f"{a.name + '-' + b.name:<28} {distance_m(a, b):8.2f} {distance_m(a, b) / 2:7.2f} "
               f"{min_cell_time_s(a, b, m.speed_m_s):8.1f} {time_s:8.1f}{far}")
@@ -44,11 +47,32 @@ def run(args: argparse.Namespace) -> int:
     cells = build_cells(m)
     if kind == "random" and len(cells) > 1:
         order = "each next cell drawn at random among the cells sharing one POI with the current one"
+    elif kind == "maxent" and len(cells) > 1:
+        order = ("each next cell holds the POI the rover is at, drawn from the maximum-entropy chain over cells "
+                 "tilted towards the POI that has waited longest")
     else:
         order = " -> ".join(f"{a.name}-{b.name}" for a, b in cells) + " -> (repeat)"
-    print(f"schedule {kind}: {order}")
+    ends = ("" if m.schedule.cell_end == "time" else
+            f"; a cell also ends once both its POIs were visited {m.schedule.visits_per_cell} times")
+    print(f"schedule {kind}: {order}{ends}")
+    if not needs_auto_synthetic(m):
+        print(_return_times(m))
     print(f"chaos: {' / '.join(m.chaos.order)} segments of {m.chaos.segment_time_s[0]:g}-"
           f"{m.chaos.segment_time_s[1]:g} s, lateral scale {m.chaos.lateral_scale:g}")
     if m.fence:
         print(f"fence: {len(m.fence.polygon_enu)} vertices, margin {m.fence.margin_m:g} m")
     return 0
+
+
+def _return_times(m: Mission) -> str:
+    """The schedule's mean time from one stretch of cells holding a POI to the next, per POI."""
+    cells, chain = cell_chain(m)
+    hold = np.array([cell_time_s(m, a, b) for a, b in cells])
+    times = ", ".join(f"{p.name} {expected_return_s(chain, hold, np.array([p in c for c in cells])):.0f} s"
+                      for p in m.pois)
+    notes = []
+    if m.schedule.kind == "maxent":
+        notes.append("before the idleness tilt, which shortens the longest waits")
+    if m.schedule.cell_end == "visits":
+        notes.append(f"an upper bound: cells end once both POIs were visited {m.schedule.visits_per_cell} times")
+    return f"expected return time per POI: {times}" + (f" ({'; '.join(notes)})" if notes else "")

@@ -80,7 +80,6 @@ def evaluate(mission: Mission, path: Path2D) -> dict:
     counter.feed(path.t_s, path.east_m, path.north_m)
     stats = counter.stats()
     forecast = forecast_errors(path.t_s, path.east_m, path.north_m)
-    cells = [((a.east_m, a.north_m), (b.east_m, b.north_m)) for a, b in build_cells(mission)]
     per_poi = {s.name: {"visits": s.visits, "worst_idle_s": round(s.longest_gap_s, 1),
                         "mean_idle_s": round(s.mean_gap_s, 1),
                         "first_visit_s": None if s.first_visit_s is None else round(s.first_visit_s, 1),
@@ -99,7 +98,7 @@ def evaluate(mission: Mission, path: Path2D) -> dict:
         "forecast_error_ratio": {f"{h:g}": _round(forecast[h][0] / forecast[h][1], 3)
                                  for h in FORECAST_HORIZONS_S},
         "lyapunov_per_s": _round(lyapunov_exponent_per_s(path.t_s, path.east_m, path.north_m), 4),
-        "coverage": round(coverage(path.east_m, path.north_m, cells), 3) if cells else None,
+        "coverage": round(coverage(path.east_m, path.north_m, [(p[1], p[2]) for p in pois]), 3),
         "path_m": round(path_length_m(path.east_m, path.north_m), 1),
         "farthest_from_poi_m": round(farthest_from_pois_m(path.east_m, path.north_m,
                                                           [(p[1], p[2]) for p in pois]), 1),
@@ -142,7 +141,8 @@ def markdown(mission: Mission, track: str, r: dict) -> str:
               f"- visit sequence entropy rate (H2 - H1) {r['entropy_rate_bits']:.2f} bits",
               f"- forecast error over no skill: {ratios}",
               f"- largest Lyapunov exponent (Rosenstein) {r['lyapunov_per_s']} 1/s",
-              f"- coverage of the cells' region (1 m grid) {r['coverage']}",
+              f"- coverage of the POIs' region (their hull grown by the mean nearest-POI distance; 1 m grid) "
+              f"{r['coverage']}",
               f"- farthest from the nearest POI {r['farthest_from_poi_m']:.0f} m (largest cell "
               f"{r['largest_cell_m']:.0f} m)",
               f"- time avoiding {r['time_avoiding_s']:.0f} s, contacts {r['contacts']}", ""]
