@@ -5,8 +5,8 @@ Kinds of schedule:
 - ring: the chain closed by (Pn,P1), as in Figure 10;
 - random: K is every pair of POIs; each next cell is drawn uniformly among the cells that share exactly
   one POI with the current one, so the rover always hands over from a POI it is already near;
-- maxent: K is every pair of POIs, as for random; the next cell shares the POI the rover is nearest to, and
-  is drawn from the maximum-entropy-per-second chain over cells (companion.maxent; a move's time is the
+- maxent: K is every pair of POIs, as for random; the next cell shares the POI the rover is nearest to (or
+  the one the ending cell never saw visited: it keeps its turn), and is drawn from the maximum-entropy-per-second chain over cells (companion.maxent; a move's time is the
   next cell's time) tilted towards the POI that has waited longest: p(c) ~ p_maxent(c) exp(IDLE_TILT w_c),
   w_c the idleness of c's new POI over the largest among the choices. Among all draws that bring in as much
   waiting on average, this is the one of largest entropy relative to the maximum-entropy chain (a Gibbs
@@ -37,8 +37,8 @@ EQ_2_8_FACTOR = 15.0
 AUTO_CELL_TIME_MARGIN = 1.5
 AUTO_SYNTHETIC_NAME = "S-auto"
 DETOUR_SYNTHETIC_PREFIX = "S-detour"
-IDLE_TILT = 8.0
-MAXENT_CELL_TIME_MARGIN = 1.1  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
+IDLE_TILT = 8.0  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
+MAXENT_CELL_TIME_MARGIN = 1.01  # maxent's "auto": just above the bound (tuned with `compare`)
 
 
 def distance_m(a: "Poi", b: "Poi") -> float:

@@ -68,7 +68,8 @@ class ScheduleSpec:
     cells: tuple[tuple[str, str], ...] = ()
     cell_time_s: float | None = None  # None = "auto"
     synthetic_distance_m: tuple[float, float] = (8.0, 15.0)
-    cell_end: str = "time"  # "visits": also end a cell once both its POIs were visited visits_per_cell times
+    cell_end: str = "time"  # "visits": also end a cell once both its POIs were seen visits_per_cell times (a visit
+    # going on as the cell begins counts)
     visits_per_cell: int = 2
 
 

@@ -111,9 +111,13 @@ class VisitCounter:
     def visit_count(self, k: int) -> int:
         return len(self.starts[k])
 
+    def watching(self, k: int) -> bool:
+        """Whether POI k is in a visit now."""
+        return self._counted[k]
+
     def idle_s(self, k: int, t_s: float) -> float:
         """How long POI k has gone unwatched at t_s (0 during a visit)."""
-        return 0.0 if self._counted[k] else t_s - self._gap_start_s[k]
+        return 0.0 if self.watching(k) else t_s - self._gap_start_s[k]
 
     def gaps_s(self, k: int) -> list[float]:
         """The closed idle gaps of POI k: from the start (or a visit's end) to the next visit's start."""

@@ -308,7 +308,7 @@ class Planner:
         self._reseeds.clear()
         self._use_system(self._order[self._order_index])
         if self._watch is not None:
-            self._cell_visits_from = [self._visits_of(p.name) for p in (cell.a, cell.b)]
+            self._cell_visits_from = [self._visits_before(p.name) for p in (cell.a, cell.b)]
 
     def _next_cell(self) -> None:
         east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
@@ -325,6 +325,11 @@ class Planner:
     def _visits_of(self, name: str) -> int | None:
         k = self._watch_index.get(name)
         return None if k is None else self._watch.visit_count(k)
+
+    def _visits_before(self, name: str) -> int | None:
+        """Visits of a POI before the cell began; a visit going on as it begins counts for the cell."""
+        k = self._watch_index.get(name)
+        return None if k is None else self._watch.visit_count(k) - self._watch.watching(k)
 
     def _watch_visits(self, east: float, north: float) -> None:
         """Feed the visit counter; with cell_end = "visits" end the cell once both POIs were seen enough."""
@@ -343,6 +348,11 @@ class Planner:
         near = a if math.hypot(east - a.east_m, north - a.north_m) <= math.hypot(east - b.east_m,
                                                                                  north - b.north_m) else b
         idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        # A POI the cell never saw (it ended at its time) stays for the next cell, which starts in reach of it.
+        unseen = [p for p, start in zip((a, b), self._cell_visits_from)
+                  if start is not None and self._visits_of(p.name) == start]
+        if len(unseen) == 1:
+            near = unseen[0]
         return Handover(near.name, idle)
 
     def _start_homing_if_far(self, x: float, y: float) -> None:

@@ -18,7 +18,7 @@ def cell_spans(planner):
     return list(zip(labels, starts, starts[1:]))
 
 
-def test_a_visits_cell_ends_once_both_pois_were_visited_twice_or_at_its_time():
+def test_a_visits_cell_ends_once_both_pois_were_seen_twice_or_at_its_time():
     m = five_poi_mission("ring", schedule={"cell_end": "visits"})
     planner = Planner(m, np.random.default_rng(3))
     path = sample_path(planner, 3600.0)
@@ -29,8 +29,10 @@ def test_a_visits_cell_ends_once_both_pois_were_visited_twice_or_at_its_time():
     early = 0
     for label, start, end in cell_spans(planner)[1:]:
         a, b, bound_s = cells[label]
-        # the path is sampled at 10 Hz, the planner counts on its knots: allow one sample either side
-        seen = [sum(start - 0.1 <= s <= end + 0.2 for s in counter.starts[index[n]]) for n in (a, b)]
+        # A visit going on as the cell begins counts for it. The path is sampled at 10 Hz while the planner
+        # counts on its knots: allow one sample either side.
+        seen = [sum(s <= end + 0.2 and e >= start - 0.1 for s, e in
+                    zip(counter.starts[index[n]], counter.ends[index[n]] + [np.inf])) for n in (a, b)]
         assert end - start <= bound_s + 1.5  # never beyond the bound of (2.8)
         if end - start < bound_s - 1.0:
             early += 1
