@@ -200,11 +200,12 @@ class Schedule:
     def _next_maxent_pair(self, handover: Handover | None) -> tuple["Poi", "Poi"]:
         cur = self._cells[self._position]
         options = [i for i, c in enumerate(self._cells) if shares_one_poi(c, cur)]
-        if handover is not None:
-            # Hand over from the POI the rover is at: the next cell holds it, so the rover is already home.
-            options = [i for i in options if handover.near in (self._cells[i][0].name, self._cells[i][1].name)]
+        holding = [i for i in options if handover is not None and
+                   handover.near in (self._cells[i][0].name, self._cells[i][1].name)]
+        if holding:  # hand over from the POI the rover is at (none of K after a detour's synthetic POI)
+            options = holding
         weights = self._chain[self._position, options]
-        if handover is not None:
+        if holding:
             new = [self._cells[i][1] if self._cells[i][0].name == handover.near else self._cells[i][0]
                    for i in options]
             idle = np.array([handover.idle_s.get(p.name, 0.0) for p in new])

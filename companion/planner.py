@@ -112,6 +112,7 @@ class Planner:
         self._steer_failures = 0
         self._dwell_since_s = None
         self._homing = False
+        self._seek = None  # (0 for A or 1 for B, its local x): the POI a new cell steers for
         needs_watch = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
         self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
                                    mission.visit_radius_m) if needs_watch else None
@@ -243,6 +244,8 @@ class Planner:
             return
         if self._homing:
             self._steer_home()
+        elif self._seek is not None:
+            self._steer_seek()
         x, y, z = self._state
         k = self._k
         speed = math.hypot(k[0], k[1])
@@ -319,6 +322,7 @@ class Planner:
         self._detector.reset()
         self._event("cell", f"{self.cell.label} for {self.cell.time_s:.0f} s")
         self._start_homing_if_far(x, y)
+        self._start_seek(east, north)
 
     # -- cells that end when both POIs were seen, and cells entered from far away ------------------
 
@@ -364,6 +368,25 @@ class Planner:
             self._event("far_entry", f"{self.cell.label} entered {math.hypot(x, y):.0f} m from its centre; "
                                      f"steering zhat towards it")
 
+    def _start_seek(self, east: float, north: float) -> None:
+        """Aim the new cell at its POI the rover is away from, until that POI's first visit in the cell."""
+        self._seek = None
+        if self._watch is None or None in self._cell_visits_from:
+            return
+        a, b = self.cell.a, self.cell.b
+        away_a = math.hypot(east - a.east_m, north - a.north_m) > math.hypot(east - b.east_m, north - b.north_m)
+        self._seek = (0, -self._system.mu_m) if away_a else (1, self._system.mu_m)
+
+    def _steer_seek(self) -> None:
+        """Re-draw zhat whenever the planar velocity points away from the sought POI, as _steer_home does."""
+        which, target_x = self._seek
+        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
+        if self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi):
+            self._seek = None
+            return
+        x, y, _ = self._state
+        self._steer_towards(x, y, target_x - x, -y, "seek_steer")
+
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's
         centre, among values that turn it towards the centre: the fence's steering, aimed at the cell."""
@@ -372,15 +395,19 @@ class Planner:
         if min(math.hypot(x - mu, y), math.hypot(x + mu, y)) <= HOME_FACTOR * mu:
             self._homing = False
             return
+        self._steer_towards(x, y, -x, -y, "home_steer")
+
+    def _steer_towards(self, x: float, y: float, dx: float, dy: float, kind: str) -> None:
+        """If the planar velocity at (x, y) points away from the local direction (dx, dy), re-draw zhat."""
         k = self._k
-        if k[0] * -x + k[1] * -y >= 0.0:
+        if k[0] * dx + k[1] * dy >= 0.0:
             return
-        r = math.hypot(x, y)
-        new_z = self._zhat_turning_to(x, y, -x / r, -y / r)
+        r = math.hypot(dx, dy)
+        new_z = self._zhat_turning_to(x, y, dx / r, dy / r)
         if new_z is not None:
             self._set_state(x, y, new_z)
             self._append_knot()
-            self._event("home_steer", f"zhat -> {new_z:.2f}")
+            self._event(kind, f"zhat -> {new_z:.2f}")
 
     def _next_segment(self, kind: str) -> None:
         self._order_index = (self._order_index + 1) % len(self._order)
