@@ -21,17 +21,17 @@ def cell_spans(planner):
 def test_a_visits_cell_ends_once_both_pois_were_seen_twice_or_at_its_time():
     m = five_poi_mission("ring", schedule={"cell_end": "visits"})
     planner = Planner(m, np.random.default_rng(3))
-    path = sample_path(planner, 3600.0)
     counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
-    counter.feed(path.t_s, path.east_m, path.north_m)
+    for start in np.arange(0.0, 3600.0, 60.0):  # at 100 Hz, so that brushes the planner sees on its knots count
+        rows = planner.sample(start + np.arange(0.0, 60.0, 0.01))
+        counter.feed(rows["t_s"], rows["east_m"], rows["north_m"])
     index = {n: k for k, n in enumerate(counter.names)}
     cells = {f"{a.name}-{b.name}": (a.name, b.name, distance_m(a, b) * 15.0) for a, b in build_cells(m)}
     early = 0
     for label, start, end in cell_spans(planner)[1:]:
         a, b, bound_s = cells[label]
-        # A visit going on as the cell begins counts for it. The path is sampled at 10 Hz while the planner
-        # counts on its knots: allow one sample either side.
-        seen = [sum(s <= end + 0.2 and e >= start - 0.1 for s, e in
+        # A visit going on as the cell begins counts for it.
+        seen = [sum(s <= end + 0.02 and e >= start for s, e in
                     zip(counter.starts[index[n]], counter.ends[index[n]] + [np.inf])) for n in (a, b)]
         assert end - start <= bound_s + 1.5  # never beyond the bound of (2.8)
         if end - start < bound_s - 1.0:
@@ -84,3 +84,27 @@ def test_no_schedule_strays_over_ten_seeds_of_two_hours(kind, cell_end):
         assert all(s.visits > 0 for s in counter.stats()), (kind, cell_end, seed)
         assert farthest_from_pois_m(path.east_m, path.north_m, [(p.east_m, p.north_m) for p in m.pois]) \
             < 3 * largest, (kind, cell_end, seed)
+
+
+
+def share_of_cells_that_see_the_poi_they_start_away_from(m, seed, duration_s):
+    planner = Planner(m, np.random.default_rng(seed))
+    path = sample_path(planner, duration_s)
+    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
+    counter.feed(path.t_s, path.east_m, path.north_m)
+    index = {n: k for k, n in enumerate(counter.names)}
+    seen = []
+    for label, start, end in cell_spans(planner)[1:]:
+        i = min(np.searchsorted(path.t_s, start), path.t_s.size - 1)
+        far = max((m.poi(n) for n in label.split("-")),
+                  key=lambda p: np.hypot(path.east_m[i] - p.east_m, path.north_m[i] - p.north_m))
+        seen.append(any(start <= s <= end for s in counter.starts[index[far.name]]))
+    return float(np.mean(seen))
+
+
+def test_a_new_cell_steers_for_the_poi_it_starts_away_from(monkeypatch):
+    m = five_poi_mission("maxent", schedule={"cell_end": "visits"})
+    steered = np.mean([share_of_cells_that_see_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)])
+    monkeypatch.setattr(Planner, "_start_seek", lambda self, east, north: None)
+    drifting = np.mean([share_of_cells_that_see_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)])
+    assert steered > 0.9 and steered > drifting + 0.1
