@@ -66,6 +66,8 @@ def test_track_log_rows_events_and_summary(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "track.csv")))
     assert tuple(rows[0]) == COLUMNS and len(rows) == 51
     assert rows[-1]["event"] == "avoid_start: test"
-    assert summary["pois"]["A"]["visits"] == 1 and summary["pois"]["B"]["visits"] == 0
+    # The track starts on A: being there at the start is not a visit (the rule every summary states).
+    assert summary["pois"]["A"]["visits"] == 0 and summary["pois"]["B"]["visits"] == 0
+    assert summary["pois"]["A"]["longest_gap_s"] == 4.9 and "starting inside the radius" in summary["visit_rule"]
     assert summary["avoidance_events"] == 1 and summary["seed"] == 1
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
