@@ -37,7 +37,7 @@ EQ_2_8_FACTOR = 15.0
 AUTO_CELL_TIME_MARGIN = 1.5
 AUTO_SYNTHETIC_NAME = "S-auto"
 DETOUR_SYNTHETIC_PREFIX = "S-detour"
-IDLE_TILT = 8.0  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
+IDLE_TILT = 30.0  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
 MAXENT_CELL_TIME_MARGIN = 1.01  # maxent's "auto": just above the bound (tuned with `compare`)
 
 
