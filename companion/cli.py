@@ -15,7 +15,7 @@ from companion.errors import MissionError, UsageError
 
 # Each module provides `add_parser(subparsers)` and `run(args) -> int`, and imports what only its run needs
 # (matplotlib, mavsdk, pymavlink, the planner) inside run, so `--help` and `check` start fast.
-COMMANDS = ("check", "plan", "run", "sim")
+COMMANDS = ("check", "plan", "run", "sim", "report", "compare")
 EPILOG = "Run `chaos-patrol COMMAND --help` for a command's options. Bad input ends in one line and exit code 2."
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 

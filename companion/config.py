@@ -7,6 +7,7 @@ falls back to a default.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass
@@ -22,7 +23,8 @@ from geo.enu import GeoPoint, LocalFrame
 from geo.fence import Fence, shrink
 
 SYSTEMS = ("lorenz", "chen")
-SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
+SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
+CELL_ENDS = ("time", "visits")
 ENGAGE_MODES = ("wait", "switch")
 
 
@@ -67,6 +69,9 @@ class ScheduleSpec:
     cells: tuple[tuple[str, str], ...] = ()
     cell_time_s: float | None = None  # None = "auto"
     synthetic_distance_m: tuple[float, float] = (8.0, 15.0)
+    cell_end: str = "time"  # "visits": also end a cell once both its POIs were seen visits_per_cell times (a visit
+    # going on as the cell begins counts)
+    visits_per_cell: int = 2
 
 
 @dataclass(frozen=True)
@@ -382,8 +387,14 @@ def _read_schedule(doc: _Table, pois: list[Poi]) -> ScheduleSpec:
         raise t.error("cell_time_s", f"must be \"auto\" or a number of seconds, got {cell_time!r}")
     cell_time_s = None if cell_time == "auto" else _check_number(t, "cell_time_s", cell_time, gt=0.0)
     synthetic_distance_m = _range_pair(t, "synthetic_distance_m", ScheduleSpec.synthetic_distance_m)
+    cell_end = t.string("cell_end", ScheduleSpec.cell_end, CELL_ENDS)
+    visits_per_cell = t.raw("visits_per_cell", ScheduleSpec.visits_per_cell)
+    if isinstance(visits_per_cell, bool) or not isinstance(visits_per_cell, int) or visits_per_cell < 1:
+        raise t.error("visits_per_cell", f"must be an integer >= 1, got {visits_per_cell!r}")
+    if t.has("visits_per_cell") and cell_end != "visits":
+        raise t.error("visits_per_cell", f"only used with cell_end = \"visits\", not {cell_end!r}")
     t.finish()
-    return ScheduleSpec(kind, tuple(cells), cell_time_s, synthetic_distance_m)
+    return ScheduleSpec(kind, tuple(cells), cell_time_s, synthetic_distance_m, cell_end, visits_per_cell)
 
 
 def _read_chaos(doc: _Table) -> ChaosSpec:
@@ -538,3 +549,10 @@ def _check_cells(mission: Mission) -> None:
                 mission.path, "schedule.cell_time_s",
                 f"{mission.schedule.cell_time_s:g} s is not above the bound of eq. (2.8) for cell "
                 f"{a.name}-{b.name}: 15 x {dist:.2f} m / {mission.speed_m_s:g} m/s = {bound:.1f} s")
+
+
+def with_schedule(mission: Mission, **changes: Any) -> Mission:
+    """The mission with other schedule settings (kind, cell_end...), checked as a loaded one would be."""
+    changed = dataclasses.replace(mission, schedule=dataclasses.replace(mission.schedule, **changes))
+    _check_cells(changed)
+    return changed

@@ -16,6 +16,12 @@ is re-expressed in the new cell frame and zhat carries over; equilibrium traps a
 periodic motion, detected from the emitted path, first ends the segment early and, if it persists in the
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
+Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
+knots (companion.metrics, the rule every command uses), ends a cell once both POIs were seen enough, tells
+the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new
+cell starts away from until its first visit. A cell entered far from both its POIs (a chain wrapping
+round) is steered for the same way, towards its centre. Steering is the fence's, below.
+
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
 fence, zhat is re-drawn (seeded, among values that make the velocity point back inside). The path stays a
@@ -31,9 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.cells import Cell, Schedule
+from companion.cells import Cell, Handover, Schedule
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
+from companion.metrics import VisitCounter
 from companion.periodicity import PeriodicityDetector
 
 ARC_STEP_M = 0.5  # target arc length per RK4 step; Hermite dense output fills in between
@@ -63,6 +70,10 @@ SWITCH_SPACING_S = 3.0  # at least this long between a cell switch and the next 
 # zhat values (in z*) a switch may jump to: the attractor's usual range, then, as the fence steering does, a
 # wider one. A waiting switch first looks for a point where the carried-over zhat already fits.
 ZHAT_RANGES = ((0.25, 1.75), (0.0, 6.0))
+# A cell entered this far (in units of its mu) from both its POIs is reached by steering zhat towards it,
+# until the rover is within HOME_FACTOR * mu of one of them.
+FAR_FACTOR = 2.0
+HOME_FACTOR = 1.0
 
 
 @dataclass(frozen=True)
@@ -116,6 +127,13 @@ class Planner:
         self._upcoming_cell: Cell | None = None  # drawn at a due cell switch that waits for its heading
         self._least_turn_zhat = 0.0
         self._switch_zhat: float | None = None  # found by the check that let a due switch go ahead
+        self._homing = False
+        self._seek = None  # (0 for A or 1 for B, its local x): the POI a new cell steers for
+        self._switched_at_s = -math.inf  # plan time of the last system or cell switch
+        needs_watch = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
+        self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
+                                   mission.visit_radius_m) if needs_watch else None
+        self._watch_index = {p.name: i for i, p in enumerate(mission.pois)}
         self._enter_cell(self._schedule.current)
         first = self._schedule.current.a
         east = first.east_m if start_east_m is None else start_east_m
@@ -242,6 +260,10 @@ class Planner:
         if self._t_s >= self._segment_end_s and self._upcoming_cell is None and not self._system_switch_waits():
             self._next_segment("segment")
             return
+        if self._homing:
+            self._steer_home()
+        elif self._seek is not None:
+            self._steer_seek()
         x, y, z = self._state
         k = self._k
         speed = math.hypot(k[0], k[1])
@@ -265,6 +287,8 @@ class Planner:
         self._arc_m += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
         self._state, self._k = new, k_new
         self._append_knot(east, north)
+        if self._watch is not None:
+            self._watch_visits(east, north)
         self._watch_dwell(new[0], new[1])
         period_m = self._detector.feed(self._t_s, east, north)
         if period_m is not None:
@@ -304,8 +328,11 @@ class Planner:
         self._periodic_hits = 0
         self._reseeds.clear()
         self._use_system(self._order[self._order_index])
+        if self._watch is not None:
+            self._cell_visits_from = [self._visits_before(p.name) for p in (cell.a, cell.b)]
 
     def _next_cell(self) -> None:
+        self._switched_at_s = self._t_s
         east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
         self._enter_cell(self._take_upcoming_cell())
         x, y = self.cell.frame.to_local(east, north)
@@ -313,8 +340,96 @@ class Planner:
         self._append_knot(east, north)
         self._detector.reset()
         self._event("cell", f"{self.cell.label} for {self.cell.time_s:.0f} s")
+        self._start_homing_if_far(x, y)
+        self._start_seek(east, north)
+
+    # -- cells that end when both POIs were seen, and cells entered from far away ------------------
+
+    def _visits_of(self, name: str) -> int | None:
+        k = self._watch_index.get(name)
+        return None if k is None else self._watch.visit_count(k)
+
+    def _visits_before(self, name: str) -> int | None:
+        """Visits of a POI before the cell began; a visit going on as it begins counts for the cell."""
+        k = self._watch_index.get(name)
+        return None if k is None else self._watch.visit_count(k) - self._watch.watching(k)
+
+    def _watch_visits(self, east: float, north: float) -> None:
+        """Feed the visit counter; with cell_end = "visits" end the cell once both POIs were seen enough."""
+        self._watch.feed_point(self._t_s, east, north)
+        if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
+            return
+        need = self._mission.schedule.visits_per_cell
+        if all(self._visits_of(p.name) - start >= need
+               for p, start in zip((self.cell.a, self.cell.b), self._cell_visits_from)):
+            self._cell_end_s = min(self._cell_end_s, self._t_s)
+
+    def _handover(self, east: float, north: float) -> Handover | None:
+        if self._watch is None:
+            return None
+        a, b = self.cell.a, self.cell.b
+        near = a if math.hypot(east - a.east_m, north - a.north_m) <= math.hypot(east - b.east_m,
+                                                                                 north - b.north_m) else b
+        idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        # A POI the cell never saw (it ended at its time) stays for the next cell, which starts in reach of it.
+        unseen = [p for p, start in zip((a, b), self._cell_visits_from)
+                  if start is not None and self._visits_of(p.name) == start]
+        if len(unseen) == 1:
+            near = unseen[0]
+        return Handover(near.name, idle)
+
+    def _start_homing_if_far(self, x: float, y: float) -> None:
+        """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can
+        take the rover on a loop hundreds of metres out before it settles on the new attractor."""
+        mu = self._system.mu_m
+        self._homing = min(math.hypot(x - mu, y), math.hypot(x + mu, y)) > FAR_FACTOR * mu
+        if self._homing:
+            self._event("far_entry", f"{self.cell.label} entered {math.hypot(x, y):.0f} m from its centre; "
+                                     f"steering zhat towards it")
+
+    def _start_seek(self, east: float, north: float) -> None:
+        """Aim the new cell at its POI the rover is away from, until that POI's first visit in the cell."""
+        self._seek = None
+        if self._watch is None or None in self._cell_visits_from:
+            return
+        a, b = self.cell.a, self.cell.b
+        away_a = math.hypot(east - a.east_m, north - a.north_m) > math.hypot(east - b.east_m, north - b.north_m)
+        self._seek = (0, -self._system.mu_m) if away_a else (1, self._system.mu_m)
+
+    def _steer_seek(self) -> None:
+        """Re-draw zhat whenever the planar velocity points away from the sought POI, as _steer_home does."""
+        which, target_x = self._seek
+        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
+        if self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi):
+            self._seek = None
+            return
+        x, y, _ = self._state
+        self._steer_towards(x, y, target_x - x, -y, "seek_steer")
+
+    def _steer_home(self) -> None:
+        """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's
+        centre, among values that turn it towards the centre: the fence's steering, aimed at the cell."""
+        x, y, _ = self._state
+        mu = self._system.mu_m
+        if min(math.hypot(x - mu, y), math.hypot(x + mu, y)) <= HOME_FACTOR * mu:
+            self._homing = False
+            return
+        self._steer_towards(x, y, -x, -y, "home_steer")
+
+    def _steer_towards(self, x: float, y: float, dx: float, dy: float, kind: str) -> None:
+        """If the planar velocity at (x, y) points away from the local direction (dx, dy), re-draw zhat."""
+        k = self._k
+        if k[0] * dx + k[1] * dy >= 0.0 or self._t_s == self._switched_at_s:
+            return  # pointing the right way, or just turned by a switch: two turns must not add up
+        r = math.hypot(dx, dy)
+        new_z = self._zhat_turning_to(x, y, dx / r, dy / r)
+        if new_z is not None:
+            self._set_state(x, y, new_z)
+            self._append_knot()
+            self._event(kind, f"zhat -> {new_z:.2f}")
 
     def _next_segment(self, kind: str) -> None:
+        self._switched_at_s = self._t_s
         self._order_index = (self._order_index + 1) % len(self._order)
         self._use_system(self._order[self._order_index])
         self._segment_end_s = self._t_s + self._draw_segment_time()
@@ -344,7 +459,7 @@ class Planner:
         if waited_s >= SWITCH_SEARCH_S:
             return False
         if self._upcoming_cell is None:
-            self._upcoming_cell = self._schedule.advance()
+            self._upcoming_cell = self._draw_next_cell()
         cell = self._upcoming_cell
         x, y = cell.frame.to_local(*self.cell.frame.to_enu(self._state[0], self._state[1]))
         self._switch_zhat = self._aligned_zhat(self._system_in(cell), cell.frame, x, y, self._state[2],
@@ -355,8 +470,13 @@ class Planner:
         return AdaptedSystem(self._standard[self._order[self._order_index]], cell.frame.mu_m,
                              self._mission.chaos.lateral_scale)
 
+    def _draw_next_cell(self) -> Cell:
+        """The schedule's next cell, handed over from where the rover is now."""
+        east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
+        return self._schedule.advance(self._handover(east, north))
+
     def _take_upcoming_cell(self) -> Cell:
-        cell = self._upcoming_cell if self._upcoming_cell is not None else self._schedule.advance()
+        cell = self._upcoming_cell if self._upcoming_cell is not None else self._draw_next_cell()
         self._upcoming_cell = None
         # A system switch held back meanwhile comes a little later, so that two turns never add up.
         self._segment_end_s = max(self._segment_end_s, self._t_s + SWITCH_SPACING_S)
@@ -438,22 +558,13 @@ class Planner:
         x, y, _ = self._state
         n_e, n_n = self._fence.inward_normal(east_out, north_out)
         nx, ny = self.cell.frame.rotate_to_local(n_e, n_n)
-        ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
-        z_star = self._system.z_star
-        # First within the attractor's usual zhat range; far from the cell the flow only turns back with a
-        # large zhat (as it would on its own, the x z term bending the orbit home), so then a wider range.
-        for low, high, min_cos in ((0.25, 1.75, STEER_MIN_COS), (0.0, 6.0, 0.0)):
-            z = self._rng.uniform(low * z_star, high * z_star, STEER_CANDIDATES)
-            vx, vy = ux + z * wx, uy + z * wy
-            cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
-            good = np.flatnonzero(cos > min_cos)
-            if good.size:
-                new_z = float(z[self._rng.choice(good)])
-                self._set_state(x, y, new_z)
-                self._append_knot()
-                self._steer_failures = 0
-                self._event("fence_steer", f"zhat -> {new_z:.2f}")
-                return
+        new_z = self._zhat_turning_to(x, y, nx, ny)
+        if new_z is not None:
+            self._set_state(x, y, new_z)
+            self._append_knot()
+            self._steer_failures = 0
+            self._event("fence_steer", f"zhat -> {new_z:.2f}")
+            return
         self._steer_failures += 1
         if self._steer_failures <= len(self._order):
             self._event("fence_steer", f"no zhat turns {self._system.name} inward; switching system")
@@ -470,6 +581,21 @@ class Planner:
         self._append_knot(velocity=(self._speed_m_s * away_e, self._speed_m_s * away_n))
         self._steer_failures = 0
         self._event("fence_steer", "one step straight back from the fence")
+
+    def _zhat_turning_to(self, x: float, y: float, nx: float, ny: float) -> float | None:
+        """A seeded zhat that turns the planar velocity at (x, y) towards the local direction (nx, ny)."""
+        ux, uy, wx, wy = self._system.planar_field_in_z(x, y)
+        z_star = self._system.z_star
+        # First within the attractor's usual zhat range; far from the cell the flow only turns back with a
+        # large zhat (as it would on its own, the x z term bending the orbit home), so then a wider range.
+        for low, high, min_cos in ((0.25, 1.75, STEER_MIN_COS), (0.0, 6.0, 0.0)):
+            z = self._rng.uniform(low * z_star, high * z_star, STEER_CANDIDATES)
+            vx, vy = ux + z * wx, uy + z * wy
+            cos = (vx * nx + vy * ny) / np.maximum(np.hypot(vx, vy), 1e-12)
+            good = np.flatnonzero(cos > min_cos)
+            if good.size:
+                return float(z[self._rng.choice(good)])
+        return None
 
     def _watch_reseeds(self, east_m: float, north_m: float) -> None:
         self._reseeds = [r for r in self._reseeds if self._t_s - r[0] <= RESEED_WINDOW_S]

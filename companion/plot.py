@@ -16,8 +16,10 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from companion.cells import build_cells  # noqa: E402
 from companion.config import Mission, Poi  # noqa: E402
 
-SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e"}
-SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen"}
+SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e", "tour": "#2ca02c", "random": "#9467bd",
+                  "maxent-walk": "#8c564b"}
+SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen", "tour": "shortest tour", "random": "random next POI",
+                "maxent-walk": "maximum-entropy walk"}
 OBSTACLE_COLOUR = "#555555"
 # A piece of the driven track shorter than this is hidden under the others (the rover barely moves while
 # it engages): it gets no legend entry.

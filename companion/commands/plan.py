@@ -8,6 +8,7 @@ from collections import Counter
 from pathlib import Path
 
 from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number
+from companion.errors import UsageError
 
 SETPOINT_RATE_HZ = 10.0
 CHUNK_S = 60.0
@@ -26,7 +27,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="random seed; by default the mission's seed, else fresh entropy (the seed used is printed)")
     p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
                    help="output directory (made if missing; files in it are replaced)")
+    p.add_argument("--strategy", default="chaotic", metavar="NAME",
+                   help="chaotic (the method) or a straight-line baseline: tour (shortest waypoint loop), "
+                        "random (uniform next POI), maxent-walk (maximum-entropy chain over POIs)")
     return p
+
+
+def make_planner(mission, strategy: str, rng):
+    from companion.baselines import STRATEGIES, WaypointPlanner
+    from companion.planner import Planner
+
+    if strategy not in STRATEGIES:
+        raise UsageError(f"plan: --strategy: must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    return Planner(mission, rng) if strategy == "chaotic" else WaypointPlanner(mission, strategy, rng)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +48,6 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import load_mission
     from companion.console import Progress
     from companion.metrics import SharpestTurn, VisitCounter
-    from companion.planner import Planner
     from companion.seeding import make_rng
     from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
 
@@ -44,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     out = make_out_dir(args.out)
     print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
-    planner = Planner(mission, rng)
+    planner = make_planner(mission, args.strategy, rng)
     frame = mission.frame
     pieces = PathPieces()
     visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
@@ -99,6 +111,9 @@ def _print_summary(mission, visits, events: Counter, path_m: float, turn, durati
     where = "" if turn.at_t_s is None else f" at t = {turn.at_t_s:.1f} s"
     print(f"sharpest turn {turn.deg_per_m:.0f} deg per metre of path{where} "
           f"(a turn radius of {_radius_m(turn.deg_per_m)})")
+    from companion.metrics import VISIT_RULE
+
+    print(f"visits: {VISIT_RULE}")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
     for s in visits.stats():
         first = "-" if s.first_visit_s is None else f"{s.first_visit_s:.0f}"
