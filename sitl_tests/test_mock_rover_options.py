@@ -26,7 +26,8 @@ def test_an_option_after_home_is_still_an_option():
 
 def test_defaults_are_in_the_help():
     text = build_parser().format_help().split("options:", 1)[1]
-    for option, default in (("--personality", "ardupilot"), ("--frame", "skid"), ("--seed", "1"),
+    for option, default in (("--personality", "ardupilot"), ("--frame", "the world file's sim.frame, else ackermann"),
+                            ("--seed", "1"),
                             ("--sysid", "1"), ("--speedup", "1")):
         block = text.split(option, 1)[1].split("\n  --", 1)[0]
         assert f"(default: {default})" in " ".join(block.split()), option
