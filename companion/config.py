@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +17,7 @@ import shapely
 
 from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
+from companion.signing import SigningKeyError, load_key
 from geo.enu import GeoPoint, LocalFrame
 
 SYSTEMS = ("lorenz", "chen")
@@ -82,6 +83,11 @@ class VehicleSpec:
     arm: bool = False
     engage: str = "wait"
     log_dir: str = "logs"
+    # MAVLink 2 signing (companion.signing): the key file as given, the key it holds, and whether unsigned
+    # input is dropped (by default whenever there is a key).
+    signing_key_file: str | None = None
+    signing_key: bytes | None = field(default=None, repr=False)
+    require_signing: bool = False
 
 
 @dataclass(frozen=True)
@@ -435,9 +441,28 @@ def _read_vehicle(doc: _Table) -> VehicleSpec:
         arm=t.boolean("arm", VehicleSpec.arm),
         engage=t.string("engage", VehicleSpec.engage, ENGAGE_MODES),
         log_dir=t.string("log_dir", VehicleSpec.log_dir),
+        **_read_signing(t),
     )
     t.finish()
     return spec
+
+
+def _read_signing(t: _Table) -> dict[str, Any]:
+    key_file = t.string("signing_key_file", None)
+    if key_file is None:
+        if t.boolean("require_signing", False):
+            raise t.error("require_signing", "needs vehicle.signing_key_file")
+        return {}
+    if t.data.get("autopilot") == "px4":
+        raise t.error("signing_key_file", "PX4 links go through mavsdk 4.x, which cannot sign MAVLink 2; "
+                                          "sign on a router in front of the daemon, or drop the key")
+    # A relative key path is relative to the mission file, wherever the daemon is started from.
+    path = Path(t.path).parent / key_file
+    try:
+        key = load_key(path)
+    except SigningKeyError as exc:
+        raise t.error("signing_key_file", str(exc)) from None
+    return {"signing_key_file": str(path), "signing_key": key, "require_signing": t.boolean("require_signing", True)}
 
 
 def _read_obstacles(doc: _Table) -> ObstacleSpec:

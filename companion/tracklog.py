@@ -47,6 +47,7 @@ class TrackLog:
         self._last_pose: Position | None = None
         self._setpoints = 0
         self.rows = 0
+        self.reports: dict[str, Callable[[], object]] = {}  # more summary entries, read when it is written
 
     def row(self, t_s: float, pose: Position | None, mode: str, armed: bool, state: State, cell: str, system: str,
             target: PositionTarget | None, event: str = "") -> None:
@@ -108,6 +109,7 @@ class TrackLog:
             "events": dict(sorted(self._events.items())),
             "contacts": None if self._contacts is None else self._contacts(),
         }
+        out.update({name: report() for name, report in self.reports.items()})
         if extra:
             out.update(extra)
         return out

@@ -46,8 +46,11 @@ def test_first_autopilot_heartbeat_targets_it_and_requests_streams():
     events = codec.receive(ap.heartbeat(custom_mode=GUIDED, armed=True), 1.0)
     assert events == [Heartbeat(1.0, True, "GUIDED", True)]
     sent = ap.parse(codec.take_output())
-    intervals = {int(m.param1): m.param2 for m in sent if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
+    commands = [m for m in sent if m.get_type() == "COMMAND_LONG"]
+    intervals = {int(m.param1): m.param2 for m in commands if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
     assert intervals == {k: v for k, v in STREAMS_US.items()}
+    # GUID_TIMEOUT is read at start, to log what the rover does if the daemon dies.
+    assert [m.param_id for m in sent if m.get_type() == "PARAM_REQUEST_READ"] == ["GUID_TIMEOUT"]
     assert all(m.target_system == 7 and m.target_component == 1 for m in sent)
     assert all(m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in sent)
 
@@ -98,8 +101,16 @@ def test_messages_from_other_systems_are_ignored():
 def test_reboot_is_seen_from_time_boot_ms_and_streams_are_asked_again():
     codec, ap = found()
     codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(600_000, 0, 0, 0, 0, 0, 0)), 1.0)
-    events = codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(1_500, 0, 0, 0, 0, 0, 0)), 2.0)
-    assert Rebooted(2.0) in events and any(isinstance(e, LinkNote) for e in events)
+    codec.take_output()
+    # Both streams come back on a new boot and stay there for a second: that is a reboot.
+    events = []
+    for k in range(12):
+        t_s, boot_ms = 4.0 + 0.1 * k, 1_500 + 100 * k
+        events += codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(boot_ms, 0, 0, 0, 0, 0, 0)), t_s)
+        events += codec.receive(ap.pack(mavlink2.MAVLink_global_position_int_message(
+            boot_ms, 0, 0, 0, 0, 0, 0, 0, 65535)), t_s)
+    assert [e for e in events if isinstance(e, Rebooted)] == [Rebooted(5.0)]
+    assert any(isinstance(e, LinkNote) and e.kind == "reboot" for e in events)
     assert sum(m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL for m in ap.parse(codec.take_output())) == len(STREAMS_US)
 
 

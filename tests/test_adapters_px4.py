@@ -26,7 +26,8 @@ def link():
     ((4 << 16) | (4 << 24), False, "MISSION"),
 ])
 def test_heartbeat_mode_and_armed(custom_mode, offboard, name):
-    (hb,) = link()._decode("HEARTBEAT", {"custom_mode": custom_mode, "base_mode": 128 | 1}, 2.0)
+    (hb,) = link()._decode("HEARTBEAT", {"custom_mode": custom_mode, "base_mode": 128 | 1, "type": 10,
+                                         "autopilot": 12}, 2.0)
     assert hb == Heartbeat(2.0, offboard, name, True)
 
 
@@ -66,16 +67,19 @@ def test_range_messages():
     assert isinstance(od, ObstacleDistance) and len(od.distances_cm) == 72 and od.frame == 12
 
 
-def test_reboot_is_per_message_type():
+def test_reboot_is_per_message_type_and_needs_two_streams_going_back_for_good():
     lk = link()
     lk._decode("ATTITUDE", {"time_boot_ms": 600_000, "yaw": 0.0}, 1.0)
     # Another type lagging behind in its own queue is not a reboot ...
     assert lk._decode("DISTANCE_SENSOR", {"time_boot_ms": 500_000, "id": 0, "orientation": 0, "current_distance": 500,
                                           "min_distance": 20, "max_distance": 1200}, 1.1)[0].__class__ is DistanceSensor
-    # ... time going back within one type is.
+    # ... nor is one type going back once; both going back and staying there for a second is.
+    assert not any(isinstance(e, Rebooted) for e in lk._decode("ATTITUDE", {"time_boot_ms": 1_000, "yaw": 0.0}, 2.0))
     lk._tasks.clear()
-    events = _decode_outside_loop(lk, "ATTITUDE", {"time_boot_ms": 1_000, "yaw": 0.0}, 2.0)
-    assert Rebooted(2.0) in events and any(isinstance(e, LinkNote) for e in events)
+    events = _decode_outside_loop(lk, "DISTANCE_SENSOR", {"time_boot_ms": 2_000, "id": 0, "orientation": 0,
+                                                          "current_distance": 500, "min_distance": 20,
+                                                          "max_distance": 1200}, 3.0)
+    assert Rebooted(3.0) in events and any(isinstance(e, LinkNote) for e in events)
 
 
 def _decode_outside_loop(lk, name, fields, t_s):

@@ -36,11 +36,19 @@ def test_udp_round_trip_between_udpin_and_udpout():
         port = server._udp.get_extra_info("sockname")[1]
         client = await open_transport(f"udpout:127.0.0.1:{port}")
         client.send(b"ping")
-        assert await asyncio.wait_for(server.recv(), 2.0) == b"ping"
-        server.send(b"pong")  # to the last sender
-        assert await asyncio.wait_for(client.recv(), 2.0) == b"pong"
-        await client.close()
-        await server.close()
+        data, source = await asyncio.wait_for(server.recv(), 2.0)
+        assert data == b"ping"
+        server.send(b"lost")  # no peer accepted yet: nothing goes out
+        server.accept_peer(source)
+        stray = await open_transport(f"udpout:127.0.0.1:{port}")
+        stray.send(b"hostile")
+        assert (await asyncio.wait_for(server.recv(), 2.0))[0] == b"hostile"
+        server.send(b"pong")  # still to the accepted peer, not to the last sender
+        assert (await asyncio.wait_for(client.recv(), 2.0))[0] == b"pong"
+        await asyncio.sleep(0.1)
+        assert stray._queue.empty()
+        for t in (client, server, stray):
+            await t.close()
 
     asyncio.run(go())
 

@@ -8,8 +8,11 @@ What it relies on from Rover (Rover/GCS_MAVLink_Rover.cpp, Rover/defines.h):
   refused with a STATUSTEXT;
 - obstacles come only as DISTANCE_SENSOR (rangefinders by instance, proximity sectors as ids 10-17);
 - stream rates default low, so the messages the patrol needs are asked for with SET_MESSAGE_INTERVAL,
-  again after a reboot (time_boot_ms going backwards) and whenever they stop arriving while the
-  heartbeat goes on;
+  again after a reboot (time_boot_ms going back for good, companion.adapters.boot_clock) and whenever
+  they stop arriving while the heartbeat goes on;
+- the autopilot is the first HEARTBEAT of a ground rover (MAV_TYPE_GROUND_ROVER) run by ArduPilot; only
+  its system and component ids are listened to afterwards, and every field is checked
+  (companion.adapters.plausibility) before it becomes an event;
 - DO_SET_MODE is answered FAILED until the EKF has a position; newer firmware acks SET_MODE-style
   requests, mid-2025 builds do not, so the mode is always read back from HEARTBEAT.
 """
@@ -21,7 +24,9 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
-from companion.adapters.boot_clock import BootClock
+from companion.adapters.boot_clock import BootClock, BootVerdict
+from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
+from companion.adapters.plausibility import InputGuard
 from companion.avoidance import Heading, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
@@ -52,12 +57,15 @@ COMPANION_TYPES = (mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER)
 class ArduPilotCodec:
     """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
 
-    def __init__(self, frame: LocalFrame, source_system: int = 1):
+    def __init__(self, frame: LocalFrame, source_system: int = 1, signing: SigningSetup | None = None):
         self.frame = frame
-        self.mav = mavlink2.MAVLink(file=None, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID)
+        self.mav = SigningMAVLink(file=None, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID,
+                                  signing=signing)
         self.mav.robust_parsing = True
         self.target_system: int | None = None
         self.target_component = 1
+        self.autopilot_frames = 0  # frames decoded as the autopilot's (signed, when signing is required)
+        self.guard = InputGuard()
         self._out = bytearray()
         self._yaw_ned_rad: float | None = None
         self._boot_clock = BootClock()
@@ -75,21 +83,32 @@ class ArduPilotCodec:
             events.extend(self._decode(msg, now_s))
         return events
 
+    def _from_autopilot(self, msg) -> bool:
+        return msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == self.target_component
+
     def _decode(self, msg, now_s: float) -> list:
         kind = msg.get_type()
         if kind == "BAD_DATA":
             return []
         if kind == "HEARTBEAT":
             return self._heartbeat(msg, now_s)
-        if self.target_system is None or msg.get_srcSystem() != self.target_system \
-                or msg.get_srcComponent() != self.target_component:
+        if self.target_system is None or not self._from_autopilot(msg):
             return []
-        events = self._check_reboot(msg, now_s)
+        self.autopilot_frames += 1
+        events, believed = self._check_boot(msg, now_s)
+        if not believed:
+            return events
+        problem = self._problem(kind, msg)
+        if problem:
+            return events + self.guard.drop(now_s, problem)
         if kind == "GLOBAL_POSITION_INT":
             if msg.lat == 0 and msg.lon == 0:
                 return events  # no EKF position yet
-            self._last_position_s = now_s
             east, north, _ = self.frame.to_enu(msg.lat * 1e-7, msg.lon * 1e-7)
+            problem = self.guard.position_problem(now_s, float(east), float(north))
+            if problem:
+                return events + self.guard.drop(now_s, problem)
+            self._last_position_s = now_s
             if self._yaw_ned_rad is not None:
                 yaw_ned = self._yaw_ned_rad
             elif msg.hdg != 65535:
@@ -113,6 +132,8 @@ class ArduPilotCodec:
         elif kind == "OBSTACLE_DISTANCE":
             events.append(ObstacleDistance(now_s, tuple(msg.distances), msg.increment, msg.increment_f,
                                            msg.angle_offset, msg.min_distance, msg.max_distance, msg.frame))
+        elif kind == "PARAM_VALUE":
+            events.extend(self._param(msg, now_s))
         elif kind == "COMMAND_ACK":
             if msg.command != mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL or msg.result != mavlink2.MAV_RESULT_ACCEPTED:
                 events.append(LinkNote(now_s, "ack", f"command {msg.command} result {msg.result}"))
@@ -120,33 +141,76 @@ class ArduPilotCodec:
             events.append(LinkNote(now_s, "autopilot", msg.text))
         return events
 
+    def _problem(self, kind: str, msg) -> str | None:
+        g = self.guard
+        if kind == "GLOBAL_POSITION_INT":
+            return g.latlon_problem(msg.lat * 1e-7, msg.lon * 1e-7) or g.speed_problem(msg.vx, msg.vy) or \
+                (None if msg.hdg == 65535 or msg.hdg < 36000 else "heading beyond a full turn")
+        if kind == "ATTITUDE":
+            return g.yaw_problem(msg.yaw)
+        if kind == "GPS_GLOBAL_ORIGIN":
+            return g.latlon_problem(msg.latitude * 1e-7, msg.longitude * 1e-7)
+        if kind == "DISTANCE_SENSOR":
+            return g.distance_sensor_problem(msg.current_distance, msg.min_distance, msg.max_distance,
+                                             msg.horizontal_fov)
+        if kind == "OBSTACLE_DISTANCE":
+            return g.obstacle_distance_problem(msg.distances, msg.increment, msg.increment_f, msg.angle_offset,
+                                               msg.min_distance, msg.max_distance, msg.frame)
+        return None
+
     def _heartbeat(self, msg, now_s: float) -> list:
-        if msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID or msg.type in COMPANION_TYPES:
-            return []  # a ground station, another companion, a camera ...
+        rover = msg.type == mavlink2.MAV_TYPE_GROUND_ROVER and msg.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA
         if self.target_system is None:
+            if not rover:
+                return []  # a ground station, another companion, a camera, a vehicle we do not drive ...
             self.target_system = msg.get_srcSystem()
             self.target_component = msg.get_srcComponent()
             self.mav.srcSystem = self.target_system  # a companion shares its vehicle's system id
             self.request_streams(now_s)
-        elif msg.get_srcSystem() != self.target_system or msg.get_srcComponent() != self.target_component:
+            self._send(self.mav.param_request_read_encode(self.target_system, self.target_component,
+                                                          b"GUID_TIMEOUT", -1))
+        elif not self._from_autopilot(msg):
             return []
+        elif not rover:
+            return self.guard.drop(now_s, f"HEARTBEAT from the autopilot's ids as type {msg.type} autopilot "
+                                          f"{msg.autopilot}")
         elif now_s - self._last_position_s > STREAM_CHECK_S and now_s - self._last_request_s > STREAM_CHECK_S:
             self.request_streams(now_s)
+        self.autopilot_frames += 1
         armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = MODE_NAMES.get(msg.custom_mode, str(msg.custom_mode))
         return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed)]
 
-    def _check_reboot(self, msg, now_s: float) -> list:
+    def _param(self, msg, now_s: float) -> list:
+        if msg.param_id != "GUID_TIMEOUT" or not math.isfinite(msg.param_value):
+            return []
+        return [LinkNote(now_s, "failsafe", f"if this daemon stops, Rover drives on to the last position target "
+                                            f"and stops there in GUIDED (position targets never time out; "
+                                            f"turns and headings stop after GUID_TIMEOUT = "
+                                            f"{msg.param_value:g} s)")]
+
+    def _check_boot(self, msg, now_s: float) -> tuple[list, bool]:
+        """(events, whether the frame belongs to the autopilot's running boot)."""
         boot_ms = getattr(msg, "time_boot_ms", None)
         if boot_ms is None:
-            return []
-        kind = msg.get_type()
-        if not self._boot_clock.rebooted(kind, boot_ms):
-            return []
+            return [], True
+        verdict = self._boot_clock.observe(msg.get_type(), boot_ms, now_s)
+        if verdict is BootVerdict.ON_CLOCK:
+            return [], True
+        if verdict is BootVerdict.OFF_CLOCK:
+            return self.guard.drop(now_s, "time_boot_ms off the autopilot's clock"), False
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
+        self.guard.forget_fix()
         self.request_streams(now_s)
-        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
+        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")], True
+
+    def input_report(self) -> dict[str, int]:
+        """Input dropped so far, by rule (for the run's summary)."""
+        report = dict(self.guard.dropped)
+        if self.mav.rejected:
+            report["unsigned or wrongly signed"] = self.mav.rejected
+        return report
 
     # -- outbound -----------------------------------------------------------------------------------
 

@@ -28,7 +28,8 @@ import json
 import math
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
-from companion.adapters.boot_clock import BootClock
+from companion.adapters.boot_clock import BootClock, BootVerdict
+from companion.adapters.plausibility import InputGuard
 from companion.avoidance import Heading, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold)
@@ -44,6 +45,14 @@ STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000,
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 AUTOPILOT_WAIT_S = 2.0
+MAV_TYPE_GROUND_ROVER = 10
+MAV_AUTOPILOT_PX4 = 12
+# What PX4 does on Offboard loss (COM_OBL_RC_ACT) and, with no RC, on RC loss (NAV_RCL_ACT).
+PX4_ACTIONS = {
+    "COM_OBL_RC_ACT": {0: "Position, or its RC-loss action without RC", 1: "Altitude", 2: "Manual", 3: "Return",
+                       4: "Land", 5: "Hold", 6: "Terminate", 7: "Disarm"},
+    "NAV_RCL_ACT": {0: "none", 1: "Hold", 2: "Return", 3: "Land", 5: "Terminate", 6: "Disarm"},
+}
 
 
 class Px4Link:
@@ -66,6 +75,7 @@ class Px4Link:
         self._ekf_frame: LocalFrame | None = None  # PX4's local NED origin, once GPS_GLOBAL_ORIGIN is heard
         self._fix_ok = self._origin_known = False
         self._boot_clock = BootClock()
+        self.guard = InputGuard()
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -97,6 +107,7 @@ class Px4Link:
             self._tasks.append(asyncio.create_task(self._listen(name)))
         self._tasks.append(asyncio.create_task(self._perform_intents()))
         await self._request_streams()
+        await self._read_failsafe_params()
 
     # -- inbound ------------------------------------------------------------------------------------
 
@@ -104,12 +115,21 @@ class Px4Link:
         async for message in self._direct.subscribe_message(name):
             if message.system_id != self._target_system or message.component_id != 1:
                 continue
-            events = self._decode(name, json.loads(message.fields_json), self.clock.now_s())
+            try:
+                fields = json.loads(message.fields_json)
+                events = self._decode(name, fields, self.clock.now_s())
+            except (ValueError, TypeError, KeyError, OverflowError) as exc:
+                events = self.guard.drop(self.clock.now_s(), f"{name} fields unreadable ({type(exc).__name__})")
             if events:
                 self._events.put_nowait(events)
 
     def _decode(self, name: str, f: dict, now_s: float) -> list:
-        events = self._check_reboot(name, f, now_s)
+        events, believed = self._check_boot(name, f, now_s)
+        if not believed:
+            return events
+        problem = self._problem(name, f)
+        if problem:
+            return events + self.guard.drop(now_s, problem)
         if name == "HEARTBEAT":
             mode = int(f["custom_mode"])
             main, sub = (mode >> 16) & 0xFF, (mode >> 24) & 0xFF
@@ -120,6 +140,9 @@ class Px4Link:
             self._yaw_ned_rad = float(f["yaw"])
         elif name == "GLOBAL_POSITION_INT" and (f["lat"] or f["lon"]) and self._yaw_ned_rad is not None:
             east, north, _ = self.frame.to_enu(f["lat"] * 1e-7, f["lon"] * 1e-7)
+            problem = self.guard.position_problem(now_s, float(east), float(north))
+            if problem:
+                return events + self.guard.drop(now_s, problem)
             yaw = (math.pi / 2 - self._yaw_ned_rad + math.pi) % (2 * math.pi) - math.pi
             self._pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
             events.append(self._pose)
@@ -145,16 +168,64 @@ class Px4Link:
             events.append(LinkNote(now_s, "autopilot", str(f.get("text", ""))))
         return events
 
-    def _check_reboot(self, name: str, f: dict, now_s: float) -> list:
+    def _problem(self, name: str, f: dict) -> str | None:
+        g = self.guard
+        if name == "HEARTBEAT":
+            if int(f.get("type", MAV_TYPE_GROUND_ROVER)) != MAV_TYPE_GROUND_ROVER or \
+                    int(f.get("autopilot", MAV_AUTOPILOT_PX4)) != MAV_AUTOPILOT_PX4:
+                return f"HEARTBEAT from the autopilot's ids as type {f.get('type')} autopilot {f.get('autopilot')}"
+            return None
+        if name == "GLOBAL_POSITION_INT":
+            return g.latlon_problem(f["lat"] * 1e-7, f["lon"] * 1e-7) or g.speed_problem(f["vx"], f["vy"])
+        if name == "ATTITUDE":
+            return g.yaw_problem(float(f["yaw"]))
+        if name == "GPS_GLOBAL_ORIGIN":
+            return g.latlon_problem(f["latitude"] * 1e-7, f["longitude"] * 1e-7)
+        if name == "DISTANCE_SENSOR":
+            return g.distance_sensor_problem(float(f["current_distance"]), float(f["min_distance"]),
+                                             float(f["max_distance"]), float(f.get("horizontal_fov", 0.0)))
+        if name == "OBSTACLE_DISTANCE":
+            return g.obstacle_distance_problem([float(d) for d in f["distances"]], float(f["increment"]),
+                                               float(f.get("increment_f", 0.0)), float(f.get("angle_offset", 0.0)),
+                                               float(f["min_distance"]), float(f["max_distance"]),
+                                               int(f.get("frame", 0)))
+        return None
+
+    def _check_boot(self, name: str, f: dict, now_s: float) -> tuple[list, bool]:
+        """(events, whether the frame belongs to the autopilot's running boot)."""
         boot_ms = f.get("time_boot_ms")
         if boot_ms is None:
-            return []
-        if not self._boot_clock.rebooted(name, boot_ms):
-            return []
+            return [], True
+        verdict = self._boot_clock.observe(name, int(boot_ms), now_s)
+        if verdict is BootVerdict.ON_CLOCK:
+            return [], True
+        if verdict is BootVerdict.OFF_CLOCK:
+            return self.guard.drop(now_s, "time_boot_ms off the autopilot's clock"), False
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
+        self.guard.forget_fix()
         self._tasks.append(asyncio.create_task(self._request_streams()))
-        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")]
+        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")], True
+
+    async def _read_failsafe_params(self) -> None:
+        """Log what PX4 does if this daemon stops: leave Offboard after COM_OF_LOSS_T, then its actions."""
+        from mavsdk.asyncio.plugins.param import ParamAsync
+        from mavsdk.exceptions import MavsdkError
+
+        param = ParamAsync(self._system)
+        values = []
+        for name, getter in (("COM_OF_LOSS_T", param.get_param_float), ("COM_OBL_RC_ACT", param.get_param_int),
+                             ("NAV_RCL_ACT", param.get_param_int)):
+            try:
+                value = await getter(name)
+                values.append(f"{name} = {value:g}" + (f" ({PX4_ACTIONS[name].get(int(value), 'other')})"
+                                                       if name in PX4_ACTIONS else " s"))
+            except MavsdkError:
+                values.append(f"{name} unknown")
+        param.destroy()
+        self._events.put_nowait([LinkNote(self.clock.now_s(), "failsafe",
+                                          "if this daemon stops, PX4 drives on to its last setpoint and leaves "
+                                          "Offboard after " + "; then ".join(values))])
 
     async def _request_streams(self) -> None:
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
@@ -171,6 +242,10 @@ class Px4Link:
 
     async def next_events(self, now_s) -> list:
         return await self._events.get()
+
+    def input_report(self) -> dict[str, int]:
+        """Input dropped so far, by rule (for the run's summary)."""
+        return dict(self.guard.dropped)
 
     # -- outbound -----------------------------------------------------------------------------------
 

@@ -3,26 +3,60 @@ mission to a vehicle link and runs the patrol until it exits."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from companion.adapters.ardupilot import ArduPilotCodec
+from companion.adapters.mavlink_signing import SigningSetup
 from companion.config import Mission
+from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
 from companion.runtime.shell import MavlinkLink, run
-from companion.runtime.transport import open_transport
+from companion.runtime.transport import Transport, is_loopback_listener, parse_url
+from companion.signing import TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
 from companion.tracklog import TrackLog
 
 
 async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: np.random.Generator, clock,
                 handle_signals: bool = True, duration_s: float | None = None) -> int:
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code."""
+    vehicle = mission.vehicle
     if autopilot == "px4":
         from companion.adapters.px4 import Px4Link
 
+        if vehicle.signing_key is not None:
+            raise MissionError(mission.path, "vehicle.signing_key_file", "PX4 links go through mavsdk 4.x, which "
+                               "cannot sign MAVLink 2; sign on a router in front of the daemon, or drop the key")
+        _warn_if_open(url.startswith("udpin://") and not url.startswith(("udpin://127.", "udpin://localhost")),
+                      url, log)
         link = await Px4Link.connect(url, mission.frame, clock)
         daemon = Daemon(mission, link, log, rng, prestream=True)
     else:
-        codec = ArduPilotCodec(mission.frame)
-        link = MavlinkLink(await open_transport(url), codec)
+        endpoint = parse_url(url)
+        _warn_if_open(vehicle.signing_key is None and not is_loopback_listener(endpoint), url, log)
+        on_heartbeat = on_close = None
+        signing = None
+        if vehicle.signing_key is not None:
+            stamps_path = Path(vehicle.log_dir) / TIMESTAMPS_FILE
+            stamps = SigningTimestamps.load(stamps_path)
+            signing = SigningSetup(vehicle.signing_key, vehicle.require_signing,
+                                   max(wall_timestamp(), stamps.own + 1), stamps.streams)
+        codec = ArduPilotCodec(mission.frame, signing=signing)
+        if signing is not None:
+            def save_timestamps() -> None:
+                SigningTimestamps(*codec.mav.timestamps()).save(stamps_path)
+
+            on_heartbeat = on_close = save_timestamps
+        link = MavlinkLink(await Transport(endpoint).open(), codec, on_heartbeat, on_close)
         daemon = Daemon(mission, codec, log, rng, prestream=False)
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s)
+
+
+def _warn_if_open(open_port: bool, url: str, log: TrackLog) -> None:
+    if open_port:
+        text = (f"listening on {url} beyond this machine without MAVLink 2 signing: anyone who can reach the port "
+                f"can feed this daemon positions and ranges (set [vehicle] signing_key_file)")
+        print(f"chaos-patrol: warning: {text}", file=sys.stderr)
+        log.count_event("warning")

@@ -18,6 +18,7 @@ class Daemon:
         self.mission = mission
         self.adapter = adapter
         self.log = log
+        log.reports["input_dropped"] = adapter.input_report
         self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream))
         self.exit_code: int | None = None
         self._mode = ""

@@ -16,24 +16,35 @@ HEARTBEAT_PERIOD_S = 1.0
 
 
 class MavlinkLink:
-    """The ArduPilot codec over a byte transport."""
+    """The ArduPilot codec over a byte transport. Replies go to the source of the bytes that decoded as the
+    autopilot's; `on_heartbeat` (1 Hz) and `on_close` persist what must survive a restart."""
 
-    def __init__(self, transport, codec):
+    def __init__(self, transport, codec, on_heartbeat=None, on_close=None):
         self.transport = transport
         self.codec = codec
+        self._on_heartbeat = on_heartbeat
+        self._on_close = on_close
 
     async def next_events(self, now_s) -> list:
-        data = await self.transport.recv()
-        return self.codec.receive(data, now_s())
+        data, source = await self.transport.recv()
+        heard = self.codec.autopilot_frames
+        events = self.codec.receive(data, now_s())
+        if self.codec.autopilot_frames > heard:
+            self.transport.accept_peer(source)
+        return events
 
     def flush(self) -> None:
         self.transport.send(self.codec.take_output())
 
     def heartbeat(self) -> None:
         self.transport.send(self.codec.heartbeat())
+        if self._on_heartbeat is not None:
+            self._on_heartbeat()
 
     async def close(self) -> None:
         await self.transport.close()
+        if self._on_close is not None:
+            self._on_close()
 
 
 async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration_s: float | None = None) -> int:
@@ -59,7 +70,7 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
     async def ticker() -> None:
         period = 1.0 / daemon.mission.vehicle.setpoint_rate_hz
         next_s = clock.now_s()
-        while True:
+        while daemon.exit_code is None:  # once the patrol has exited, the log's last row is its last word
             now = clock.now_s()
             daemon.on_tick(now)
             settle()

@@ -1,6 +1,7 @@
 """Byte transports for MAVLink: udpin, udpout, tcp and serial, behind one small asyncio interface.
 
-    udpin:HOST:PORT      listen (as beside mavlink-router or MAVProxy --out); replies go to the last sender
+    udpin:HOST:PORT      listen (as beside mavlink-router or MAVProxy --out); replies go to the autopilot's
+                         address, the source of the last datagram the codec decoded as the autopilot's
     udpout:HOST:PORT     send to HOST:PORT from an ephemeral port (the autopilot replies there)
     tcp:HOST:PORT        connect as a client; reconnects after the peer goes away
     serial:DEVICE:BAUD   a UART (e.g. serial:/dev/ttyAMA0:921600), read in a worker thread
@@ -9,6 +10,7 @@
 from __future__ import annotations
 
 import asyncio
+import ipaddress
 import socket
 from dataclasses import dataclass
 
@@ -44,14 +46,22 @@ def parse_url(url: str) -> Endpoint:
     return Endpoint(kind, host, value)
 
 
+def is_loopback_listener(endpoint: Endpoint) -> bool:
+    """Whether only this machine can reach the port (a udpin bound to a loopback address)."""
+    if endpoint.kind != "udpin":
+        return True
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(endpoint.host)).is_loopback
+    except (OSError, ValueError):
+        return False
+
+
 class _UdpProtocol(asyncio.DatagramProtocol):
     def __init__(self, queue: asyncio.Queue):
         self.queue = queue
-        self.peer = None
 
     def datagram_received(self, data, addr):
-        self.peer = addr
-        self.queue.put_nowait(data)
+        self.queue.put_nowait((data, addr))
 
     def error_received(self, exc):
         # An ICMP "port unreachable" while the autopilot is not up yet: keep going.
@@ -59,7 +69,9 @@ class _UdpProtocol(asyncio.DatagramProtocol):
 
 
 class Transport:
-    """recv() waits for the next chunk of bytes; send() never blocks (drops when there is no peer yet)."""
+    """recv() waits for the next chunk of bytes and where it came from; send() never blocks (drops when there
+    is no peer yet). On udpin nothing is sent until accept_peer() names the autopilot's address: a stray or
+    hostile datagram on the port must not redirect the setpoint stream."""
 
     def __init__(self, endpoint: Endpoint):
         self.endpoint = endpoint
@@ -67,6 +79,7 @@ class Transport:
         self._udp = None
         self._udp_proto: _UdpProtocol | None = None
         self._fixed_peer = None
+        self._peer = None
         self._writer: asyncio.StreamWriter | None = None
         self._tcp_task: asyncio.Task | None = None
         self._serial = None
@@ -102,7 +115,7 @@ class Transport:
                 continue
             try:
                 while data := await reader.read(4096):
-                    self._queue.put_nowait(data)
+                    self._queue.put_nowait((data, None))
             except OSError:
                 pass
             self._writer = None
@@ -113,16 +126,22 @@ class Transport:
         while not self._closed:
             data = await loop.run_in_executor(None, self._serial.read, 4096)
             if data:
-                self._queue.put_nowait(data)
+                self._queue.put_nowait((data, None))
 
-    async def recv(self) -> bytes:
+    async def recv(self) -> tuple[bytes, object]:
+        """(bytes, source address); the source is None on TCP and serial links, which have one peer."""
         return await self._queue.get()
+
+    def accept_peer(self, source) -> None:
+        """The bytes from `source` decoded as the autopilot's: send there from now on (udpin)."""
+        if source is not None:
+            self._peer = source
 
     def send(self, data: bytes) -> None:
         if not data:
             return
         if self._udp is not None:
-            peer = self._fixed_peer or self._udp_proto.peer
+            peer = self._fixed_peer or self._peer
             if peer is not None:
                 self._udp.sendto(data, peer)
         elif self._writer is not None:
