@@ -5,8 +5,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 if TYPE_CHECKING:
     from .link import Port
@@ -70,6 +73,18 @@ class Faults:
     def range_sensor_stuck(self, sensor: str = "rangefinder") -> None:
         """The sensor keeps reporting its last reading."""
         self._rover.range_sensors.stuck[_check(sensor)] = True
+
+    def range_sensor_stuck_at(self, distance_m: float, sensor: str = "rangefinder") -> None:
+        """The sensor reports distance_m from now on, whatever is there (0: a blocked or dirty lens; its
+        maximum range: a sensor that sees nothing)."""
+        sensors = self._rover.range_sensors
+        rover = self._rover
+        last = sensors.sweep(rover.now_s, rover.truth.east_m, rover.truth.north_m, rover.truth.yaw_rad)
+        if _check(sensor) == "rangefinder":
+            sensors._last = dataclasses.replace(last, forward_m=distance_m)
+        else:
+            sensors._last = dataclasses.replace(last, proximity_m=np.full_like(last.proximity_m, distance_m))
+        sensors.stuck[sensor] = True
 
     def range_sensor_dead(self, sensor: str = "rangefinder") -> None:
         """The sensor stops reporting (no messages; its SYS_STATUS health bit clears)."""
