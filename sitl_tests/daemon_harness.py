@@ -6,6 +6,7 @@ Shared by the daemon integration tests and the daemon benchmarks.
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,11 +14,14 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters.ardupilot import ArduPilotCodec
+from companion.adapters.mavlink_signing import SigningSetup
 from companion.commands.sim import make_rover, sim_mission
 from companion.config import load_mission
 from companion.runtime.daemon import Daemon
 from companion.runtime.lockstep import Lockstep
+from companion.signing import wall_timestamp
 from companion.tracklog import TrackLog
+from sitl_tests.mock_rover import MockRover
 
 SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
 
@@ -55,13 +59,18 @@ class SpyPort:
 class LockstepRun:
     """An ArduPilot mock rover and the daemon, advanced together on simulated time."""
 
-    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot"):
+    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot",
+                 signing_key: bytes | None = None):
         mission = load_mission(mission_path)
         self.mission = sim_mission(mission, personality, out)
         self.rover = make_rover(self.mission, personality)
+        signing = None
+        if signing_key is not None:  # both ends sign, the daemon requires it
+            self.rover = MockRover(dataclasses.replace(self.rover.config, signing_key=signing_key), self.rover.world)
+            signing = SigningSetup(signing_key, True, wall_timestamp())
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
         self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
-        self.codec = ArduPilotCodec(self.mission.frame)
+        self.codec = ArduPilotCodec(self.mission.frame, signing=signing)
         self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
                              prestream=False)
         self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
