@@ -1,7 +1,10 @@
 """The track log of one run: a CSV row per control tick and per event, flushed at least once a second, and a
 JSON summary at exit (per-POI visits and longest gap, time avoiding, contacts, events).
 
-A crash loses at most the last second of rows. The summary's visits come from the rover's reported
+A crash (even kill -9) loses at most the last FLUSH_EVERY_S of rows: flushed rows are the kernel's, not the
+process's. The log is bounded: past `max_bytes` track.csv becomes track.1.csv (track.1 becomes track.2 ...,
+the oldest beyond `keep` is deleted) and a fresh track.csv starts with the header, so a daemon left running
+for weeks cannot fill its disk. The summary covers the whole run. Its visits come from the rover's reported
 positions (companion.metrics.VisitCounter), not from the plan.
 """
 
@@ -22,21 +25,22 @@ from companion.patrol import Position, PositionTarget, State
 COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "yaw_deg", "speed_m_s", "mode", "armed", "state", "cell",
            "system", "sp_lat", "sp_lon", "sp_east_m", "sp_north_m", "contacts", "event")
 FLUSH_EVERY_S = 0.5  # wall-clock seconds between flushes: what a crash can lose
+MAX_BYTES = 64 * 2**20  # about 60 hours of 10 Hz rows per file
+KEEP = 3  # rotated files kept beside track.csv
 
 
 class TrackLog:
     def __init__(self, directory: str | Path, mission: Mission, contacts: Callable[[], int] | None = None,
-                 name: str = "track.csv"):
+                 name: str = "track.csv", max_bytes: int = MAX_BYTES, keep: int = KEEP):
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.path = self.directory / name
         self.mission = mission
         self._frame = mission.frame
         self._contacts = contacts
-        self._fh = open(self.path, "w", newline="", encoding="utf-8")
-        self._csv = csv.writer(self._fh)
-        self._csv.writerow(COLUMNS)
-        self._last_flush = time.monotonic()
+        self._max_bytes = max_bytes
+        self._keep = keep
+        self._open()
         self._visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
         self._events: Counter[str] = Counter()
         self._time_in_state: Counter[str] = Counter()
@@ -78,14 +82,36 @@ class TrackLog:
         self._csv.writerow((f"{t_s:.2f}", lat, lon, e, n, yaw, speed, mode, int(armed), state.value, cell, system,
                             sp_lat, sp_lon, sp_e, sp_n, contacts, event))
         self.rows += 1
-        now = time.monotonic()
-        if now - self._last_flush >= FLUSH_EVERY_S:
-            self._fh.flush()
-            self._last_flush = now
+        if time.monotonic() - self._last_flush >= FLUSH_EVERY_S:
+            self.flush()
 
     def flush(self) -> None:
         self._fh.flush()
         self._last_flush = time.monotonic()
+        if self._fh.tell() >= self._max_bytes:
+            self._rotate()
+
+    def rotated_paths(self) -> list[Path]:
+        """The rotated files that exist, newest first."""
+        return [p for p in (self._rotated(k) for k in range(1, self._keep + 1)) if p.exists()]
+
+    def _open(self) -> None:
+        self._fh = open(self.path, "w", newline="", encoding="utf-8")
+        self._csv = csv.writer(self._fh)
+        self._csv.writerow(COLUMNS)
+        self._last_flush = time.monotonic()
+
+    def _rotated(self, k: int) -> Path:
+        return self.path.with_name(f"{self.path.stem}.{k}{self.path.suffix}")
+
+    def _rotate(self) -> None:
+        self._fh.close()
+        self._rotated(self._keep).unlink(missing_ok=True)
+        for k in range(self._keep - 1, 0, -1):
+            if self._rotated(k).exists():
+                self._rotated(k).rename(self._rotated(k + 1))
+        self.path.rename(self._rotated(1))
+        self._open()
 
     def count_event(self, kind: str) -> None:
         self._events[kind] += 1

@@ -77,3 +77,38 @@ def test_track_log_rows_events_and_summary(tmp_path):
     assert summary["pois"]["A"]["visits"] == 1 and summary["pois"]["B"]["visits"] == 0
     assert summary["avoidance_events"] == 1 and summary["seed"] == 1
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
+
+
+def _rows(log, n, t0=0.0):
+    for k in range(n):
+        t = t0 + k * 0.1
+        log.row(t, Position(t, 0.01 * k, 0.0, 0.0, 0.5), "GUIDED", True, State.PATROLLING, "A-B", "lorenz", None)
+
+
+def test_track_log_rotates_past_its_size_and_keeps_a_bounded_number_of_files(tmp_path):
+    mission = load_mission("config/fig12-obstacles.toml")
+    log = TrackLog(tmp_path, mission, max_bytes=20_000, keep=2)
+    for chunk in range(40):
+        _rows(log, 100, chunk * 10.0)
+        log.flush()
+    summary = log.close()
+    files = sorted(tmp_path.glob("track*.csv"))
+    assert [f.name for f in files] == ["track.1.csv", "track.2.csv", "track.csv"]
+    for f in files:
+        rows = list(csv.DictReader(open(f)))
+        assert tuple(rows[0]) == COLUMNS and f.stat().st_size < 20_000 + 100 * 120
+    # The newest rows are in track.csv, the summary still covers the whole run.
+    assert float(list(csv.DictReader(open(tmp_path / "track.csv")))[-1]["t_s"]) == pytest.approx(399.9)
+    assert summary["duration_s"] == pytest.approx(399.9)
+
+
+def test_track_log_rows_reach_the_file_within_the_flush_interval_without_a_close(tmp_path):
+    from companion.tracklog import FLUSH_EVERY_S
+
+    log = TrackLog(tmp_path, load_mission("config/fig12-obstacles.toml"))
+    _rows(log, 20)
+    time.sleep(FLUSH_EVERY_S + 0.05)
+    _rows(log, 1, 2.0)  # the next row after the interval flushes everything before it
+    on_disk = list(csv.DictReader(open(tmp_path / "track.csv")))
+    assert len(on_disk) == 21
+    log.close()
