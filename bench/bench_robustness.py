@@ -4,7 +4,7 @@
     python bench/bench_robustness.py --long     # 10 simulated minutes of fuzz per link, more bad inputs
 
 Prints one markdown table. Fuzz and spoofs run the daemon against the mock rover in lockstep; the fault rows
-are the fault tests (sitl_tests/test_daemon_faults.py, test_daemon_kill.py) run through pytest; the bad
+are the fault tests (sitl_tests/test_daemon_faults.py, test_daemon_signed_sockets.py) run through pytest; the bad
 inputs invoke the `chaos-patrol` command line and expect one line on stderr and exit code 2.
 """
 
@@ -92,7 +92,7 @@ def spoof(kind: str, signing_key) -> str:
 
 
 def faults() -> list[str]:
-    tests = ["sitl_tests/test_daemon_faults.py", "sitl_tests/test_daemon_kill.py"]
+    tests = ["sitl_tests/test_daemon_faults.py", "sitl_tests/test_daemon_signed_sockets.py"]
     done = subprocess.run([sys.executable, "-m", "pytest", *tests, "-q", "-rA", "-p", "no:cacheprovider"], cwd=ROOT,
                           capture_output=True, text=True)
     rows = []

@@ -1,17 +1,18 @@
-"""kill -9 of a real `chaos-patrol run` process on a signed UDP link, and a restart.
+"""Real `chaos-patrol run` processes on signed UDP links: behind MAVProxy, and kill -9 with a restart.
 
-The mock is keyed as `mock-rover --signing-passphrase` keys it; the daemon reads the same passphrase from its
-key file. Checks: at most a second of track log lost to the kill, the signing timestamps survive it, and the
-restarted daemon commands the rover only in GUIDED.
+The mock is keyed as `mock-rover --signing-passphrase` keys it (as MAVProxy's `signing setup` does); the daemon
+reads the same passphrase from its key file.
 """
 
 import dataclasses
 import hashlib
 import os
+import socket
 import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 from companion.commands.sim import make_rover, sim_mission
 from companion.config import load_mission
@@ -27,9 +28,9 @@ LOG_LOSS_S = 1.0
 class Daemon:
     """A `chaos-patrol run` process; remembers when its first stderr line (printed as its clock starts) came."""
 
-    def __init__(self, mission_file, port):
+    def __init__(self, mission_file, port=None, connect=None):
         self.proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "run", str(mission_file), "--connect",
-                                      f"udpout:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+                                      connect or f"udpout:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
         self.started_wall_s = None
         self.lines: list[str] = []
         threading.Thread(target=self._read, daemon=True).start()
@@ -55,7 +56,8 @@ def wait_for(predicate, timeout_s, what):
     raise AssertionError(f"timed out waiting for {what}")
 
 
-def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outside_guided(tmp_path):
+def signed_setup(tmp_path):
+    """A mission file whose key file holds PASSPHRASE, and the mock rover keyed with it."""
     key_file = tmp_path / "link.key"
     key_file.write_text(PASSPHRASE + "\n", encoding="utf-8")
     os.chmod(key_file, 0o600)
@@ -68,6 +70,43 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outsi
     plain = make_rover(mission, "ardupilot")
     rover = MockRover(dataclasses.replace(plain.config, signing_key=hashlib.sha256(PASSPHRASE.encode()).digest()),
                       plain.world)
+    return mission_file, logs, rover
+
+
+def _free_udp_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_signed_frames_pass_through_mavproxy_both_ways(tmp_path):
+    """The deployment of the README: MAVProxy routes between the autopilot and the daemon without the key."""
+    mission_file, logs, rover = signed_setup(tmp_path)
+    daemon_port = _free_udp_port()
+    with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"]) as server:
+        port = server.addresses["udpin:127.0.0.1:0"][1]
+        exe = Path(sys.executable).with_name("mavproxy.py")
+        router = subprocess.Popen([sys.executable, str(exe), f"--master=udpout:127.0.0.1:{port}",
+                                   f"--out=udpout:127.0.0.1:{daemon_port}", "--no-state", "--non-interactive",
+                                   "--default-modules=link"], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, cwd=tmp_path)
+        daemon = Daemon(mission_file, connect=f"udpin:127.0.0.1:{daemon_port}")
+        try:
+            wait_for(lambda: rover.truth.mode == "GUIDED" and rover.truth.armed and rover.truth.speed_m_s > 0.3,
+                     60.0, "the signed daemon behind MAVProxy to take control")
+            daemon.proc.terminate()
+            daemon.proc.wait(20.0)
+        finally:
+            daemon.stop()
+            router.terminate()
+            router.wait(10.0)
+    rows = read_track(_newest(logs) / "track.csv")
+    assert events(rows, "state: engaging -> patrolling")
+    assert daemon.proc.returncode == 0
+
+
+def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outside_guided(tmp_path):
+    mission_file, logs, rover = signed_setup(tmp_path)
 
     def truth():
         with server.lock:
