@@ -18,6 +18,7 @@ from companion.adapters.mavlink_signing import SigningSetup
 from companion.commands.sim import make_rover, sim_mission
 from companion.config import load_mission
 from companion.runtime.daemon import Daemon
+from companion.runtime.latch_store import LatchStore
 from companion.runtime.lockstep import Lockstep
 from companion.signing import wall_timestamp
 from companion.tracklog import TrackLog
@@ -64,17 +65,30 @@ class LockstepRun:
         mission = load_mission(mission_path)
         self.mission = sim_mission(mission, personality, out)
         self.rover = make_rover(self.mission, personality)
-        signing = None
         if signing_key is not None:  # both ends sign, the daemon requires it
             self.rover = MockRover(dataclasses.replace(self.rover.config, signing_key=signing_key), self.rover.world)
-            signing = SigningSetup(signing_key, True, wall_timestamp())
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
-        self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
+        self.out = out
+        self.latch_store = LatchStore(out)
+        self._signing_key = signing_key
+        self.codec: ArduPilotCodec | None = None
+        self._start_daemon("track.csv")
+
+    def _start_daemon(self, log_name: str) -> None:
+        self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name)
+        signing = None
+        if self._signing_key is not None:  # a restart signs on from where the last daemon stopped
+            own = self.codec.mav.timestamps()[0] + 1 if self.codec is not None else 0
+            signing = SigningSetup(self._signing_key, True, max(wall_timestamp(), own))
         self.codec = ArduPilotCodec(self.mission.frame, signing=signing)
         self.daemon = Daemon(self.mission, self.codec, self.log, np.random.default_rng(self.mission.seed),
-                             prestream=False)
+                             prestream=False, latch_store=self.latch_store)
         self.lockstep = Lockstep(self.daemon, self.port, self.rover.step, lambda: self.rover.now_s)
-        self.out = out
+
+    def restart_daemon(self) -> None:
+        """The daemon process dies and systemd starts a new one (its log in track-restarted.csv)."""
+        self.log.close()
+        self._start_daemon("track-restarted.csv")
 
     @property
     def state(self) -> str:

@@ -75,7 +75,8 @@ def test_20_s_without_gps_the_autopilot_holds_and_the_patrol_waits_for_guided_ba
     lost_at = run.rover.now_s
     run.rover.faults.gps_loss(20.0)
     run.run(20.0)
-    assert run.rover.truth.mode == "HOLD" and run.state == "paused"  # ArduPilot's EKF failsafe took it
+    # ArduPilot's EKF failsafe took the rover to HOLD; the daemon waits for a fix and for GUIDED given back.
+    assert run.rover.truth.mode == "HOLD" and run.state in ("waiting_fix", "paused")
     run.run(10.0)
     assert run.state == "paused" and first_setpoint_after(run, lost_at + 5.0) == math.inf
     run.rover.faults.pilot_mode_change("GUIDED")

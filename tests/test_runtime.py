@@ -2,8 +2,11 @@
 
 import asyncio
 import csv
+import importlib.metadata
 import json
+import os
 import time
+import tty
 
 import pytest
 
@@ -112,3 +115,29 @@ def test_track_log_rows_reach_the_file_within_the_flush_interval_without_a_close
     on_disk = list(csv.DictReader(open(tmp_path / "track.csv")))
     assert len(on_disk) == 21
     log.close()
+
+
+def test_serial_links_work_on_a_plain_install():
+    # pyserial must come with the package itself, not with a test extra.
+    requires = importlib.metadata.requires("chaos-patrol") or []
+    assert any(r.split(";")[0].strip().lower().startswith("pyserial") and "extra" not in r for r in requires)
+    master, slave = os.openpty()
+    tty.setraw(master)
+
+    async def run():
+        transport = await open_transport(f"serial:{os.ttyname(slave)}:57600")
+        try:
+            os.write(master, b"\xfd from the autopilot")
+            received, _ = await asyncio.wait_for(transport.recv(), 5.0)
+            transport.send(b"to the autopilot")
+            await asyncio.sleep(0.1)
+            return received, os.read(master, 100)
+        finally:
+            await transport.close()
+
+    try:
+        received, sent = asyncio.run(run())
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert received == b"\xfd from the autopilot" and sent == b"to the autopilot"

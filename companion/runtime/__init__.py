@@ -20,8 +20,9 @@ from companion.tracklog import TrackLog
 
 
 async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: np.random.Generator, clock,
-                handle_signals: bool = True, duration_s: float | None = None) -> int:
-    """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code."""
+                handle_signals: bool = True, duration_s: float | None = None, latch_store=None) -> int:
+    """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
+    latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot)."""
     vehicle = mission.vehicle
     if autopilot == "px4":
         from companion.adapters.px4 import Px4Link
@@ -32,7 +33,7 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
         _warn_if_open(url.startswith("udpin://") and not url.startswith(("udpin://127.", "udpin://localhost")),
                       url, log)
         link = await Px4Link.connect(url, mission.frame, clock)
-        daemon = Daemon(mission, link, log, rng, prestream=True)
+        daemon = Daemon(mission, link, log, rng, prestream=True, latch_store=latch_store)
     else:
         endpoint = parse_url(url)
         _warn_if_open(vehicle.signing_key is None and not is_loopback_listener(endpoint), url, log)
@@ -50,7 +51,7 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
 
             on_heartbeat = on_close = save_timestamps
         link = MavlinkLink(await Transport(endpoint).open(), codec, on_heartbeat, on_close)
-        daemon = Daemon(mission, codec, log, rng, prestream=False)
+        daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s)
 
 
