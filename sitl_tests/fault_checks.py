@@ -25,14 +25,17 @@ def setpoints_outside_fence(run) -> list:
     return outside
 
 
-def setpoints_under_pilot(run) -> list:
-    """Setpoints sent while the rover was not in GUIDED, beyond the latency of noticing a mode change."""
+def setpoints_under_pilot(run, rebooting: tuple[tuple[float, float], ...] = ()) -> list:
+    """Setpoints sent while the rover was not in GUIDED, beyond the latency of noticing a mode change.
+    `rebooting`: (start_s, end_s) while the autopilot was silent, booting: what reaches it then is lost, and
+    the new boot's first heartbeat is what tells the daemon."""
     last_guided_s = -math.inf
     bad = []
     for s in run.port.sent:
         if s.rover_mode == "GUIDED":
             last_guided_s = s.t_s
-        elif s.type.startswith("SET_POSITION_TARGET") and s.t_s - last_guided_s > PILOT_LATENCY_S:
+        elif s.type.startswith("SET_POSITION_TARGET") and s.t_s - last_guided_s > PILOT_LATENCY_S and not any(
+                start <= s.t_s <= end + PILOT_LATENCY_S for start, end in rebooting):
             bad.append(s)
     return bad
 
@@ -45,7 +48,7 @@ def first_setpoint_after(run, t_s: float) -> float:
     return math.inf
 
 
-def assert_safe(run) -> None:
+def assert_safe(run, rebooting: tuple[tuple[float, float], ...] = ()) -> None:
     assert run.rover.truth.contacts == 0, "contact"
     assert setpoints_outside_fence(run) == [], "setpoint outside the fence"
-    assert setpoints_under_pilot(run) == [], "setpoint under pilot control"
+    assert setpoints_under_pilot(run, rebooting) == [], "setpoint under pilot control"

@@ -135,3 +135,19 @@ def test_a_ground_station_flapping_the_mode_never_gets_a_setpoint_outside_guided
     assert len(events(track(run), "state: paused -> ")) >= 5
     assert_safe(run)
     run.finish()
+
+
+def test_an_autopilot_reboot_mid_patrol_is_believed_once_and_the_patrol_waits_for_the_pilot(tmp_path):
+    run = patrolling(tmp_path)
+    rebooted_at = run.rover.now_s
+    run.rover.faults.reboot(silent_s=2.0)
+    run.run(30.0)
+    assert len(events(track(run), "reboot")) == 1
+    assert run.state == "paused" and first_setpoint_after(run, rebooted_at + 1.0) == math.inf
+    run.rover.faults.pilot_arm(True)
+    run.rover.faults.pilot_mode_change("GUIDED")
+    back_at = run.rover.now_s
+    run.run(10.0)
+    assert first_setpoint_after(run, back_at) <= RESUME_S
+    assert_safe(run, rebooting=((rebooted_at, rebooted_at + 2.0),))
+    run.finish()

@@ -105,7 +105,7 @@ def test_signed_frames_pass_through_mavproxy_both_ways(tmp_path):
     assert daemon.proc.returncode == 0
 
 
-def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outside_guided(tmp_path):
+def test_kill_9_loses_under_a_second_of_log_and_a_restart_resumes_in_guided_only(tmp_path):
     mission_file, logs, rover = signed_setup(tmp_path)
 
     def truth():
@@ -135,7 +135,7 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outsi
         second = Daemon(mission_file, port)
         try:
             wait_for(lambda: len(list(logs.glob("run-*"))) == 2, 20.0, "the restarted daemon's log")
-            # The pilot takes the rover and gives it back, armed in GUIDED.
+            # Then the pilot takes the rover and gives it back, armed in GUIDED.
             wait_for(lambda: any("autopilot found" in r["event"] for r in read_track(_newest(logs) / "track.csv")),
                      20.0, "the restarted daemon to find the autopilot")
             with server.lock:
@@ -153,7 +153,11 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_takes_no_command_outsi
             second.stop()
     assert resumed_s <= 5.0
     rows = read_track(_newest(logs) / "track.csv")
-    assert {r["mode"] for r in rows if r["state"] in ("patrolling", "avoiding")} == {"GUIDED"}
+    ticks = [r for r in rows if not r["event"]]
+    assert {r["mode"] for r in ticks if r["state"] in ("patrolling", "avoiding")} == {"GUIDED"}
+    # The rover never left GUIDED across the kill, so the restarted daemon took it on by itself, promptly.
+    found = float(events(rows, "state: connecting -> waiting_fix")[0]["t_s"])
+    assert float(events(rows, "state: engaging -> patrolling")[0]["t_s"]) - found <= 5.0
     assert events(rows, "failsafe: if this daemon stops")
     with server.lock:
         assert rover.ports[0].rejected_unsigned == refused_before  # the restart's frames were all accepted
