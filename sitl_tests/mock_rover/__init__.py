@@ -23,7 +23,7 @@ Interface (stable; the daemon's integration tests build against it)::
     rover.faults.packet_loss(p[, port]) / .packet_delay(s[, port]) / .cut_link(s[, port])
                 .clear_link_faults() / .reboot(silent_s=2) / .gps_loss(s) / .gps_restore()
                 .pilot_mode_change("HOLD") / .range_sensor_stuck("rangefinder"|"proximity")
-                .range_sensor_dead(...) / .range_sensor_restore(...)
+                .range_sensor_stuck_at(distance_m[, sensor]) / .range_sensor_dead(...) / .range_sensor_restore(...)
 
     server = MockRoverServer(rover, urls=["udpout:127.0.0.1:14550", "tcpin:127.0.0.1:5760",
                                           "udpin:127.0.0.1:14551"], speedup=1.0)
