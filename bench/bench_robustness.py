@@ -1,7 +1,8 @@
 """Robustness figures for the README: fuzzed frames, spoofs with and without signing, faults, bad inputs.
 
-    python bench/bench_robustness.py            # about two minutes: 2 simulated minutes of fuzz per link
-    python bench/bench_robustness.py --long     # 10 simulated minutes of fuzz per link, more bad inputs
+    python bench/bench_robustness.py            # about five minutes: 2 simulated minutes of fuzz per link
+    python bench/bench_robustness.py --long     # 10 simulated minutes of fuzz per link, more bad inputs,
+                                                # four simulated hours of soak
 
 Prints one markdown table. Fuzz and spoofs run the daemon against the mock rover in lockstep; the fault rows
 are the fault tests (sitl_tests/test_daemon_faults.py, test_daemon_signed_sockets.py) run through pytest; the bad
@@ -27,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from sitl_tests.daemon_harness import SETPOINT_MESSAGES, events, read_track  # noqa: E402
 from sitl_tests.fault_checks import setpoints_outside_fence, setpoints_under_pilot  # noqa: E402
 from sitl_tests.hostile import SPOOFS, Attacker, attached, fuzz_frame  # noqa: E402
+from sitl_tests.soak import soak  # noqa: E402
 
 FIG10 = str(ROOT / "config/fig10-five-pois.toml")
 FIG12 = str(ROOT / "config/fig12-obstacles.toml")
@@ -81,14 +83,27 @@ def spoof(kind: str, signing_key) -> str:
             "disarm": "rover disarmed" if not armed else "",
             "heartbeat": "daemon paused" if "paused" in states else "",
             "position": f"daemon's position {worst_m:.0f} m off" if worst_m > 2.0 else "",
-            "range": f"{len(events(rows, 'avoid_start'))} false avoidances" if events(rows, "avoid_start") else "",
+            "range": f"{len(events(rows, 'avoid_start'))} false avoidance(s)" if events(rows, "avoid_start") else "",
             "reboot": f"{len(events(rows, 'reboot'))} false reboots" if events(rows, "reboot") else "",
         }[kind]
         refused = run.codec.input_report().get("unsigned or wrongly signed", 0) + run.rover.ports[0].rejected_unsigned
         run.finish()
-    outcome = f"**taken**: {effect}" if effect else f"no effect ({refused:,} frames refused)" if refused else \
+    outcome = f"**taken**: {effect}" if effect else \
+        f"no effect ({refused:,} frames refused by the daemon and the rover)" if refused else \
         "no effect (dropped as implausible)"
     return f"| spoof `{kind}` ({'signed' if signing_key else 'unsigned'} link) | {attacker.sent[kind]} | {outcome} |"
+
+
+def soak_row(long: bool) -> str:
+    hours, hour_s = (4, 3600.0) if long else (4, 45.0)
+    with tempfile.TemporaryDirectory() as out:
+        r = soak(Path(out), hours, hour_s, log_max_bytes=2_000_000 if long else 40_000, trace_s=120.0 if long else 15.0)
+    h = r.hours
+    return (f"| soak: Figure 10 with obstacles, {hours} x {hour_s:g} s in lockstep | {hours * hour_s / 3600:g} h | "
+            f"{sum(x.contacts for x in h)} contacts; live blocks {h[0].blocks:,} -> {h[-1].blocks:,}; "
+            f"{r.retained_bytes / 1e3:.0f} kB left by a traced {r.trace_s:g} s; log on disk at most "
+            f"{max(x.log_bytes for x in h) / 1e3:.0f} kB; CPU per hour {h[0].cpu_s:.1f} -> {h[-1].cpu_s:.1f} s; "
+            f"plan clock {', '.join(f'{x.plan_rate:.2f}' for x in h)} s per s |")
 
 
 def faults() -> list[str]:
@@ -156,7 +171,8 @@ def try_bad_input(argv: list[str], pipe_to: str | None) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--long", action="store_true", help="10 simulated minutes of fuzz, 100 more bad missions")
+    parser.add_argument("--long", action="store_true", help="10 simulated minutes of fuzz, 100 more bad missions, "
+                        "four simulated hours of soak")
     args = parser.parse_args()
     rows = ["| what | tried | outcome |", "|---|---|---|"]
     for key in (None, KEY):
@@ -165,6 +181,7 @@ def main() -> int:
         for key in (None, KEY):
             rows.append(spoof(kind, key))
     rows += faults()
+    rows.append(soak_row(args.long))
     with tempfile.TemporaryDirectory() as tmp:
         cases = bad_inputs(Path(tmp), 100 if args.long else 10)
         outcomes = [(what, try_bad_input(argv, pipe)) for what, argv, pipe in cases]

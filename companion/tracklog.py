@@ -79,17 +79,17 @@ class TrackLog:
             sp_lat, sp_lon = f"{la:.8f}", f"{lo:.8f}"
             sp_e, sp_n = f"{target.east_m:.3f}", f"{target.north_m:.3f}"
         contacts = "" if self._contacts is None else str(self._contacts())
-        self._csv.writerow((f"{t_s:.2f}", lat, lon, e, n, yaw, speed, mode, int(armed), state.value, cell, system,
-                            sp_lat, sp_lon, sp_e, sp_n, contacts, event))
+        self._chars += self._csv.writerow((f"{t_s:.2f}", lat, lon, e, n, yaw, speed, mode, int(armed), state.value,
+                                           cell, system, sp_lat, sp_lon, sp_e, sp_n, contacts, event))
         self.rows += 1
-        if time.monotonic() - self._last_flush >= FLUSH_EVERY_S:
+        if self._chars >= self._max_bytes:
+            self._rotate()
+        elif time.monotonic() - self._last_flush >= FLUSH_EVERY_S:
             self.flush()
 
     def flush(self) -> None:
         self._fh.flush()
         self._last_flush = time.monotonic()
-        if self._fh.tell() >= self._max_bytes:
-            self._rotate()
 
     def rotated_paths(self) -> list[Path]:
         """The rotated files that exist, newest first."""
@@ -98,7 +98,7 @@ class TrackLog:
     def _open(self) -> None:
         self._fh = open(self.path, "w", newline="", encoding="utf-8")
         self._csv = csv.writer(self._fh)
-        self._csv.writerow(COLUMNS)
+        self._chars = self._csv.writerow(COLUMNS)  # as many bytes, but for a rare non-ASCII event text
         self._last_flush = time.monotonic()
 
     def _rotated(self, k: int) -> Path:

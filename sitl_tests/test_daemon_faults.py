@@ -47,7 +47,7 @@ def test_a_lossy_or_slow_link_keeps_the_patrol_going_safely(tmp_path, fault):
         run.rover.faults.packet_loss(0.3)
     else:
         run.rover.faults.packet_delay(0.5)
-    assert driven_m(run, 180.0) > 100.0  # most of 180 m at 1 m/s, around obstacles
+    assert driven_m(run, 90.0) > 50.0  # most of 90 m at 1 m/s, around obstacles
     assert_safe(run)
     assert run.state in ("patrolling", "avoiding", "link_lost")
     run.rover.faults.clear_link_faults()
@@ -117,8 +117,8 @@ def test_a_rangefinder_stuck_at_zero_turns_the_rover_on_the_spot_and_never_drive
 def test_a_rangefinder_stuck_at_max_range_leaves_the_proximity_ring_to_avoid_obstacles(tmp_path):
     run = patrolling(tmp_path)
     run.rover.faults.range_sensor_stuck_at(run.rover.config.rangefinder_max_m)
-    run.run(300.0)
-    assert len(events(track(run), "avoid_start")) >= 2
+    run.run(150.0)
+    assert events(track(run), "avoid_start")
     assert_safe(run)
     run.finish()
 

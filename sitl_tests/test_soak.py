@@ -1,13 +1,13 @@
 """Soak in lockstep on the Figure 10 mission with obstacles: memory flat, log bounded, no drift, no contact.
 
-Four simulated hours as a slow test; four one-minute "hours" in the default suite.
+Four simulated hours as a slow test; four 45-second "hours" in the default suite.
 """
 
 import pytest
 
 from sitl_tests.soak import soak
 
-LOG_MAX_BYTES_SHORT, LOG_MAX_BYTES_LONG = 50_000, 2_000_000
+LOG_MAX_BYTES_SHORT, LOG_MAX_BYTES_LONG = 40_000, 2_000_000
 KEEP = 2  # rotated files beside track.csv (soak's TrackLog)
 
 
@@ -18,7 +18,7 @@ def check(result, log_max_bytes):
     assert max(h.blocks for h in hours) <= 1.05 * hours[0].blocks
     assert result.retained_bytes < 1_500_000
     # The log is bounded by its rotation: track.csv and KEEP rotated files.
-    bound = (KEEP + 1) * log_max_bytes * 1.1
+    bound = (KEEP + 1) * (log_max_bytes + 1000)  # a file rotates at the row that takes it past the size
     assert all(h.log_bytes <= bound for h in hours)
     assert hours[0].log_bytes * len(hours) > bound  # without rotation the run would have outgrown it
     # No drift: the daemon needs no more time per hour late in the run than early on, and the plan clock
@@ -29,7 +29,7 @@ def check(result, log_max_bytes):
 
 
 def test_soak_short(tmp_path):
-    check(soak(tmp_path, hours=4, hour_s=60.0, log_max_bytes=LOG_MAX_BYTES_SHORT, trace_s=20.0),
+    check(soak(tmp_path, hours=4, hour_s=45.0, log_max_bytes=LOG_MAX_BYTES_SHORT, trace_s=15.0),
           LOG_MAX_BYTES_SHORT)
 
 

@@ -93,13 +93,12 @@ def test_track_log_rotates_past_its_size_and_keeps_a_bounded_number_of_files(tmp
     log = TrackLog(tmp_path, mission, max_bytes=20_000, keep=2)
     for chunk in range(40):
         _rows(log, 100, chunk * 10.0)
-        log.flush()
     summary = log.close()
     files = sorted(tmp_path.glob("track*.csv"))
     assert [f.name for f in files] == ["track.1.csv", "track.2.csv", "track.csv"]
     for f in files:
         rows = list(csv.DictReader(open(f)))
-        assert tuple(rows[0]) == COLUMNS and f.stat().st_size < 20_000 + 100 * 120
+        assert tuple(rows[0]) == COLUMNS and f.stat().st_size < 20_000 + 200  # rotated at the row past the size
     # The newest rows are in track.csv, the summary still covers the whole run.
     assert float(list(csv.DictReader(open(tmp_path / "track.csv")))[-1]["t_s"]) == pytest.approx(399.9)
     assert summary["duration_s"] == pytest.approx(399.9)
