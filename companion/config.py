@@ -17,7 +17,7 @@ import shapely
 
 from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
-from companion.signing import SigningKeyError, load_key
+from companion.signing import PX4_CANNOT_SIGN, SigningKeyError, load_key
 from geo.enu import GeoPoint, LocalFrame
 from geo.fence import Fence, shrink
 
@@ -78,8 +78,8 @@ class VehicleSpec:
     arm: bool = False
     engage: str = "wait"
     log_dir: str = "logs"
-    # MAVLink 2 signing (companion.signing): the key file as given, the key it holds, and whether unsigned
-    # input is dropped (by default whenever there is a key).
+    # MAVLink 2 signing (companion.signing): the key file (resolved against the mission file), the key it
+    # holds, and whether unsigned input is dropped (by default whenever there is a key).
     signing_key_file: str | None = None
     signing_key: bytes | None = field(default=None, repr=False)
     require_signing: bool = False
@@ -460,8 +460,7 @@ def _read_signing(t: _Table) -> dict[str, Any]:
             raise t.error("require_signing", "needs vehicle.signing_key_file")
         return {}
     if t.data.get("autopilot") == "px4":
-        raise t.error("signing_key_file", "PX4 links go through mavsdk 4.x, which cannot sign MAVLink 2; "
-                                          "sign on a router in front of the daemon, or drop the key")
+        raise t.error("signing_key_file", PX4_CANNOT_SIGN)
     # A relative key path is relative to the mission file, wherever the daemon is started from.
     path = Path(t.path).parent / key_file
     try:

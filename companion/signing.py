@@ -22,6 +22,9 @@ from pathlib import Path
 KEY_BYTES = 32
 SIGNING_EPOCH_UNIX_S = 1420070400  # MAVLink signing timestamps count 10 us units from 2015-01-01 UTC
 TIMESTAMPS_FILE = "signing-timestamps.json"
+# mavsdk 4.x (the ctypes binding) has no signing API: nothing in this daemon can sign a PX4 link.
+PX4_CANNOT_SIGN = ("PX4 links go through mavsdk 4.x, which cannot sign MAVLink 2; sign on a router in front of the "
+                   "daemon, or drop the key")
 
 
 class SigningKeyError(ValueError):

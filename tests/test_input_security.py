@@ -304,3 +304,22 @@ def test_unusable_signing_settings_are_one_line_errors(tmp_path, vehicle, rule):
     with pytest.raises(MissionError) as err:
         vehicle_mission(tmp_path, **vehicle)
     assert rule in str(err.value) and "\n" not in str(err.value) and str(err.value).startswith(str(tmp_path))
+
+
+@pytest.mark.parametrize("autopilot, url, signed, warned", [
+    ("ardupilot", "udpin:0.0.0.0:14550", False, True),
+    ("ardupilot", "udpin:192.168.1.5:14550", False, True),
+    ("ardupilot", "udpin:0.0.0.0:14550", True, False),
+    ("ardupilot", "udpin:127.0.0.1:14550", False, False),
+    ("ardupilot", "udpout:10.0.0.2:14550", False, False),  # sends to one address, listens to no one
+    ("ardupilot", "serial:/dev/ttyAMA0:921600", False, False),
+    ("px4", "udpin://0.0.0.0:14540", False, True),
+    ("px4", "udpin://127.0.0.1:14540", False, False),
+])
+def test_listening_beyond_this_machine_without_signing_is_warned_about(autopilot, url, signed, warned):
+    from companion.runtime import open_port_warning
+
+    text = open_port_warning(autopilot, url, signed)
+    assert (text is not None) == warned
+    if warned:
+        assert url in text and "signing" in text

@@ -51,7 +51,6 @@ STREAMS_US = {
     mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1_000_000,
 }
 STREAM_CHECK_S = 3.0  # position silent this long while heartbeats arrive: ask for the streams again
-COMPANION_TYPES = (mavlink2.MAV_TYPE_GCS, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER)
 
 
 class ArduPilotCodec:

@@ -14,8 +14,8 @@ from companion.config import Mission
 from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
 from companion.runtime.shell import MavlinkLink, run
-from companion.runtime.transport import Transport, is_loopback_listener, parse_url
-from companion.signing import TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
+from companion.runtime.transport import Endpoint, Transport, is_loopback_listener, parse_url
+from companion.signing import PX4_CANNOT_SIGN, TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
 from companion.tracklog import TrackLog
 
 
@@ -28,15 +28,13 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
         from companion.adapters.px4 import Px4Link
 
         if vehicle.signing_key is not None:
-            raise MissionError(mission.path, "vehicle.signing_key_file", "PX4 links go through mavsdk 4.x, which "
-                               "cannot sign MAVLink 2; sign on a router in front of the daemon, or drop the key")
-        _warn_if_open(url.startswith("udpin://") and not url.startswith(("udpin://127.", "udpin://localhost")),
-                      url, log)
+            raise MissionError(mission.path, "vehicle.signing_key_file", PX4_CANNOT_SIGN)
+        _warn(open_port_warning(autopilot, url, signed=False), log)
         link = await Px4Link.connect(url, mission.frame, clock)
         daemon = Daemon(mission, link, log, rng, prestream=True, latch_store=latch_store)
     else:
         endpoint = parse_url(url)
-        _warn_if_open(vehicle.signing_key is None and not is_loopback_listener(endpoint), url, log)
+        _warn(open_port_warning(autopilot, url, signed=vehicle.signing_key is not None), log)
         on_heartbeat = on_close = None
         signing = None
         if vehicle.signing_key is not None:
@@ -55,9 +53,26 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s)
 
 
-def _warn_if_open(open_port: bool, url: str, log: TrackLog) -> None:
-    if open_port:
-        text = (f"listening on {url} beyond this machine without MAVLink 2 signing: anyone who can reach the port "
-                f"can feed this daemon positions and ranges (set [vehicle] signing_key_file)")
+def open_port_warning(autopilot: str, url: str, signed: bool) -> str | None:
+    """A warning when the daemon listens beyond this machine with nothing to tell the autopilot's frames from
+    anyone else's."""
+    if signed:
+        return None
+    if autopilot == "px4":
+        if not url.startswith("udpin://"):
+            return None
+        endpoint = Endpoint("udpin", url.removeprefix("udpin://").rpartition(":")[0], 0)
+        hint = "PX4 links cannot be signed here: keep the port on loopback behind a router"
+    else:
+        endpoint = parse_url(url)
+        hint = "set [vehicle] signing_key_file"
+    if is_loopback_listener(endpoint):
+        return None
+    return (f"listening on {url} beyond this machine without MAVLink 2 signing: anyone who can reach the port can "
+            f"feed this daemon positions, ranges and heartbeats ({hint})")
+
+
+def _warn(text: str | None, log: TrackLog) -> None:
+    if text is not None:
         print(f"chaos-patrol: warning: {text}", file=sys.stderr)
         log.count_event("warning")
