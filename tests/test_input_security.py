@@ -323,3 +323,49 @@ def test_listening_beyond_this_machine_without_signing_is_warned_about(autopilot
     assert (text is not None) == warned
     if warned:
         assert url in text and "signing" in text
+
+
+def test_on_udpin_replies_go_to_the_autopilot_not_to_whoever_sent_last():
+    import asyncio
+    import socket
+
+    from companion.runtime.shell import MavlinkLink
+    from companion.runtime.transport import open_transport
+
+    def sock():
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.settimeout(0.3)
+        return s
+
+    async def go():
+        transport = await open_transport("udpin:127.0.0.1:0")
+        port = transport._udp.get_extra_info("sockname")[1]
+        link = MavlinkLink(transport, ArduPilotCodec(FRAME))
+        autopilot, stray = sock(), sock()
+        gcs = Autopilot(sysid=255)
+        stray.sendto(gcs.heartbeat(mav_type=mavlink2.MAV_TYPE_GCS, autopilot=mavlink2.MAV_AUTOPILOT_INVALID),
+                     ("127.0.0.1", port))
+        await link.next_events(lambda: 0.0)
+        autopilot.sendto(Autopilot().heartbeat(), ("127.0.0.1", port))
+        await link.next_events(lambda: 1.0)
+        stray.sendto(b"\xfd garbage from elsewhere", ("127.0.0.1", port))
+        await link.next_events(lambda: 1.1)
+        link.flush()  # the stream requests queued when the autopilot was found
+        link.heartbeat()
+        await asyncio.sleep(0.1)
+        got = {name: _received(s) for name, s in (("autopilot", autopilot), ("stray", stray))}
+        await transport.close()
+        autopilot.close()
+        stray.close()
+        return got
+
+    got = asyncio.run(go())
+    assert got["autopilot"] and got["stray"] == b""
+
+
+def _received(s) -> bytes:
+    try:
+        return s.recv(65535)
+    except TimeoutError:
+        return b""
