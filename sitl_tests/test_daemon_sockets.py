@@ -106,6 +106,7 @@ def test_px4_through_mavsdk_patrols_and_stops_cleanly(tmp_path):
     assert summary["time_in_state_s"].get("patrolling", 0) > 40.0
     rows = read_track(tmp_path / "track.csv")
     assert events(rows, "state: engaging -> patrolling")
+    assert events(rows, "failsafe: if this daemon stops, PX4")  # its Offboard- and RC-loss actions, read at start
     assert rows[-1]["state"] == "stopped"
     assert {r["mode"] for r in rows if r["state"] == "patrolling"} == {"OFFBOARD"}
 

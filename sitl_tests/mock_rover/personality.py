@@ -343,6 +343,7 @@ class PX4Rover(Personality):
         Param("SYS_AUTOSTART", 50000, M.MAV_PARAM_TYPE_INT32),
         Param("COM_OF_LOSS_T", 1.0),
         Param("COM_OBL_RC_ACT", 0, M.MAV_PARAM_TYPE_INT32),
+        Param("NAV_RCL_ACT", 2, M.MAV_PARAM_TYPE_INT32),  # RC loss (no RC at all here): Return
         Param("COM_ARM_WO_GPS", 0, M.MAV_PARAM_TYPE_INT32),
         Param("NAV_ACC_RAD", 0.5),
         Param("RO_SPEED_LIM", 2.0),
