@@ -6,16 +6,20 @@ Shared by the daemon integration tests and the daemon benchmarks.
 from __future__ import annotations
 
 import csv
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion.adapters.mavlink_signing import SigningSetup
 from companion.commands.sim import lockstep_daemon, make_rover, sim_mission
 from companion.config import load_mission
 from companion.runtime.latch_store import LatchStore
+from companion.signing import wall_timestamp
 from companion.tracklog import TrackLog
+from sitl_tests.mock_rover import MockRover
 
 SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
 
@@ -53,19 +57,28 @@ class SpyPort:
 class LockstepRun:
     """An ArduPilot mock rover and the daemon, advanced together on simulated time."""
 
-    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot"):
+    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot",
+                 signing_key: bytes | None = None):
         mission = load_mission(mission_path)
         self.mission = sim_mission(mission, personality, out)
         self.rover = make_rover(self.mission, personality)
+        if signing_key is not None:  # both ends sign, the daemon requires it
+            self.rover = MockRover(dataclasses.replace(self.rover.config, signing_key=signing_key), self.rover.world)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
         self.out = out
         self.latch_store = LatchStore(out)
+        self._signing_key = signing_key
+        self.codec = None  # the last daemon's codec, whose signing timestamps a restart carries on
         self._start_daemon("track.csv")
 
     def _start_daemon(self, log_name: str) -> None:
         self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name)
+        signing = None
+        if self._signing_key is not None:  # a restart signs on from where the last daemon stopped
+            own = self.codec.mav.timestamps()[0] + 1 if self.codec is not None else 0
+            signing = SigningSetup(self._signing_key, True, max(wall_timestamp(), own))
         self.lockstep = lockstep_daemon(self.mission, self.rover, self.log, np.random.default_rng(self.mission.seed),
-                                        self.port, latch_store=self.latch_store)
+                                        self.port, latch_store=self.latch_store, signing=signing)
         self.daemon = self.lockstep.daemon
         self.codec = self.daemon.adapter
 

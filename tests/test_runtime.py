@@ -39,11 +39,19 @@ def test_udp_round_trip_between_udpin_and_udpout():
         port = server._udp.get_extra_info("sockname")[1]
         client = await open_transport(f"udpout:127.0.0.1:{port}")
         client.send(b"ping")
-        assert await asyncio.wait_for(server.recv(), 2.0) == b"ping"
-        server.send(b"pong")  # to the last sender
-        assert await asyncio.wait_for(client.recv(), 2.0) == b"pong"
-        await client.close()
-        await server.close()
+        data, source = await asyncio.wait_for(server.recv(), 2.0)
+        assert data == b"ping"
+        server.send(b"lost")  # no peer accepted yet: nothing goes out
+        server.accept_peer(source)
+        stray = await open_transport(f"udpout:127.0.0.1:{port}")
+        stray.send(b"hostile")
+        assert (await asyncio.wait_for(server.recv(), 2.0))[0] == b"hostile"
+        server.send(b"pong")  # still to the accepted peer, not to the last sender
+        assert (await asyncio.wait_for(client.recv(), 2.0))[0] == b"pong"
+        await asyncio.sleep(0.1)
+        assert stray._queue.empty()
+        for t in (client, server, stray):
+            await t.close()
 
     asyncio.run(go())
 
@@ -76,6 +84,40 @@ def test_track_log_rows_events_and_summary(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
 
 
+def _rows(log, n, t0=0.0):
+    for k in range(n):
+        t = t0 + k * 0.1
+        log.row(t, Position(t, 0.01 * k, 0.0, 0.0, 0.5), "GUIDED", True, State.PATROLLING, "A-B", "lorenz", None)
+
+
+def test_track_log_rotates_past_its_size_and_keeps_a_bounded_number_of_files(tmp_path):
+    mission = load_mission("config/fig12-obstacles.toml")
+    log = TrackLog(tmp_path, mission, max_bytes=20_000, keep=2)
+    for chunk in range(40):
+        _rows(log, 100, chunk * 10.0)
+    summary = log.close()
+    files = sorted(tmp_path.glob("track*.csv"))
+    assert [f.name for f in files] == ["track.1.csv", "track.2.csv", "track.csv"]
+    for f in files:
+        rows = list(csv.DictReader(open(f)))
+        assert tuple(rows[0]) == COLUMNS and f.stat().st_size < 20_000 + 200  # rotated at the row past the size
+    # The newest rows are in track.csv, the summary still covers the whole run.
+    assert float(list(csv.DictReader(open(tmp_path / "track.csv")))[-1]["t_s"]) == pytest.approx(399.9)
+    assert summary["duration_s"] == pytest.approx(399.9)
+
+
+def test_track_log_rows_reach_the_file_within_the_flush_interval_without_a_close(tmp_path):
+    from companion.tracklog import FLUSH_EVERY_S
+
+    log = TrackLog(tmp_path, load_mission("config/fig12-obstacles.toml"))
+    _rows(log, 20)
+    time.sleep(FLUSH_EVERY_S + 0.05)
+    _rows(log, 1, 2.0)  # the next row after the interval flushes everything before it
+    on_disk = list(csv.DictReader(open(tmp_path / "track.csv")))
+    assert len(on_disk) == 21
+    log.close()
+
+
 def test_serial_links_work_on_a_plain_install():
     # pyserial must come with the package itself, not with a test extra.
     requires = importlib.metadata.requires("chaos-patrol") or []
@@ -87,7 +129,7 @@ def test_serial_links_work_on_a_plain_install():
         transport = await open_transport(f"serial:{os.ttyname(slave)}:57600")
         try:
             os.write(master, b"\xfd from the autopilot")
-            received = await asyncio.wait_for(transport.recv(), 5.0)
+            received, _ = await asyncio.wait_for(transport.recv(), 5.0)
             transport.send(b"to the autopilot")
             await asyncio.sleep(0.1)
             return received, os.read(master, 100)

@@ -338,6 +338,9 @@ class RecordingPx4Adapter:
     def __init__(self, machine):
         self.machine = machine
 
+    def input_report(self) -> dict[str, int]:
+        return self.machine.px4.input_report()
+
     def execute(self, intent, time_boot_ms=0):
         m = self.machine
         match intent:

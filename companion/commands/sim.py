@@ -83,13 +83,14 @@ def make_rover(mission: Mission, personality: str, seed: int | None = None):
 
 
 def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None,
-                    latch_store=None) -> Lockstep:
-    """The ArduPilot daemon and the mock on one simulated clock, through a memory port (or the given one)."""
+                    latch_store=None, signing=None) -> Lockstep:
+    """The ArduPilot daemon and the mock on one simulated clock, through a memory port (or the given one);
+    signing: a SigningSetup for a signed link."""
     from companion.adapters.ardupilot import ArduPilotCodec
     from companion.runtime.daemon import Daemon
     from companion.runtime.lockstep import Lockstep
 
-    codec = ArduPilotCodec(mission.frame)
+    codec = ArduPilotCodec(mission.frame, signing=signing)
     daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
     port = rover.open_memory_port("companion") if port is None else port
     return Lockstep(daemon, port, rover.step, lambda: rover.now_s)

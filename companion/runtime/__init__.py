@@ -3,13 +3,19 @@ mission to a vehicle link and runs the patrol until it exits."""
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from companion.adapters.ardupilot import ArduPilotCodec
+from companion.adapters.mavlink_signing import SigningSetup
 from companion.config import Mission
+from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
 from companion.runtime.shell import MavlinkLink, run
-from companion.runtime.transport import open_transport
+from companion.runtime.transport import Endpoint, Transport, is_loopback_listener, parse_url
+from companion.signing import PX4_CANNOT_SIGN, TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
 from companion.tracklog import TrackLog
 
 
@@ -17,13 +23,56 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
                 handle_signals: bool = True, duration_s: float | None = None, latch_store=None) -> int:
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
     latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot)."""
+    vehicle = mission.vehicle
     if autopilot == "px4":
         from companion.adapters.px4 import Px4Link
 
+        if vehicle.signing_key is not None:
+            raise MissionError(mission.path, "vehicle.signing_key_file", PX4_CANNOT_SIGN)
+        _warn(open_port_warning(autopilot, url, signed=False), log)
         link = await Px4Link.connect(url, mission.frame, clock)
         daemon = Daemon(mission, link, log, rng, prestream=True, latch_store=latch_store)
     else:
-        codec = ArduPilotCodec(mission.frame)
-        link = MavlinkLink(await open_transport(url), codec)
+        endpoint = parse_url(url)
+        _warn(open_port_warning(autopilot, url, signed=vehicle.signing_key is not None), log)
+        on_heartbeat = on_close = None
+        signing = None
+        if vehicle.signing_key is not None:
+            stamps_path = Path(vehicle.log_dir) / TIMESTAMPS_FILE
+            stamps = SigningTimestamps.load(stamps_path)
+            signing = SigningSetup(vehicle.signing_key, vehicle.require_signing,
+                                   max(wall_timestamp(), stamps.own + 1), stamps.streams)
+        codec = ArduPilotCodec(mission.frame, signing=signing)
+        if signing is not None:
+            def save_timestamps() -> None:
+                SigningTimestamps(*codec.mav.timestamps()).save(stamps_path)
+
+            on_heartbeat = on_close = save_timestamps
+        link = MavlinkLink(await Transport(endpoint).open(), codec, on_heartbeat, on_close)
         daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s)
+
+
+def open_port_warning(autopilot: str, url: str, signed: bool) -> str | None:
+    """A warning when the daemon listens beyond this machine with nothing to tell the autopilot's frames from
+    anyone else's."""
+    if signed:
+        return None
+    if autopilot == "px4":
+        if not url.startswith("udpin://"):
+            return None
+        endpoint = Endpoint("udpin", url.removeprefix("udpin://").rpartition(":")[0], 0)
+        hint = "PX4 links cannot be signed here: keep the port on loopback behind a router"
+    else:
+        endpoint = parse_url(url)
+        hint = "set [vehicle] signing_key_file"
+    if is_loopback_listener(endpoint):
+        return None
+    return (f"listening on {url} beyond this machine without MAVLink 2 signing: anyone who can reach the port can "
+            f"feed this daemon positions, ranges and heartbeats ({hint})")
+
+
+def _warn(text: str | None, log: TrackLog) -> None:
+    if text is not None:
+        print(f"chaos-patrol: warning: {text}", file=sys.stderr)
+        log.count_event("warning")

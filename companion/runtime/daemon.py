@@ -25,6 +25,7 @@ class Daemon:
         self.mission = mission
         self.adapter = adapter
         self.log = log
+        log.reports["input_dropped"] = adapter.input_report
         self._latch_store = latch_store
         latch = latch_store.load() if latch_store is not None else LatchState()
         self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch)
