@@ -1,9 +1,21 @@
-"""Obstacle avoidance of the paper's section 4.2 / Figure 11, as a small sans-IO state machine.
+"""Obstacle avoidance of the paper's section 4.2 / Figure 11, for the steering the rover has, as a small
+sans-IO state machine that never freezes.
 
-A return in the sector ahead closer than the trigger distance: stop, turn left on the spot until the
-sector ahead is clear beyond the clear distance, drive straight on a short way, then hand back to the
-planner, which re-seeds the chaos from where the rover is. Unknown range data (stale) freezes the rover
-in whatever phase it is in; a new obstacle while moving on starts the manoeuvre again.
+A return too close ahead: stop, turn left until the way ahead is clear beyond the clear distance, drive on
+a short way, then hand back to the planner, which re-seeds the chaos from where the rover is. How the rover
+turns left depends on its steering:
+- skid-steer pivots on the spot (the paper's manoeuvre);
+- a car (Ackermann) cannot turn standing still: it drives a forward left arc of `turn_radius_m` when the arc
+  is free, otherwise a three-point turn - back up with the wheels turned the other way (the nose still
+  swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
+  sensor sees free space behind it. Without reverse (PX4) it has forward arcs only.
+Every motion is checked against the obstacle memory with the whole body: no motion that brings the body
+closer than half its width plus the clearance to a remembered return is started or continued.
+
+Nothing lasts for ever (an escalation ladder, `boxed_in_s` in all): the manoeuvre; then backing up further;
+then heading for the sector with the longest range, turning either way; then HOLD - stand still, tell the
+ground station (STATUSTEXT) and keep watching, starting again on its own the moment a way opens. Each step
+is reported in `notes` for the log. Unknown range data (stale) stops the rover in whatever phase it is in.
 
 ENU conventions: yaw_rad from east counter-clockwise, so a left turn is a positive yaw rate.
 """
@@ -14,18 +26,34 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from companion.obstacle_memory import ObstacleMemory, arc_path, straight_path
 from companion.obstacles import Sector, SectorView
 
 STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
-STUCK_S = 3.0  # moving on without getting anywhere for this long (pushing against something): turn again
+STUCK_S = 3.0  # moving without getting anywhere for this long (pushing against something): try again
 TURN_RATE_RAD_S = math.radians(45.0)
-FULL_TURN_RAD = 2 * math.pi
+ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
+ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
+REVERSE_SLOW_M_S = 0.2  # backing up blind ...
+REVERSE_BLIND_M = 0.5  # ... this far at most
+REVERSE_FAST_M_S = 0.4  # backing up into space a rear sensor sees free ...
+REVERSE_SEEN_MAX_M = 2.0  # ... up to this far
+BACK_UP_M = 1.5  # the ladder's second step backs up this far (or what the rear sensor allows)
+ALIGNED_RAD = math.radians(10.0)
+SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
+SEVERITY_NOTICE = 5
+
+
+class Steering(Enum):
+    SKID = "skid"
+    ACKERMANN = "ackermann"
 
 
 @dataclass(frozen=True)
 class TurnOnSpot:
-    """Stand still and turn at yaw_rate_rad_s (ENU: positive = left); a rate of 0 brakes to a stop."""
+    """Stand still and turn at yaw_rate_rad_s (ENU: positive = left); a rate of 0 brakes to a stop.
+    Only skid-steer rovers can follow a non-zero rate."""
 
     yaw_rate_rad_s: float
 
@@ -38,77 +66,324 @@ class Heading:
     speed_m_s: float
 
 
+@dataclass(frozen=True)
+class Drive:
+    """Drive at speed_m_s along the body's axis (negative: backwards) turning at yaw_rate_rad_s (ENU,
+    positive = the nose swings left, whichever way the wheels roll): arcs and three-point turns."""
+
+    speed_m_s: float
+    yaw_rate_rad_s: float
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """A line for the ground station (MAVLink STATUSTEXT); severity as MAV_SEVERITY."""
+
+    severity: int
+    text: str
+
+
 STOP = TurnOnSpot(0.0)
 
 
 class Phase(Enum):
     STOPPING = "stopping"
-    TURNING = "turning"
+    TURNING = "turning"  # on the spot (skid)
+    ARCING = "arcing"  # forward arc (Ackermann)
+    REVERSING = "reversing"
     MOVING_ON = "moving_on"
+    HOLDING = "holding"  # boxed in
     DONE = "done"
+
+
+class Rung(Enum):
+    """The escalation ladder, each step given a third of boxed_in_s."""
+
+    MANOEUVRE = "manoeuvre"
+    BACK_UP = "back up further"
+    LONGEST_RANGE = "head for the longest range"
+
+
+@dataclass(frozen=True)
+class AvoidanceConfig:
+    speed_m_s: float
+    steering: Steering
+    can_reverse: bool  # ArduPilot: velocity + yaw rate with vx < 0; PX4 rovers cannot reverse in Offboard
+    turn_radius_m: float
+    trigger_distance_m: float
+    clear_distance_m: float
+    move_on_m: float
+    boxed_in_s: float
+
+
+@dataclass(frozen=True)
+class Surroundings:
+    """What the avoidance sees in one tick: the live sectors and the obstacle memory."""
+
+    t_s: float
+    ahead: SectorView
+    behind: SectorView
+    longest: tuple[float, float] | None  # (body bearing clockwise from the nose, distance) seen furthest
+    memory: ObstacleMemory
 
 
 def _wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
+@dataclass
+class _Pose:
+    east_m: float
+    north_m: float
+    yaw_rad: float
+    speed_m_s: float
+
+
 class Avoidance:
-    """One avoidance manoeuvre; `step` once per control tick until `phase` is DONE."""
+    """One avoidance; `step` once per control tick until `phase` is DONE. `notes` collects (kind, detail)
+    pairs and `messages` StatusText lines for the caller to drain."""
 
-    def __init__(self, now_s: float, speed_m_s: float, move_on_m: float):
+    def __init__(self, now_s: float, config: AvoidanceConfig):
+        self.config = config
         self.phase = Phase.STOPPING
+        self.rung = Rung.MANOEUVRE
         self.started_s = now_s
-        self._speed_m_s = speed_m_s
-        self._move_on_m = move_on_m
+        self._rung_since_s = now_s
         self._phase_since_s = now_s
-        self._turned_rad = 0.0
-        self._last_yaw_rad: float | None = None
         self._heading_rad = 0.0
+        self._turn_sign = 1.0  # +1 left (the paper's way); the last rung may turn right
+        self._target_yaw_rad: float | None = None
         self._from: tuple[float, float] = (0.0, 0.0)
+        self._reverse_m = 0.0
+        self._reverse_limit_m = 0.0
+        self._reverse_speed_m_s = 0.0
+        self._reverse_turn = 0.0
+        self._backed_up = False
         self._moving_s = now_s  # last time the rover was seen moving while moving on
-        self.turns = 0  # stop-turn cycles, for the log
+        self.turns = 0  # manoeuvres started, for the log
+        self.notes: list[tuple[str, str]] = []
+        self.messages: list[StatusText] = []
 
-    def _enter(self, phase: Phase, now_s: float) -> None:
+    # -- bookkeeping --------------------------------------------------------------------------------
+
+    def drain(self) -> tuple[list[tuple[str, str]], list[StatusText]]:
+        notes, messages = self.notes, self.messages
+        self.notes, self.messages = [], []
+        return notes, messages
+
+    def _enter(self, phase: Phase, now_s: float, pose: _Pose) -> None:
         self.phase = phase
         self._phase_since_s = now_s
+        self._from = (pose.east_m, pose.north_m)
+        self._moving_s = now_s
 
-    def step(self, now_s: float, ahead: SectorView, east_m: float, north_m: float, yaw_rad: float,
-             speed_m_s: float) -> TurnOnSpot | Heading | None:
+    def _climb(self, now_s: float) -> bool:
+        """Move up the ladder when the current step has used its share of boxed_in_s; True once boxed in."""
+        share = self.config.boxed_in_s / 3.0
+        if now_s - self._rung_since_s < share:
+            return False
+        order = list(Rung)
+        i = order.index(self.rung)
+        if i + 1 < len(order):
+            self.rung = order[i + 1]
+            self._rung_since_s = now_s
+            self._target_yaw_rad = None
+            self.notes.append(("avoid_escalate", f"{self.rung.value} after {now_s - self.started_s:.0f} s"))
+            return False
+        return True
+
+    def _restart(self, now_s: float) -> None:
+        self.rung = Rung.MANOEUVRE
+        self.started_s = self._rung_since_s = now_s
+        self._target_yaw_rad = None
+        self._turn_sign = 1.0
+        self._backed_up = False
+
+    # -- geometry -----------------------------------------------------------------------------------
+
+    def _heading_free(self, s: Surroundings, pose: _Pose, yaw_rad: float, loose: bool = False) -> bool:
+        """The way along yaw_rad is open: the sector ahead is seen clear (or, loose, not blocked) and no
+        remembered return lies within the body's reach along clear_distance_m."""
+        c = self.config
+        if loose:
+            live_ok = s.ahead.state in (Sector.CLEAR, Sector.NEAR)
+        else:
+            live_ok = s.ahead.state is Sector.CLEAR
+        length = c.clear_distance_m if not loose else max(c.move_on_m, c.trigger_distance_m)
+        return live_ok and not s.memory.path_blocked(s.t_s, straight_path(pose.east_m, pose.north_m, yaw_rad, length))
+
+    def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
+        path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
+                        sweep_rad)
+        return not s.memory.path_blocked(s.t_s, path)
+
+    def _reverse_allowance(self, s: Surroundings, wanted_m: float) -> tuple[float, float]:
+        """(distance, speed) the rover may back up: short and slow unless a rear sensor sees free space."""
+        reach = s.memory.reach_m
+        if s.behind.state in (Sector.CLEAR, Sector.NEAR) and s.behind.nearest_m is not None:
+            room = s.behind.nearest_m - reach - 0.2
+            if room > REVERSE_BLIND_M:
+                return min(wanted_m, REVERSE_SEEN_MAX_M, room), REVERSE_FAST_M_S
+        return min(wanted_m, REVERSE_BLIND_M), REVERSE_SLOW_M_S
+
+    # -- the state machine --------------------------------------------------------------------------
+
+    def step(self, s: Surroundings, east_m: float, north_m: float, yaw_rad: float,
+             speed_m_s: float) -> TurnOnSpot | Heading | Drive | None:
         """The motion command for this tick; None once DONE."""
+        pose = _Pose(east_m, north_m, yaw_rad, speed_m_s)
+        now = s.t_s
+        if s.ahead.state is Sector.UNKNOWN and self.phase is not Phase.HOLDING:
+            return STOP
+        if self.phase is Phase.HOLDING:
+            return self._hold(s, pose)
+        if self.phase is not Phase.MOVING_ON and self._climb(now):
+            self._enter(Phase.HOLDING, now, pose)
+            text = f"boxed in at ({east_m:.1f}, {north_m:.1f}) for {now - self.started_s:.0f} s: holding"
+            self.notes.append(("boxed_in", text))
+            self.messages.append(StatusText(SEVERITY_WARNING, f"chaos-patrol: {text}"))
+            return STOP
         if self.phase is Phase.STOPPING:
-            if abs(speed_m_s) < STOPPED_SPEED_M_S or now_s - self._phase_since_s >= STOP_TIMEOUT_S:
-                self._enter(Phase.TURNING, now_s)
-                self._turned_rad = 0.0
-                self._last_yaw_rad = yaw_rad
-                self.turns += 1
-            else:
+            if abs(speed_m_s) >= STOPPED_SPEED_M_S and now - self._phase_since_s < STOP_TIMEOUT_S:
                 return STOP
+            self.turns += 1
+            return self._choose(s, pose)
         if self.phase is Phase.TURNING:
-            self._turned_rad += abs(_wrap_pi(yaw_rad - self._last_yaw_rad))
-            self._last_yaw_rad = yaw_rad
-            # Boxed in: after a full turn without a clear view, any opening wider than the trigger will do.
-            good_enough = ahead.state is Sector.CLEAR or (
-                self._turned_rad >= FULL_TURN_RAD and ahead.state is Sector.NEAR)
-            if ahead.state is Sector.UNKNOWN:
-                return STOP
-            if not good_enough:
-                return TurnOnSpot(TURN_RATE_RAD_S)
-            self._enter(Phase.MOVING_ON, now_s)
-            self._moving_s = now_s
-            self._heading_rad = yaw_rad
-            self._from = (east_m, north_m)
+            return self._turning(s, pose)
+        if self.phase is Phase.ARCING:
+            return self._arcing(s, pose)
+        if self.phase is Phase.REVERSING:
+            return self._reversing(s, pose)
         if self.phase is Phase.MOVING_ON:
-            if ahead.state is Sector.BLOCKED:
-                self._enter(Phase.STOPPING, now_s)
-                return STOP
-            if ahead.state is Sector.UNKNOWN:
-                return STOP
-            if math.hypot(east_m - self._from[0], north_m - self._from[1]) < self._move_on_m:
-                if abs(speed_m_s) >= STOPPED_SPEED_M_S:
-                    self._moving_s = now_s
-                elif now_s - self._moving_s >= STUCK_S:
-                    self._enter(Phase.STOPPING, now_s)
-                    return STOP
-                return Heading(self._heading_rad, self._speed_m_s)
-            self._enter(Phase.DONE, now_s)
+            return self._moving_on(s, pose)
         return None
+
+    def _stop_then(self, s: Surroundings, pose: _Pose) -> TurnOnSpot:
+        self._enter(Phase.STOPPING, s.t_s, pose)
+        return STOP
+
+    def _choose(self, s: Surroundings, pose: _Pose):
+        """Standing: pick the next motion for the current step of the ladder."""
+        c, now = self.config, s.t_s
+        if self.rung is Rung.BACK_UP and c.can_reverse and not self._backed_up:
+            self._backed_up = True
+            self._start_reverse(s, pose, BACK_UP_M, straight=c.steering is Steering.SKID)
+            self.notes.append(("avoid_reverse", f"backing up {self._reverse_limit_m:.1f} m"))
+            return self._reversing(s, pose)
+        if self.rung is Rung.LONGEST_RANGE and self._target_yaw_rad is None:
+            if s.longest is not None:
+                bearing, distance = s.longest
+                self._target_yaw_rad = _wrap_pi(pose.yaw_rad - bearing)
+                self._turn_sign = 1.0 if _wrap_pi(self._target_yaw_rad - pose.yaw_rad) >= 0 else -1.0
+                self.notes.append(("avoid_longest", f"{distance:.1f} m at {math.degrees(bearing):.0f} deg "
+                                                    f"from the nose"))
+        if c.steering is Steering.SKID:
+            self._enter(Phase.TURNING, now, pose)
+            return self._turning(s, pose)
+        if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
+            self._enter(Phase.ARCING, now, pose)
+            return self._arcing(s, pose)
+        if c.can_reverse:
+            self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
+            return self._reversing(s, pose)
+        # No reverse and the arc is blocked: stand and let the ladder move on.
+        return STOP
+
+    def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> None:
+        self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, wanted_m)
+        self._reverse_m = self._reverse_limit_m
+        self._reverse_turn = 0.0 if straight else self._turn_sign
+        self._enter(Phase.REVERSING, s.t_s, pose)
+
+    def _aligned_or_clear(self, s: Surroundings, pose: _Pose) -> bool:
+        """The turn may end here: heading for the longest range (last step), or the paper's clear view."""
+        if self._target_yaw_rad is not None:
+            if abs(_wrap_pi(self._target_yaw_rad - pose.yaw_rad)) > ALIGNED_RAD:
+                return False
+            if self._heading_free(s, pose, pose.yaw_rad, loose=True):
+                return True
+            self._target_yaw_rad = None  # nothing that way after all: keep scanning
+            return False
+        return self._heading_free(s, pose, pose.yaw_rad)
+
+    def _start_moving_on(self, s: Surroundings, pose: _Pose) -> Heading:
+        self._enter(Phase.MOVING_ON, s.t_s, pose)
+        self._heading_rad = pose.yaw_rad
+        return Heading(self._heading_rad, self.config.speed_m_s)
+
+    def _turning(self, s: Surroundings, pose: _Pose):
+        if self._aligned_or_clear(s, pose):
+            return self._start_moving_on(s, pose)
+        return TurnOnSpot(self._turn_sign * TURN_RATE_RAD_S)
+
+    def _arcing(self, s: Surroundings, pose: _Pose):
+        if self._aligned_or_clear(s, pose):
+            return self._start_moving_on(s, pose)
+        if not self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD) or s.ahead.state is Sector.BLOCKED \
+                and s.ahead.nearest_m is not None and s.ahead.nearest_m < s.memory.reach_m + 0.2:
+            return self._stop_then(s, pose)
+        speed = min(ARC_SPEED_M_S, self.config.speed_m_s)
+        return Drive(speed, self._turn_sign * speed / self.config.turn_radius_m)
+
+    def _reversing(self, s: Surroundings, pose: _Pose):
+        done = math.hypot(pose.east_m - self._from[0], pose.north_m - self._from[1])
+        speed = self._reverse_speed_m_s
+        yaw_rate = self._reverse_turn * speed / self.config.turn_radius_m
+        if self._reverse_turn:
+            path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, -1.0,
+                            self._reverse_turn, max(self._reverse_m - done, 0.1) / self.config.turn_radius_m)
+        else:
+            path = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, -max(self._reverse_m - done, 0.1))
+        blocked = s.behind.state is Sector.BLOCKED and s.behind.nearest_m is not None \
+            and s.behind.nearest_m < s.memory.reach_m + 0.2
+        stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
+        if done >= self._reverse_m or blocked or stuck or s.memory.path_blocked(s.t_s, path):
+            return self._after_reverse(s, pose)
+        return Drive(-speed, yaw_rate)
+
+    def _after_reverse(self, s: Surroundings, pose: _Pose):
+        """Backed up: forward again on full lock (a car), or turn on the spot (skid), once stopped."""
+        if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:
+            return STOP
+        if self.config.steering is Steering.SKID:
+            self._enter(Phase.TURNING, s.t_s, pose)
+            return self._turning(s, pose)
+        if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
+            self._enter(Phase.ARCING, s.t_s, pose)
+            return self._arcing(s, pose)
+        # Neither way free from here: stand; the ladder moves on within its time.
+        self._enter(Phase.STOPPING, s.t_s, pose)
+        return STOP
+
+    def _moving_on(self, s: Surroundings, pose: _Pose):
+        c = self.config
+        moved = math.hypot(pose.east_m - self._from[0], pose.north_m - self._from[1])
+        left_m = c.move_on_m - moved
+        if left_m <= 0:
+            self.phase = Phase.DONE
+            return None
+        blocked = s.ahead.state is Sector.BLOCKED or s.memory.path_blocked(
+            s.t_s, straight_path(pose.east_m, pose.north_m, self._heading_rad, min(left_m + c.trigger_distance_m,
+                                                                                    c.clear_distance_m)))
+        if blocked:
+            return self._stop_then(s, pose)
+        if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:
+            self._moving_s = s.t_s
+        elif s.t_s - self._moving_s >= STUCK_S:
+            return self._stop_then(s, pose)
+        return Heading(self._heading_rad, c.speed_m_s)
+
+    def _hold(self, s: Surroundings, pose: _Pose):
+        """Boxed in: stand still and watch for a way out, by any sensor the rover has."""
+        opened = self._heading_free(s, pose, pose.yaw_rad)
+        if not opened and s.longest is not None and s.longest[1] > self.config.clear_distance_m:
+            yaw = _wrap_pi(pose.yaw_rad - s.longest[0])
+            path = straight_path(pose.east_m, pose.north_m, yaw, self.config.clear_distance_m)
+            opened = self.config.steering is Steering.SKID and not s.memory.path_blocked(s.t_s, path)
+        if not opened:
+            return STOP
+        self.notes.append(("boxed_in_clear", f"a way opened after {s.t_s - self._phase_since_s:.0f} s: resuming"))
+        self.messages.append(StatusText(SEVERITY_NOTICE, "chaos-patrol: a way opened, patrol resumes"))
+        self._restart(s.t_s)
+        self._enter(Phase.STOPPING, s.t_s, pose)
+        return STOP

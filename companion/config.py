@@ -23,6 +23,8 @@ SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
 AUTOPILOTS = ("ardupilot", "px4")
 ENGAGE_MODES = ("wait", "switch")
+STEERINGS = ("auto", "skid", "ackermann")
+SENSOR_LAYOUTS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,9 @@ class VehicleSpec:
     arm: bool = False
     engage: str = "wait"
     log_dir: str = "logs"
+    steering: str = "auto"  # auto: read from the autopilot's parameters
+    width_m: float = 0.6
+    turn_radius_m: float = 1.5  # Ackermann: the tightest turn the rover makes
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,9 @@ class ObstacleSpec:
     clear_distance_m: float = 4.0
     sector_deg: float = 60.0
     stale_s: float = 1.0
+    clearance_m: float = 0.5  # the body keeps at least this far from every return seen
+    boxed_in_s: float = 60.0  # the escalation ladder's total time before the rover holds
+    memory_s: float = 15.0  # how long a return is remembered
 
 
 @dataclass(frozen=True)
@@ -97,6 +105,7 @@ class SimSpec:
     home: GeoPoint
     polygons_enu: tuple[tuple[tuple[float, float], ...], ...] = ()
     circles_enu: tuple[tuple[float, float, float], ...] = ()
+    sensors: str | None = None  # the mock's range-sensor layout; None = the personality's usual one
 
 
 @dataclass(frozen=True)
@@ -435,6 +444,9 @@ def _read_vehicle(doc: _Table) -> VehicleSpec:
         arm=t.boolean("arm", VehicleSpec.arm),
         engage=t.string("engage", VehicleSpec.engage, ENGAGE_MODES),
         log_dir=t.string("log_dir", VehicleSpec.log_dir),
+        steering=t.string("steering", VehicleSpec.steering, STEERINGS),
+        width_m=t.number("width_m", VehicleSpec.width_m, gt=0.0),
+        turn_radius_m=t.number("turn_radius_m", VehicleSpec.turn_radius_m, gt=0.0),
     )
     t.finish()
     return spec
@@ -449,7 +461,10 @@ def _read_obstacles(doc: _Table) -> ObstacleSpec:
     if clear <= trigger:
         raise t.error("clear_distance_m", f"must exceed trigger_distance_m ({trigger:g}), got {clear:g}")
     spec = ObstacleSpec(trigger, clear, t.number("sector_deg", ObstacleSpec.sector_deg, gt=0.0, le=180.0),
-                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0))
+                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0),
+                        t.number("clearance_m", ObstacleSpec.clearance_m, ge=0.0),
+                        t.number("boxed_in_s", ObstacleSpec.boxed_in_s, gt=0.0),
+                        t.number("memory_s", ObstacleSpec.memory_s, gt=0.0))
     t.finish()
     return spec
 
@@ -476,8 +491,9 @@ def _read_sim(doc: _Table, origin: GeoPoint) -> SimSpec | None:
         else:
             raise o.error("polygon_enu", "each obstacle needs polygon_enu or circle_enu")
         o.finish()
+    sensors = t.string("sensors", None, SENSOR_LAYOUTS)
     t.finish()
-    return SimSpec(home, tuple(polygons), tuple(circles))
+    return SimSpec(home, tuple(polygons), tuple(circles), sensors)
 
 
 def _check_cells(mission: Mission) -> None:

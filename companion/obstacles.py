@@ -9,7 +9,7 @@ Sources it merges (all reduced to beams: a centre bearing, a half-width, a dista
 
 Body bearings are clockwise from the nose, in radians, as MAVLink gives them (FRD). A reading of "nothing
 within range" is a beam at the sensor's maximum range: it proves the sector clear up to there and no
-further. A beam older than `stale_s` proves nothing: once a sensor has covered the sector ahead, its going
+further, and is no return (`hit` False): nothing for the obstacle memory to remember. A beam older than `stale_s` proves nothing: once a sensor has covered the sector ahead, its going
 quiet makes the sector unknown, never clear. Sans-IO: times come in as `now_s`.
 """
 
@@ -44,11 +44,12 @@ class SectorView:
 
 
 @dataclass
-class _Beams:
+class Beams:
     t_s: float
     centre_rad: np.ndarray  # body bearing, clockwise from the nose
     half_width_rad: np.ndarray
     distance_m: np.ndarray  # nan = this beam says nothing
+    hit: np.ndarray  # True where something was seen at distance_m; False = nothing within range
 
 
 def wrap_pi(angle_rad):
@@ -61,7 +62,7 @@ class ObstacleView:
         self.clear_distance_m = clear_distance_m
         self.half_sector_rad = math.radians(sector_deg) / 2
         self.stale_s = stale_s
-        self._sources: dict[tuple, _Beams] = {}
+        self._sources: dict[tuple, Beams] = {}
 
     @classmethod
     def from_spec(cls, spec) -> "ObstacleView":
@@ -73,9 +74,12 @@ class ObstacleView:
         return bool(self._sources)
 
     def distance_sensor(self, now_s: float, sensor_id: int, orientation: int, current_cm: int, min_cm: int,
-                        max_cm: int, horizontal_fov_rad: float = 0.0, component: int = 1) -> None:
+                        max_cm: int, horizontal_fov_rad: float = 0.0, component: int = 1) -> "Beams | None":
+        """One DISTANCE_SENSOR; returns the beam it became (None when it is not a horizontal range)."""
         if orientation not in HORIZONTAL_ORIENTATIONS or max_cm <= 0:
-            return
+            return None
+        if not math.isfinite(horizontal_fov_rad):
+            horizontal_fov_rad = 0.0
         centre = orientation * PROXIMITY_SECTOR_RAD
         if PROXIMITY_ID_FIRST <= sensor_id < PROXIMITY_ID_FIRST + 8:
             half = PROXIMITY_SECTOR_RAD / 2
@@ -83,33 +87,68 @@ class ObstacleView:
             half = (horizontal_fov_rad if horizontal_fov_rad > 0 else RANGEFINDER_DEFAULT_FOV_RAD) / 2
         # At or beyond max: nothing within range. Below min: too close to measure, so as close as min.
         distance_m = min(max(current_cm, min_cm), max_cm) / 100.0
-        self._sources[("ds", component, sensor_id)] = _Beams(
-            now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]))
+        beams = Beams(now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]),
+                       np.array([current_cm < max_cm]))
+        self._sources[("ds", component, sensor_id)] = beams
+        return beams
 
     def obstacle_distance(self, now_s: float, distances_cm, increment_deg: float, increment_f_deg: float,
                           angle_offset_deg: float, min_cm: int, max_cm: int, frame: int, heading_rad: float,
-                          component: int = 1) -> None:
-        """One OBSTACLE_DISTANCE; heading_rad (compass, clockwise from north) is used for north-aligned frames."""
+                          component: int = 1) -> "Beams | None":
+        """One OBSTACLE_DISTANCE; heading_rad (compass, clockwise from north) is used for north-aligned frames.
+
+        Per the message definition: 0 is an obstacle touching the sensor, UINT16_MAX unknown (no reading),
+        max_distance + 1 (anything above max_distance) no obstacle within range. NaN in the float fields
+        (increment_f, angle_offset) means "not given", as an unset float does on the wire."""
+        if not math.isfinite(increment_f_deg):
+            increment_f_deg = 0.0
+        if not math.isfinite(angle_offset_deg):
+            angle_offset_deg = 0.0
         step_deg = increment_f_deg if increment_f_deg > 0 else float(increment_deg)
         if step_deg <= 0 or max_cm <= 0:
-            return
+            return None
         raw = np.asarray(distances_cm, dtype=float)
         bearings = np.radians(angle_offset_deg + step_deg * np.arange(len(raw)))
         if frame != MAV_FRAME_BODY_FRD:
             bearings = bearings - heading_rad  # north-aligned (MAV_FRAME_GLOBAL / LOCAL_NED) to body
-        dist = np.clip(raw, min_cm, max_cm) / 100.0
-        dist[(raw == UINT16_UNKNOWN) | (raw == 0)] = np.nan
-        self._sources[("od", component)] = _Beams(
-            now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist)
+        # Touching (0) stays 0: below min_distance is too close to measure, never "nothing there".
+        dist = np.where(raw == 0, 0.0, np.clip(raw, min_cm, max_cm)) / 100.0
+        dist[raw == UINT16_UNKNOWN] = np.nan
+        beams = Beams(now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist,
+                       (raw <= max_cm) & (raw != UINT16_UNKNOWN))
+        self._sources[("od", component)] = beams
+        return beams
 
     def ahead(self, now_s: float) -> SectorView:
         """The sector ahead of the nose, `sector_deg` wide."""
+        return self.sector(now_s, 0.0)
+
+    def behind(self, now_s: float) -> SectorView:
+        """The sector behind the tail, `sector_deg` wide: what a rover backing up drives into."""
+        return self.sector(now_s, math.pi)
+
+    def longest_range(self, now_s: float) -> tuple[float, float] | None:
+        """(body bearing, distance) of the fresh beam that sees furthest; None without fresh data."""
+        best: tuple[float, float] | None = None
+        for beams in self._sources.values():
+            if now_s - beams.t_s > self.stale_s:
+                continue
+            known = ~np.isnan(beams.distance_m)
+            if known.any():
+                i = int(np.flatnonzero(known)[np.argmax(beams.distance_m[known])])
+                if best is None or beams.distance_m[i] > best[1]:
+                    best = (float(beams.centre_rad[i]), float(beams.distance_m[i]))
+        return best
+
+    def sector(self, now_s: float, centre_rad: float) -> SectorView:
+        """The sector `sector_deg` wide about body bearing centre_rad (clockwise from the nose)."""
         nearest = math.inf
         seen = False
         for beams in self._sources.values():
             # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it
             # may hold the return, and a contact costs more than a needless turn.
-            overlap = np.abs(beams.centre_rad) - beams.half_width_rad < self.half_sector_rad
+            off = np.abs(wrap_pi(beams.centre_rad - centre_rad))
+            overlap = off - beams.half_width_rad < self.half_sector_rad
             overlap &= ~np.isnan(beams.distance_m)
             if not overlap.any():
                 continue

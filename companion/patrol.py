@@ -26,8 +26,11 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import STOP, Avoidance, Heading, TurnOnSpot
+from companion.avoidance import (STOP, Avoidance, AvoidanceConfig, Drive, Heading, StatusText, Steering,
+                                  Surroundings, TurnOnSpot)
 from companion.config import Mission
+from companion.lookahead import clear_zhat
+from companion.obstacle_memory import ObstacleMemory, straight_path
 from companion.obstacles import ObstacleView, Sector
 from companion.planner import Planner
 
@@ -97,6 +100,15 @@ class ObstacleDistance:
 
 
 @dataclass(frozen=True)
+class SteeringReport:
+    """What the autopilot's parameters say about its steering ("skid" or "ackermann"), and which ones."""
+
+    t_s: float
+    steering: str
+    source: str
+
+
+@dataclass(frozen=True)
 class Rebooted:
     t_s: float
 
@@ -111,7 +123,8 @@ class ShutdownRequested:
     t_s: float
 
 
-Event = Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | Rebooted | Tick | ShutdownRequested
+Event = (Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | SteeringReport | Rebooted | Tick
+         | ShutdownRequested)
 
 
 # -- intents (what the adapters should make the vehicle do) ------------------------------------------
@@ -156,8 +169,9 @@ class Exit:
     code: int
 
 
-Intent = PositionTarget | TurnOnSpot | Heading | RequestControl | RequestHold | Arm | Note | Exit
-MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading)
+Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | RequestHold | Arm | StatusText | Note | Exit
+MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
+LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 
 
 @dataclass(frozen=True)
@@ -210,6 +224,9 @@ class Patrol:
         self.config = config
         self.state = State.CONNECTING
         self.view = ObstacleView.from_spec(mission.obstacles)
+        self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
+                                     mission.obstacles.clearance_m)
+        self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
         self.target: PositionTarget | None = None
@@ -262,16 +279,35 @@ class Patrol:
             case Position():
                 v.pose = event
             case DistanceSensor():
-                self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation, event.current_cm,
-                                          event.min_cm, event.max_cm, event.horizontal_fov_rad)
+                self._remember(self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation,
+                                                         event.current_cm, event.min_cm, event.max_cm,
+                                                         event.horizontal_fov_rad))
             case ObstacleDistance():
                 heading = 0.0 if v.pose is None else math.pi / 2 - v.pose.yaw_rad
-                self.view.obstacle_distance(event.t_s, event.distances_cm, event.increment_deg,
-                                            event.increment_f_deg, event.angle_offset_deg, event.min_cm,
-                                            event.max_cm, event.frame, heading)
+                self._remember(self.view.obstacle_distance(event.t_s, event.distances_cm, event.increment_deg,
+                                                           event.increment_f_deg, event.angle_offset_deg,
+                                                           event.min_cm, event.max_cm, event.frame, heading))
+            case SteeringReport():
+                self._reported_steering = Steering(event.steering)
+                self._note(event.t_s, "steering", f"{event.steering} ({event.source}); in use: "
+                                                  f"{self.steering.value}")
             case Rebooted():
                 v.fix_ok = v.origin_known = False
                 v.pose = None
+
+    def _remember(self, beams) -> None:
+        pose = self._v.pose
+        if beams is not None and pose is not None:
+            self.memory.record(beams, pose.east_m, pose.north_m, pose.yaw_rad)
+
+    @property
+    def steering(self) -> Steering:
+        """The mission's [vehicle] steering, else what the autopilot reported; until then Ackermann, whose
+        manoeuvres a skid-steer rover can drive as well."""
+        configured = self.mission.vehicle.steering
+        if configured != "auto":
+            return Steering(configured)
+        return self._reported_steering or Steering.ACKERMANN
 
     def _go(self, state: State, t_s: float, why: str = "") -> None:
         self._out.append(Note(t_s, "state", f"{self.state.value} -> {state.value}" + (f": {why}" if why else "")))
@@ -346,22 +382,51 @@ class Patrol:
         if self._stale_noted:
             self._note(t, "range_fresh", "range data back")
             self._stale_noted = False
-        if ahead.state is Sector.BLOCKED:
-            self._start_avoidance(t, ahead.nearest_m)
+        why = self._too_close(t)
+        if why:
+            self._start_avoidance(t, why)
             return
         self._advance_plan(t, dt, pose)
 
     def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
-        # React to a return at once rather than at the next tick: at 1 m/s a tick is 10 cm of travel.
+        # React to a return at once rather than at the next tick: at 1 m/s a tick is 10 cm of travel. The
+        # memory's body-clearance checks wait for the tick. A single far reading cannot block the way.
+        if isinstance(ev, DistanceSensor) and ev.current_cm >= 100 * self.mission.obstacles.trigger_distance_m:
+            return
         ahead = self.view.ahead(ev.t_s)
         if ahead.state is Sector.BLOCKED:
-            self._start_avoidance(ev.t_s, ahead.nearest_m)
+            self._start_avoidance(ev.t_s, f"obstacle {ahead.nearest_m:.2f} m ahead")
 
-    def _start_avoidance(self, t_s: float, nearest_m: float) -> None:
+    def _too_close(self, t_s: float) -> str:
+        """Why the rover must avoid now ("" if it need not): a return closer than the trigger in the sector
+        ahead, or a remembered one within the body's reach along the next trigger distance of its heading
+        or of the path it was sent along."""
+        ahead = self.view.ahead(t_s)
+        if ahead.state is Sector.BLOCKED:
+            return f"obstacle {ahead.nearest_m:.2f} m ahead"
         pose = self._v.pose
-        self.avoidance = Avoidance(t_s, self.config.speed_m_s, self._move_on_m())
-        self._go(State.AVOIDING, t_s, f"obstacle {nearest_m:.2f} m ahead")
-        self._note(t_s, "avoid_start", f"obstacle {nearest_m:.2f} m ahead at ({pose.east_m:.2f}, {pose.north_m:.2f})")
+        if pose is None:
+            return ""
+        trigger = self.mission.obstacles.trigger_distance_m
+        if self.memory.path_blocked(t_s, straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)):
+            return f"remembered obstacle within {trigger:g} m ahead"
+        sent = np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path])
+        if len(sent) > 1 and self.memory.path_blocked(t_s, sent):
+            return "remembered obstacle on the path"
+        return ""
+
+    def _avoidance_config(self) -> AvoidanceConfig:
+        o, v = self.mission.obstacles, self.mission.vehicle
+        # PX4 rovers cannot reverse in Offboard (velocity setpoints backwards make a car circle forward).
+        return AvoidanceConfig(self.config.speed_m_s, self.steering, v.autopilot == "ardupilot", v.turn_radius_m,
+                               o.trigger_distance_m, o.clear_distance_m, self._move_on_m(), o.boxed_in_s)
+
+    def _start_avoidance(self, t_s: float, why: str) -> None:
+        pose = self._v.pose
+        self.avoidance = Avoidance(t_s, self._avoidance_config())
+        self._go(State.AVOIDING, t_s, why)
+        self._note(t_s, "avoid_start", f"{why} at ({pose.east_m:.2f}, {pose.north_m:.2f}), "
+                                       f"{self.steering.value} steering")
         self._emit(STOP)
 
     def _avoid_tick(self, ev: Tick) -> None:
@@ -370,16 +435,24 @@ class Patrol:
             return
         self._tick_dt(t)
         pose = self._v.pose
-        command = self.avoidance.step(t, self.view.ahead(t), pose.east_m, pose.north_m, pose.yaw_rad,
-                                      pose.speed_m_s)
+        a = self.avoidance
+        seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory)
+        command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
+        notes, messages = a.drain()
+        for kind, detail in notes:
+            self._note(t, kind, detail)
+        for message in messages:
+            self._emit(message)
         if command is not None:
             self._emit(command)
             return
-        a = self.avoidance
-        self._note(t, "avoid_end", f"after {t - a.started_s:.1f} s, {a.turns} turn(s); re-seeded at "
-                                   f"({pose.east_m:.2f}, {pose.north_m:.2f})")
+        zhat, rejected = clear_zhat(self.mission, self.planner, self.plan_t_s, self.memory, self._rng,
+                                    pose.east_m, pose.north_m, pose.yaw_rad, LOOKAHEAD_S * self.config.speed_m_s)
+        self._note(t, "avoid_end", f"after {t - a.started_s:.1f} s, {a.turns} manoeuvre(s); re-seeded at "
+                                   f"({pose.east_m:.2f}, {pose.north_m:.2f}), zhat {zhat:.2f} after "
+                                   f"{rejected} rejected draw(s)")
         self.avoidance = None
-        self._reseed(pose)
+        self._reseed(pose, zhat)
         self._go(State.PATROLLING, t, "obstacle left behind")
         self._advance_plan(t, 0.0, pose)
 
@@ -468,8 +541,8 @@ class Patrol:
         self._go(State.PATROLLING, t_s, why)
         self._advance_plan(t_s, 0.0, pose)
 
-    def _reseed(self, pose: Position) -> None:
-        self.planner.reseed(self.plan_t_s, pose.east_m, pose.north_m)
+    def _reseed(self, pose: Position, zhat: float | None = None) -> None:
+        self.planner.reseed(self.plan_t_s, pose.east_m, pose.north_m, zhat)
         self._restart_progress(pose)
 
     def _restart_progress(self, pose: Position) -> None:

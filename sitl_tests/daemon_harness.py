@@ -55,10 +55,10 @@ class SpyPort:
 class LockstepRun:
     """An ArduPilot mock rover and the daemon, advanced together on simulated time."""
 
-    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot"):
+    def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot", frame: str = "skid"):
         mission = load_mission(mission_path)
         self.mission = sim_mission(mission, personality, out)
-        self.rover = make_rover(self.mission, personality)
+        self.rover = make_rover(self.mission, personality, frame)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
         self.log = TrackLog(out, self.mission, contacts=lambda: self.rover.truth.contacts)
         self.codec = ArduPilotCodec(self.mission.frame)

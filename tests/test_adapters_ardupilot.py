@@ -4,11 +4,12 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import LinkNote
-from companion.adapters.ardupilot import (GUIDED, HOLD, MASK_POSITION_ONLY, MASK_TURN_RATE_ONLY, MASK_VELOCITY_ONLY,
-                                          STREAMS_US, ArduPilotCodec)
-from companion.avoidance import Heading, TurnOnSpot
+from companion.adapters.ardupilot import (GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE,
+                                          MASK_TURN_RATE_ONLY, MASK_VELOCITY_ONLY, SERVO_FUNCTION_PARAMS,
+                                          STEERING_SETTLE_S, STREAMS_US, ArduPilotCodec)
+from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, Position, PositionTarget, Rebooted,
-                              RequestControl, RequestHold)
+                              RequestControl, RequestHold, SteeringReport)
 from geo.enu import GeoPoint, LocalFrame
 
 ORIGIN = GeoPoint(44.4268, 26.1025, 80.0)
@@ -46,7 +47,8 @@ def test_first_autopilot_heartbeat_targets_it_and_requests_streams():
     events = codec.receive(ap.heartbeat(custom_mode=GUIDED, armed=True), 1.0)
     assert events == [Heartbeat(1.0, True, "GUIDED", True)]
     sent = ap.parse(codec.take_output())
-    intervals = {int(m.param1): m.param2 for m in sent if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
+    intervals = {int(m.param1): m.param2 for m in sent
+                 if m.get_type() == "COMMAND_LONG" and m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
     assert intervals == {k: v for k, v in STREAMS_US.items()}
     assert all(m.target_system == 7 and m.target_component == 1 for m in sent)
     assert all(m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in sent)
@@ -166,3 +168,43 @@ def test_nothing_is_sent_before_an_autopilot_is_known():
     codec = ArduPilotCodec(FRAME)
     codec.execute(PositionTarget(0, 0, 0, 0, 0))
     assert codec.take_output() == b""
+
+
+def _servo(ap, name, value, index=0):
+    return ap.pack(mavlink2.MAVLink_param_value_message(name.encode(), value, mavlink2.MAV_PARAM_TYPE_INT16, 100, index))
+
+
+def test_steering_is_read_from_the_servo_functions_skid_when_throttle_left_or_right_is_assigned():
+    codec, ap = ArduPilotCodec(FRAME), Autopilot()
+    codec.receive(ap.heartbeat(), 0.0)
+    asked = [m.param_id for m in ap.parse(codec.take_output()) if m.get_type() == "PARAM_REQUEST_READ"]
+    assert asked == list(SERVO_FUNCTION_PARAMS)
+    assert codec.receive(_servo(ap, "SERVO1_FUNCTION", 26), 0.5) == []  # steering servo: not decided yet
+    events = codec.receive(_servo(ap, "SERVO3_FUNCTION", 74), 0.6)
+    assert events == [SteeringReport(0.6, "skid", "SERVO3_FUNCTION=74")]
+
+
+def test_steering_is_ackermann_once_the_outputs_heard_have_no_throttle_left_or_right():
+    codec, ap = ArduPilotCodec(FRAME), Autopilot()
+    codec.receive(ap.heartbeat(), 0.0)
+    codec.receive(_servo(ap, "SERVO1_FUNCTION", 26) + _servo(ap, "SERVO3_FUNCTION", 70), 0.5)
+    codec.take_output()
+    # Unanswered outputs (a board with fewer) are asked again; after the settle time the answers decide.
+    events = codec.receive(ap.heartbeat(), 0.5 + STEERING_SETTLE_S)
+    assert [e for e in events if isinstance(e, SteeringReport)][0].steering == "ackermann"
+
+
+def test_drive_is_speed_and_turn_rate_reversing_by_the_sign_of_vx():
+    codec, ap = found()
+    codec.execute(Drive(-0.3, 0.2))
+    (msg,) = ap.parse(codec.take_output())
+    assert msg.type_mask == MASK_SPEED_TURN_RATE
+    assert msg.vx == pytest.approx(-0.3) and msg.vy == 0.0
+    assert msg.yaw_rate == pytest.approx(-0.2)  # NED: a left (ENU positive) turn is negative
+
+
+def test_status_text_goes_to_the_ground_station():
+    codec, ap = found()
+    codec.execute(StatusText(4, "chaos-patrol: boxed in"))
+    (msg,) = ap.parse(codec.take_output())
+    assert msg.get_type() == "STATUSTEXT" and msg.severity == 4 and msg.text == "chaos-patrol: boxed in"

@@ -1,7 +1,12 @@
 import math
 
-from companion.avoidance import STOP, STUCK_S, TURN_RATE_RAD_S, Avoidance, Heading, Phase, TurnOnSpot
-from companion.obstacles import Sector, SectorView
+import numpy as np
+
+from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SLOW_M_S, STOP,
+                                 TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading, Phase, Rung,
+                                 StatusText, Steering, Surroundings, TurnOnSpot)
+from companion.obstacle_memory import ObstacleMemory
+from companion.obstacles import Beams, Sector, SectorView
 
 BLOCKED = SectorView(Sector.BLOCKED, 1.5)
 NEAR = SectorView(Sector.NEAR, 3.0)
@@ -9,71 +14,97 @@ CLEAR = SectorView(Sector.CLEAR, 8.0)
 UNKNOWN = SectorView(Sector.UNKNOWN, None)
 
 
-def test_figure_11_stop_turn_left_until_clear_move_on_then_done():
-    a = Avoidance(0.0, speed_m_s=1.0, move_on_m=2.0)
-    # Still rolling: brake first.
-    assert a.step(0.0, BLOCKED, 0.0, 0.0, 0.0, 0.8) == STOP
-    assert a.phase is Phase.STOPPING
-    # Stopped: turn left (ENU positive yaw rate) on the spot while the sector ahead is not clear.
-    cmd = a.step(0.5, BLOCKED, 0.1, 0.0, 0.0, 0.0)
+def config(steering=Steering.SKID, can_reverse=True, boxed_in_s=60.0):
+    return AvoidanceConfig(1.0, steering, can_reverse, turn_radius_m=1.5, trigger_distance_m=2.0,
+                           clear_distance_m=4.0, move_on_m=2.0, boxed_in_s=boxed_in_s)
+
+
+def memory_with(points_enu, t_s=0.0):
+    """A memory holding returns at these ENU points, seen from the origin facing east."""
+    m = ObstacleMemory(15.0, 0.3, 0.5)
+    for e, n in points_enu:
+        m.record(Beams(t_s, np.array([-math.atan2(n, e)]), np.array([0.0]), np.array([math.hypot(e, n)]),
+                       np.array([True])), 0.0, 0.0, 0.0)
+    return m
+
+
+def seen(t_s, ahead, memory, behind=UNKNOWN, longest=None):
+    return Surroundings(t_s, ahead, behind, longest, memory)
+
+
+def test_skid_figure_11_stop_turn_left_on_the_spot_until_clear_move_on_then_done():
+    m = memory_with([(1.6, 0.0)])
+    a = Avoidance(0.0, config())
+    assert a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.8) == STOP  # still rolling: brake first
+    cmd = a.step(seen(0.5, BLOCKED, m), 0.0, 0.0, 0.0, 0.0)
     assert cmd == TurnOnSpot(TURN_RATE_RAD_S) and TURN_RATE_RAD_S > 0
-    assert a.step(1.0, NEAR, 0.1, 0.0, 0.4, 0.0) == TurnOnSpot(TURN_RATE_RAD_S)
-    # Clear beyond clear_distance_m: drive straight on along the heading found.
-    assert a.step(1.5, CLEAR, 0.1, 0.0, 0.8, 0.0) == Heading(0.8, 1.0)
+    # The sector ahead reads clear but the remembered post is still within the body's reach: keep turning.
+    assert a.step(seen(1.0, CLEAR, m), 0.0, 0.0, 0.2, 0.0) == TurnOnSpot(TURN_RATE_RAD_S)
+    assert a.step(seen(1.5, CLEAR, m), 0.0, 0.0, 1.0, 0.0) == Heading(1.0, 1.0)
     assert a.phase is Phase.MOVING_ON
-    e, n = 0.1 + 1.0 * math.cos(0.8), 1.0 * math.sin(0.8)
-    assert a.step(2.5, CLEAR, e, n, 0.8, 1.0) == Heading(0.8, 1.0)
-    e, n = 0.1 + 2.1 * math.cos(0.8), 2.1 * math.sin(0.8)
-    assert a.step(3.5, CLEAR, e, n, 0.8, 1.0) is None
+    e, n = 2.1 * math.cos(1.0), 2.1 * math.sin(1.0)
+    assert a.step(seen(3.5, CLEAR, m), e, n, 1.0, 1.0) is None
     assert a.phase is Phase.DONE
-    assert a.turns == 1
 
 
-def test_new_obstacle_while_moving_on_starts_again():
-    a = Avoidance(0.0, 1.0, 2.0)
-    a.step(0.0, BLOCKED, 0, 0, 0, 0.0)
-    a.step(0.1, CLEAR, 0, 0, 0.5, 0.0)
-    assert a.phase is Phase.MOVING_ON
-    assert a.step(0.2, BLOCKED, 0.3, 0, 0.5, 1.0) == STOP
-    assert a.phase is Phase.STOPPING
-    assert a.step(0.5, BLOCKED, 0.3, 0, 0.5, 0.0) == TurnOnSpot(TURN_RATE_RAD_S)
-    assert a.turns == 2
+def test_ackermann_never_turns_standing_still_it_drives_a_forward_left_arc_when_free():
+    m = memory_with([(1.8, -0.3)])  # a post ahead and slightly right: the left arc is free
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    cmd = a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.0)
+    assert cmd == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
+    assert a.phase is Phase.ARCING
 
 
-def test_unknown_range_data_freezes_the_rover():
-    a = Avoidance(0.0, 1.0, 2.0)
-    a.step(0.0, BLOCKED, 0, 0, 0, 0.0)
-    assert a.phase is Phase.TURNING
-    assert a.step(0.1, UNKNOWN, 0, 0, 0.1, 0.0) == STOP
-    assert a.phase is Phase.TURNING
-    a.step(0.2, CLEAR, 0, 0, 0.2, 0.0)
-    assert a.step(0.3, UNKNOWN, 0, 0, 0.2, 0.0) == STOP
-    assert a.phase is Phase.MOVING_ON
+def test_ackermann_three_point_turn_backs_up_short_and_slow_without_a_rear_sensor():
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])  # the left arc runs into these
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    cmd = a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.0)
+    # Backwards with the wheels turned the other way: the nose still swings left.
+    assert isinstance(cmd, Drive) and cmd.speed_m_s == -REVERSE_SLOW_M_S and cmd.yaw_rate_rad_s > 0
+    assert a.phase is Phase.REVERSING
+    # It stops backing up after REVERSE_BLIND_M and goes forward on full lock once the arc is free.
+    back = a.step(seen(3.0, BLOCKED, ObstacleMemory(15.0, 0.3, 0.5)), -REVERSE_BLIND_M, 0.0, 0.3, 0.0)
+    assert back == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
 
 
-def test_stop_times_out_for_a_creeping_rover():
-    a = Avoidance(0.0, 1.0, 2.0)
-    assert a.step(1.0, BLOCKED, 0, 0, 0, 0.3) == STOP
-    assert a.step(3.1, BLOCKED, 0, 0, 0, 0.3) == TurnOnSpot(TURN_RATE_RAD_S)
+def test_ackermann_backs_up_faster_when_a_rear_sensor_sees_free_space():
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    cmd = a.step(seen(0.0, BLOCKED, m, behind=SectorView(Sector.CLEAR, 8.0)), 0.0, 0.0, 0.0, 0.0)
+    assert cmd.speed_m_s == -REVERSE_FAST_M_S
 
 
-def test_boxed_in_accepts_a_near_opening_after_a_full_turn():
-    a = Avoidance(0.0, 1.0, 2.0)
-    a.step(0.0, BLOCKED, 0, 0, 0.0, 0.0)
-    yaw, t = 0.0, 0.0
-    for _ in range(20):  # 20 x 0.35 rad = 7 rad > 2 pi, only ever NEAR
-        t += 0.5
-        yaw = (yaw + 0.35 + math.pi) % (2 * math.pi) - math.pi
-        cmd = a.step(t, NEAR, 0, 0, yaw, 0.0)
-        if isinstance(cmd, Heading):
-            break
-    assert isinstance(cmd, Heading)
+def test_without_reverse_px4_never_backs_up():
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=False))
+    for i in range(400):
+        cmd = a.step(seen(i * 0.1, BLOCKED, m, longest=(0.0, 1.6)), 0.0, 0.0, 0.0, 0.0)
+        assert not (isinstance(cmd, Drive) and cmd.speed_m_s < 0)
 
 
-def test_pushing_against_something_unseen_turns_again():
-    a = Avoidance(0.0, 1.0, 2.0)
-    a.step(0.0, BLOCKED, 0, 0, 0, 0.0)
-    a.step(0.1, CLEAR, 0, 0, 0.5, 0.0)
-    assert a.step(0.2 + STUCK_S / 2, CLEAR, 0.1, 0, 0.5, 0.0) == Heading(0.5, 1.0)
-    assert a.step(0.2 + STUCK_S, CLEAR, 0.1, 0, 0.5, 0.0) == STOP
-    assert a.phase is Phase.STOPPING
+def test_escalation_ladder_then_boxed_in_hold_with_status_text_then_resume_when_a_way_opens():
+    ring = [(2.0 * math.cos(a), 2.0 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 72, endpoint=False)]
+    a = Avoidance(0.0, config(boxed_in_s=30.0))
+    notes, messages = [], []
+    t = 0.0
+    while t < 31.0:
+        a.step(seen(t, BLOCKED, memory_with(ring, t), longest=(0.5, 2.0)), 0.0, 0.0, 0.0, 0.0)
+        n, msg = a.drain()
+        notes += n
+        messages += msg
+        t += 0.1
+    kinds = [k for k, _ in notes]
+    assert kinds.index("avoid_escalate") < kinds.index("boxed_in")
+    assert a.rung is Rung.LONGEST_RANGE and a.phase is Phase.HOLDING
+    assert messages and messages[0].severity == 4 and "boxed in" in messages[0].text
+    assert a.step(seen(t, BLOCKED, memory_with(ring, t)), 0.0, 0.0, 0.0, 0.0) == STOP  # holds, keeps watching
+    # The ring goes away: the sector ahead is clear and nothing is remembered ahead.
+    a.step(seen(t + 0.1, CLEAR, ObstacleMemory(15.0, 0.3, 0.5)), 0.0, 0.0, 0.0, 0.0)
+    n, msg = a.drain()
+    assert ("boxed_in_clear" in [k for k, _ in n]) and isinstance(msg[0], StatusText)
+    assert a.phase is Phase.STOPPING and a.rung is Rung.MANOEUVRE
+
+
+def test_stale_range_data_stops_the_rover_in_any_phase():
+    a = Avoidance(0.0, config())
+    assert a.step(seen(0.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5)), 0.0, 0.0, 0.0, 0.0) == STOP

@@ -112,3 +112,40 @@ def test_obstacle_distance_unknown_sectors_and_offset():
     d[18] = 120
     v.obstacle_distance(0.1, d, 0, 10.0, -180.0, 20, 1000, MAV_FRAME_BODY_FRD, heading_rad=0.0)
     assert v.ahead(0.1).state is Sector.BLOCKED
+
+
+def test_obstacle_distance_zero_is_an_obstacle_touching_the_sensor_not_missing_data():
+    v = view()
+    d = np.full(72, 1001)  # max_distance + 1: nothing within range
+    d[0] = 0
+    beams = v.obstacle_distance(0.0, d, 5, 5.0, 0.0, 20, 1000, MAV_FRAME_BODY_FRD, heading_rad=0.0)
+    got = v.ahead(0.0)
+    assert got.state is Sector.BLOCKED and got.nearest_m == 0.0
+    assert beams.hit[0] and not beams.hit[1:].any()
+
+
+def test_obstacle_distance_beyond_max_is_clear_to_max_and_unknown_is_no_reading():
+    v = view(clear_distance_m=5.0)
+    d = np.full(72, 65535)
+    d[0] = 1001
+    v.obstacle_distance(0.0, d, 5, 5.0, 0.0, 20, 1000, MAV_FRAME_BODY_FRD, heading_rad=0.0)
+    got = v.ahead(0.0)
+    assert got.state is Sector.CLEAR and got.nearest_m == 10.0
+
+
+def test_obstacle_distance_nan_increment_and_offset_fall_back_to_the_integer_fields():
+    v = view()
+    d = np.full(72, 1001)
+    d[0] = 120
+    v.obstacle_distance(0.0, d, 5, float("nan"), float("nan"), 20, 1000, MAV_FRAME_BODY_FRD, heading_rad=0.0)
+    assert v.ahead(0.0).state is Sector.BLOCKED
+
+
+def test_behind_and_longest_range():
+    v = view()
+    v.distance_sensor(0.0, sensor_id=0, orientation=0, current_cm=300, min_cm=20, max_cm=1200)
+    v.distance_sensor(0.0, sensor_id=3, orientation=4, current_cm=900, min_cm=20, max_cm=1200)
+    assert v.behind(0.1).state is Sector.CLEAR
+    bearing, distance = v.longest_range(0.1)
+    assert bearing == pytest.approx(-math.pi) or bearing == pytest.approx(math.pi)
+    assert distance == 9.0

@@ -4,17 +4,17 @@ import math
 import numpy as np
 import pytest
 
-from companion.avoidance import Heading, TurnOnSpot
+from companion.avoidance import Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
 from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Heartbeat, NavStatus, Note, Patrol,
                               PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
-                              ShutdownRequested, State, Tick)
+                              ShutdownRequested, State, SteeringReport, Tick)
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
 
 
-def make(engage="switch", arm=True, prestream=False):
-    vehicle = dataclasses.replace(MISSION.vehicle, engage=engage, arm=arm)
+def make(engage="switch", arm=True, prestream=False, steering="auto"):
+    vehicle = dataclasses.replace(MISSION.vehicle, engage=engage, arm=arm, steering=steering)
     mission = dataclasses.replace(MISSION, vehicle=vehicle)
     return Patrol(mission, np.random.default_rng(1), PatrolConfig.from_mission(mission, prestream))
 
@@ -33,7 +33,7 @@ class Rover:
         self.e, self.n = -3.0, 1.0  # off the midpoint of A and B, where Lorenz has its middle equilibrium
         self.yaw = 0.0
         self.speed = 0.0
-        self.range_cm = 1000
+        self.range_cm = 1201  # nothing within the rangefinder's 12 m
 
     def tick(self, dt=0.1, heartbeat=True, follow=False):
         self.t += dt
@@ -56,8 +56,8 @@ class Rover:
         return out
 
 
-def engaged(engage="switch", arm=True, prestream=False):
-    r = Rover(make(engage, arm, prestream))
+def engaged(engage="switch", arm=True, prestream=False, steering="auto"):
+    r = Rover(make(engage, arm, prestream, steering))
     r.mode, r.armed = "GUIDED", True
     r.run(0.3)
     assert r.p.state is State.PATROLLING
@@ -183,7 +183,7 @@ def test_link_lost_stops_commands_and_resumes_from_the_real_position():
 
 
 def test_obstacle_ahead_triggers_figure_11_then_reseeds():
-    r = engaged()
+    r = engaged(steering="skid")
     r.run(2.0, follow=True)
     r.range_cm = 150
     out = r.tick()
@@ -191,8 +191,11 @@ def test_obstacle_ahead_triggers_figure_11_then_reseeds():
     assert any(isinstance(i, Note) and i.kind == "avoid_start" for i in out)
     out = r.run(1.0)
     assert of(out, TurnOnSpot)[-1].yaw_rate_rad_s > 0  # turning left
-    r.range_cm = 1000
+    r.range_cm = 1201
     out = r.run(0.2)
+    while not of(out, Heading):  # turning on until the remembered obstacle is out of the body's way
+        r.yaw += 0.2
+        out = r.tick()
     assert of(out, Heading)
     heading = of(out, Heading)[-1]
     for _ in range(40):
@@ -203,6 +206,28 @@ def test_obstacle_ahead_triggers_figure_11_then_reseeds():
             break
     assert r.p.state is State.PATROLLING
     assert any(isinstance(i, Note) and i.kind == "plan_reseed" for i in out)
+
+
+def test_a_car_like_rover_avoids_by_arcs_never_by_turning_on_the_spot():
+    r = engaged()  # steering "auto" and nothing reported yet: Ackermann, which any rover can drive
+    assert r.p.steering is Steering.ACKERMANN
+    r.run(2.0, follow=True)
+    r.range_cm = 150
+    out = r.run(1.0)
+    assert r.p.state is State.AVOIDING
+    assert not [i for i in of(out, TurnOnSpot) if i.yaw_rate_rad_s != 0.0]
+    assert of(out, Drive) and all(d.yaw_rate_rad_s > 0 for d in of(out, Drive))  # still turning left
+
+
+def test_the_steering_reported_by_the_autopilot_is_used_and_logged():
+    r = engaged()
+    out = r.p.handle(SteeringReport(r.t, "skid", "SERVO1_FUNCTION=73"))
+    assert r.p.steering is Steering.SKID
+    assert [i for i in out if isinstance(i, Note) and i.kind == "steering" and "skid" in i.detail]
+    # A configured steering wins over the report.
+    fixed = engaged(steering="ackermann")
+    fixed.p.handle(SteeringReport(fixed.t, "skid", "SERVO1_FUNCTION=73"))
+    assert fixed.p.steering is Steering.ACKERMANN
 
 
 def test_stale_range_data_stops_the_rover():

@@ -4,8 +4,11 @@ What it relies on from Rover (Rover/GCS_MAVLink_Rover.cpp, Rover/defines.h):
 - targets are taken only in GUIDED (custom_mode 15) and silently dropped otherwise; no ack;
 - SET_POSITION_TARGET_GLOBAL_INT with a position uses the position only (type_mask 0x0DFC: velocity,
   acceleration and yaw ignored); with the position ignored, a velocity alone is a heading-and-speed
-  target and a yaw rate alone is a turn on the spot; every acceleration bit must be set or the target is
-  refused with a STATUSTEXT;
+  target and a yaw rate alone is a turn on the spot at speed 0 (only skid-steer rovers follow it); a
+  velocity with a yaw rate is a speed and turn rate, backwards when vx < 0 (arcs and three-point turns
+  for car-like rovers); every acceleration bit must be set or the target is refused with a STATUSTEXT;
+- the steering is skid when a servo output has function 73 or 74 (throttle left / right; Rover's
+  have_skid_steering), read by PARAM_REQUEST_READ of SERVO1..16_FUNCTION;
 - obstacles come only as DISTANCE_SENSOR (rangefinders by instance, proximity sectors as ids 10-17);
 - stream rates default low, so the messages the patrol needs are asked for with SET_MESSAGE_INTERVAL,
   again after a reboot (time_boot_ms going backwards) and whenever they stop arriving while the
@@ -22,9 +25,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
 from companion.adapters.boot_clock import BootClock
-from companion.avoidance import Heading, TurnOnSpot
+from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, Rebooted, RequestControl, RequestHold)
+                              PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
 from geo.enu import LocalFrame
 
 GUIDED = 15
@@ -36,6 +39,11 @@ MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: 
 MASK_POSITION_ONLY = 0x0DFC
 MASK_TURN_RATE_ONLY = 0x07 | 0x38 | 0x1C0 | 0x400  # position, velocity, acceleration and yaw ignored
 MASK_VELOCITY_ONLY = 0x07 | 0x20 | 0x1C0 | 0x400 | 0x800  # heading and speed from (vx, vy)
+MASK_SPEED_TURN_RATE = 0x07 | 0x20 | 0x1C0 | 0x400  # speed |(vx, vy)|, reversing when vx < 0, and a yaw rate
+SERVO_FUNCTION_PARAMS = tuple(f"SERVO{i}_FUNCTION" for i in range(1, 17))
+SKID_FUNCTIONS = (73, 74)  # ThrottleLeft, ThrottleRight
+STEERING_RETRY_S = 5.0  # unanswered SERVOn_FUNCTION reads are asked again this often ...
+STEERING_SETTLE_S = 15.0  # ... and this long after the first answer, the outputs heard decide
 
 # message id -> interval in microseconds
 STREAMS_US = {
@@ -66,6 +74,10 @@ class ArduPilotCodec:
         self._last_position_s = -math.inf
         self._last_request_s = -math.inf
         self.sent_setpoints = 0
+        self._servo_functions: dict[str, int] = {}
+        self._steering_asked_s = -math.inf
+        self._first_servo_s: float | None = None
+        self._steering_known = False
 
     # -- inbound ------------------------------------------------------------------------------------
 
@@ -118,7 +130,41 @@ class ArduPilotCodec:
                 events.append(LinkNote(now_s, "ack", f"command {msg.command} result {msg.result}"))
         elif kind == "STATUSTEXT":
             events.append(LinkNote(now_s, "autopilot", msg.text))
+        elif kind == "PARAM_VALUE":
+            events.extend(self._servo_function(msg, now_s))
         return events
+
+    def _servo_function(self, msg, now_s: float) -> list:
+        name = msg.param_id
+        if self._steering_known or name not in SERVO_FUNCTION_PARAMS:
+            return []
+        self._servo_functions[name] = int(round(msg.param_value))
+        if self._first_servo_s is None:
+            self._first_servo_s = now_s
+        return self._decide_steering(now_s)
+
+    def _decide_steering(self, now_s: float) -> list:
+        skid = [f"{n}={v}" for n, v in self._servo_functions.items() if v in SKID_FUNCTIONS]
+        settled = len(self._servo_functions) == len(SERVO_FUNCTION_PARAMS) or (
+            self._first_servo_s is not None and now_s - self._first_servo_s >= STEERING_SETTLE_S)
+        if not skid and not settled:
+            return []
+        self._steering_known = True
+        if skid:
+            return [SteeringReport(now_s, "skid", ", ".join(skid))]
+        return [SteeringReport(now_s, "ackermann", f"no throttle left/right among {len(self._servo_functions)} "
+                                                   f"SERVOn_FUNCTION")]
+
+    def _ask_steering(self, now_s: float) -> list:
+        """Ask (again) for the servo functions not yet heard; decide once enough time has passed."""
+        if self._steering_known or now_s - self._steering_asked_s < STEERING_RETRY_S:
+            return []
+        self._steering_asked_s = now_s
+        for name in SERVO_FUNCTION_PARAMS:
+            if name not in self._servo_functions:
+                self._send(self.mav.param_request_read_encode(self.target_system, self.target_component,
+                                                              name.encode(), -1))
+        return self._decide_steering(now_s)
 
     def _heartbeat(self, msg, now_s: float) -> list:
         if msg.autopilot == mavlink2.MAV_AUTOPILOT_INVALID or msg.type in COMPANION_TYPES:
@@ -134,7 +180,7 @@ class ArduPilotCodec:
             self.request_streams(now_s)
         armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = MODE_NAMES.get(msg.custom_mode, str(msg.custom_mode))
-        return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed)]
+        return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed), *self._ask_steering(now_s)]
 
     def _check_reboot(self, msg, now_s: float) -> list:
         boot_ms = getattr(msg, "time_boot_ms", None)
@@ -186,6 +232,12 @@ class ArduPilotCodec:
             case Heading():
                 self._target(MASK_VELOCITY_ONLY, time_boot_ms, vx=intent.speed_m_s * math.sin(intent.yaw_rad),
                              vy=intent.speed_m_s * math.cos(intent.yaw_rad))
+            case Drive():
+                # Rover reads the direction from vx's sign alone (even in a global frame) and the speed from
+                # the vector's length; the yaw rate is NED, clockwise-positive.
+                self._target(MASK_SPEED_TURN_RATE, time_boot_ms, vx=intent.speed_m_s, yaw_rate=-intent.yaw_rate_rad_s)
+            case StatusText():
+                self._send(self.mav.statustext_encode(intent.severity, intent.text[:50].encode()))
             case RequestControl():
                 self._command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
             case RequestHold():

@@ -14,9 +14,13 @@ What it relies on from PX4 and mavsdk:
   fails while PX4 refuses; mavsdk stops streaming by itself 3 s after the vehicle left Offboard;
 - patrol targets go as local NED position + velocity (feed-forward) + yaw about the EKF origin that
   GPS_GLOBAL_ORIGIN reports, and as global positions with yaw until it is known;
-- PX4 rovers take position and velocity setpoints only (no yaw-rate-only target): a turn on the spot is
-  a slow velocity pointing 75 degrees to the side, which a differential rover pivots towards, and a stop
-  is a position setpoint where the rover is;
+- PX4 rovers take position and velocity setpoints only (no yaw-rate-only target, which PX4 rejects as
+  invalid and counts as no setpoint): a turn on the spot is a slow velocity pointing 75 degrees to the
+  side, which a differential rover pivots towards, a forward arc is a velocity pointing ahead of the nose
+  by the turn rate times ARC_LEAD_S, and a stop is a position setpoint where the rover is. Velocities
+  cannot make a PX4 rover reverse (an Ackermann one circles forward instead), so none is ever asked for;
+- the steering is the control allocator's airframe, CA_AIRFRAME: 5 Rover (Ackermann), 6 Rover
+  (Differential), read through mavsdk's Param plugin;
 - HOLD is `action.hold()` (custom_mode 0x03040000, AUTO/LOITER).
 This module translates only; when to start Offboard, arm or hold comes from the patrol.
 """
@@ -29,9 +33,9 @@ import math
 
 from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
 from companion.adapters.boot_clock import BootClock
-from companion.avoidance import Heading, TurnOnSpot
+from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, Rebooted, RequestControl, RequestHold)
+                              PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
 from geo.enu import GeoPoint, LocalFrame
 
 OFFBOARD_MAIN = 6
@@ -44,6 +48,19 @@ STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000,
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 AUTOPILOT_WAIT_S = 2.0
+ARC_LEAD_S = 1.0  # an arc's velocity points where the turn rate would bring the nose this much later
+ARC_MAX_RAD = math.radians(60.0)
+CA_AIRFRAME_STEERING = {5: "ackermann", 6: "skid"}
+
+
+def steering_of_airframe(ca_airframe: int) -> str | None:
+    """The steering a PX4 CA_AIRFRAME value means, None for anything that is not a 2-D rover frame."""
+    return CA_AIRFRAME_STEERING.get(ca_airframe)
+
+
+def arc_heading(yaw_rad: float, intent: Drive) -> float:
+    """The ENU heading a PX4 velocity setpoint points along to drive a forward arc at the intent's rate."""
+    return yaw_rad + max(-ARC_MAX_RAD, min(ARC_MAX_RAD, intent.yaw_rate_rad_s * ARC_LEAD_S))
 
 
 class Px4Link:
@@ -97,6 +114,24 @@ class Px4Link:
             self._tasks.append(asyncio.create_task(self._listen(name)))
         self._tasks.append(asyncio.create_task(self._perform_intents()))
         await self._request_streams()
+        await self._read_steering()
+
+    async def _read_steering(self) -> None:
+        from mavsdk.asyncio.plugins.param import ParamAsync, ParamError
+
+        param = ParamAsync(self._system)
+        try:
+            airframe = await param.get_param_int("CA_AIRFRAME")
+        except ParamError as exc:
+            self._events.put_nowait([LinkNote(self.clock.now_s(), "steering", f"CA_AIRFRAME not read: {exc}")])
+            return
+        finally:
+            param.destroy()
+        steering = steering_of_airframe(airframe)
+        if steering is None:
+            self._events.put_nowait([LinkNote(self.clock.now_s(), "steering", f"CA_AIRFRAME {airframe} is no rover")])
+        else:
+            self._events.put_nowait([SteeringReport(self.clock.now_s(), steering, f"CA_AIRFRAME={airframe}")])
 
     # -- inbound ------------------------------------------------------------------------------------
 
@@ -185,8 +220,10 @@ class Px4Link:
 
         while True:
             intent = await self._intents.get()
-            if isinstance(intent, (PositionTarget, TurnOnSpot, Heading)) and not self._intents.empty():
+            if isinstance(intent, (PositionTarget, TurnOnSpot, Heading, Drive)) and not self._intents.empty():
                 continue  # a newer command is queued behind this setpoint: it is stale already
+            if isinstance(intent, Drive) and intent.speed_m_s <= 0:
+                intent = STOP  # PX4 cannot back up: the patrol never asks, and a stop is the safe reading
             if not (isinstance(intent, TurnOnSpot) and intent.yaw_rate_rad_s == 0.0):
                 self._stop_at = None
             try:
@@ -206,6 +243,10 @@ class Px4Link:
                         await self._velocity(VelocityNedYaw, side, TURN_SPEED_M_S)
                     case Heading():
                         await self._velocity(VelocityNedYaw, intent.yaw_rad, intent.speed_m_s)
+                    case Drive() if intent.speed_m_s > 0 and self._pose is not None:
+                        await self._velocity(VelocityNedYaw, arc_heading(self._pose.yaw_rad, intent), intent.speed_m_s)
+                    case StatusText():
+                        await self._statustext(intent)
                     case RequestControl():
                         await self._offboard.start()
                     case RequestHold():
@@ -214,6 +255,12 @@ class Px4Link:
                         await self._action.arm()
             except MavsdkError as exc:
                 self._events.put_nowait([LinkNote(self.clock.now_s(), "refused", f"{type(intent).__name__}: {exc}")])
+
+    async def _statustext(self, intent: StatusText) -> None:
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
+
+        fields = {"severity": intent.severity, "text": intent.text[:50], "id": 0, "chunk_seq": 0}
+        await self._direct.send_message(MavlinkMessage("STATUSTEXT", 0, 0, 0, 0, json.dumps(fields)))
 
     async def _position(self, cls, east_m: float, north_m: float, yaw_enu_rad: float) -> None:
         lat, lon, _ = self.frame.to_geodetic(east_m, north_m)

@@ -46,7 +46,7 @@ def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
     return dataclasses.replace(mission, vehicle=vehicle)
 
 
-def make_rover(mission: Mission, personality: str):
+def make_rover(mission: Mission, personality: str, frame: str = "skid"):
     from sitl_tests.mock_rover import Circle, MockRover, Polygon, RoverConfig, World
 
     # The mission's obstacles are ENU about the mission origin; the mock's world is ENU about its home.
@@ -56,7 +56,9 @@ def make_rover(mission: Mission, personality: str):
     circles = [Circle(e - he, n - hn, r) for e, n, r in mission.sim.circles_enu]
     world = World(polygons + circles, home=home)
     seed = 1 if mission.seed is None else mission.seed
-    return MockRover(RoverConfig(personality=personality, home=mission.sim.home, seed=seed), world=world)
+    config = RoverConfig(personality=personality, home=mission.sim.home, frame=frame, seed=seed,
+                         sensors=mission.sim.sensors)
+    return MockRover(config, world=world)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ from geo.enu import GeoPoint
 
 PERSONALITIES = ("ardupilot", "px4")
 FRAMES = ("skid", "ackermann")
+SENSOR_LAYOUTS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,7 @@ class RoverConfig:
     proximity_min_m: float = 0.2
     range_noise_m: float = 0.02
     range_rate_hz: float | None = None  # None: the personality's default stream rate
+    sensors: str | None = None  # one of SENSOR_LAYOUTS; None: what the personality usually carries
     # Battery: linear drain so SYS_STATUS and BATTERY_STATUS move.
     battery_full_v: float = 12.6
     battery_empty_v: float = 10.5
@@ -60,6 +62,8 @@ class RoverConfig:
             raise ValueError(f"personality must be one of {PERSONALITIES}, not {self.personality!r}")
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, not {self.frame!r}")
+        if self.sensors is not None and self.sensors not in SENSOR_LAYOUTS:
+            raise ValueError(f"sensors must be one of {SENSOR_LAYOUTS}, not {self.sensors!r}")
         if self.signing_key is not None and len(self.signing_key) != 32:
             raise ValueError("signing_key must be 32 bytes")
         if self.physics_dt_s <= 0:

@@ -88,6 +88,10 @@ class ArduPilotRover(Personality):
     params = (
         Param("SYSID_THISMAV", 1, M.MAV_PARAM_TYPE_INT16),
         Param("FRAME_CLASS", 1, M.MAV_PARAM_TYPE_INT8),
+        Param("SERVO1_FUNCTION", 73, M.MAV_PARAM_TYPE_INT16),
+        Param("SERVO2_FUNCTION", 0, M.MAV_PARAM_TYPE_INT16),
+        Param("SERVO3_FUNCTION", 74, M.MAV_PARAM_TYPE_INT16),
+        Param("SERVO4_FUNCTION", 0, M.MAV_PARAM_TYPE_INT16),
         Param("INITIAL_MODE", 0, M.MAV_PARAM_TYPE_INT8),
         Param("GUID_TIMEOUT", 3.0),
         Param("GUID_OPTIONS", 0, M.MAV_PARAM_TYPE_INT32),
@@ -299,6 +303,11 @@ class ArduPilotRover(Personality):
         rover.guided.set_position(float(e), float(n), rover.now_s)
         return ACCEPTED
 
+    def frame_params(self, frame: str) -> dict[str, float]:
+        """Rover's skid defaults are throttle left/right on outputs 1 and 3; a car steers on 1, drives on 3."""
+        return {"SERVO1_FUNCTION": 73.0, "SERVO3_FUNCTION": 74.0} if frame == "skid" else {
+            "SERVO1_FUNCTION": 26.0, "SERVO3_FUNCTION": 70.0}  # GroundSteering, Throttle
+
     def range_messages(self, rover: "MockRover", readings: RangeReadings, which: str) -> list:
         """Rangefinder as DISTANCE_SENSOR id 0; proximity as ids 10-17, orientation 0-7 (GCS_Common.cpp)."""
         c, t = rover.config, rover.time_boot_ms
@@ -341,6 +350,7 @@ class PX4Rover(Personality):
     params = (
         Param("MAV_SYS_ID", 1, M.MAV_PARAM_TYPE_INT32),
         Param("SYS_AUTOSTART", 50000, M.MAV_PARAM_TYPE_INT32),
+        Param("CA_AIRFRAME", 6, M.MAV_PARAM_TYPE_INT32),
         Param("COM_OF_LOSS_T", 1.0),
         Param("COM_OBL_RC_ACT", 0, M.MAV_PARAM_TYPE_INT32),
         Param("COM_ARM_WO_GPS", 0, M.MAV_PARAM_TYPE_INT32),
@@ -529,6 +539,9 @@ class PX4Rover(Personality):
         if param_type in INT_TYPES:
             return float(struct.unpack("<i", struct.pack("<f", wire_value))[0])
         return float(wire_value)
+
+    def frame_params(self, frame: str) -> dict[str, float]:
+        return {"CA_AIRFRAME": 6.0 if frame == "skid" else 5.0}  # Rover (Differential) / Rover (Ackermann)
 
     def range_messages(self, rover: "MockRover", readings: RangeReadings, which: str) -> list:
         c, sensors = rover.config, rover.range_sensors

@@ -18,7 +18,7 @@ from .config import RoverConfig
 from .faults import Faults
 from .link import Port
 from .personality import ACCEPTED, DENIED, FAILED, UNSUPPORTED, PX4Rover, make_personality
-from .sensors import Gps, RangeSensors
+from .sensors import Gps, RangeSensors, layout_messages
 from .vehicle import (Controller, HeadingSpeedTarget, Kinematics, NavParams, PositionTarget, Stop,
                       TurnRateSpeedTarget, VehicleState)
 from .world import World
@@ -122,6 +122,7 @@ class MockRover:
         self._param_types = {p.name: p.type for p in self.personality.params}
         self._param_order = [p.name for p in self.personality.params]
         self.params = {p.name: float(p.default) for p in self.personality.params}
+        self.params.update(self.personality.frame_params(config.frame))
         self.params[self._param_order[0]] = float(config.system_id)
         yaw0 = math.pi / 2 - math.radians(config.heading_deg)
         self.state = VehicleState(0.0, 0.0, math.atan2(math.sin(yaw0), math.cos(yaw0)))
@@ -322,6 +323,15 @@ class MockRover:
                     self._emit(port, msg)
 
     def _build_all(self, name: str) -> list:
+        if name in self.personality.range_streams and self.config.sensors is not None:
+            # A chosen layout goes out whole on the personality's first range stream.
+            if name != self.personality.range_streams[0]:
+                return []
+            s = self.state
+            readings = self.range_sensors.sweep(self.now_s, s.east_m, s.north_m, s.yaw_rad,
+                                                proximity=self.config.sensors != "rangefinder")
+            return layout_messages(self.config.sensors, self.config, readings, self.time_boot_ms, self.time_usec,
+                                   self.range_sensors.dead)
         if name in self.personality.range_streams:
             s = self.state
             # PX4's DISTANCE_SENSOR is the rangefinder alone; everything else needs the 360 degree ring.

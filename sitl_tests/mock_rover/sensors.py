@@ -6,12 +6,17 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .config import RoverConfig
 from .world import World
 
 PROXIMITY_RAYS = 72  # one ray per 5 degrees; ArduPilot's 8 sectors take the minimum of 9 rays each
 RANGEFINDER_RAYS = 5
+# "rangefinders": the forward one (id 0) plus three more, as RNGFNDn_ORIENT would place them:
+# (id, orientation) = 45 degrees right, 45 degrees left, straight back.
+EXTRA_RANGEFINDERS = ((1, 1), (2, 7), (3, 4))
+M = mavlink2
 
 
 class Gps:
@@ -119,3 +124,42 @@ class RangeSensors:
             )
         self._last, self._last_t_s, self._last_has_prox = new, now_s, proximity
         return new
+
+
+def layout_messages(layout: str, config: RoverConfig, readings: RangeReadings, time_boot_ms: int, time_usec: int,
+                    dead: dict[str, bool]) -> list:
+    """The range messages of one sweep for a chosen sensor layout (RoverConfig.sensors), whoever the
+    autopilot: "rangefinder" one forward DISTANCE_SENSOR; "rangefinders" four of them (forward, 45 degrees
+    either side, back); "proximity" the 8 sectors as DISTANCE_SENSOR ids 10-17; "obstacle_distance" one
+    72 x 5 degree OBSTACLE_DISTANCE in the body frame. Out of range is max_distance + 1, as sent."""
+    out = []
+    if layout in ("rangefinder", "rangefinders") and not dead["rangefinder"]:
+        max_cm = int(config.rangefinder_max_m * 100)
+        fov = math.radians(config.rangefinder_fov_deg)
+        beams = [(0, 0, readings.forward_m)]
+        if layout == "rangefinders":
+            rays = readings.proximity_m
+            for sensor_id, orientation in EXTRA_RANGEFINDERS:
+                centre = orientation * PROXIMITY_RAYS // 8
+                d = float(np.min(rays[[(centre + k) % PROXIMITY_RAYS for k in (-1, 0, 1)]]))
+                beams.append((sensor_id, orientation, d))
+        for sensor_id, orientation, d in beams:
+            cur = max_cm + 1 if not math.isfinite(d) or d * 100 > max_cm else int(d * 100)
+            out.append(M.MAVLink_distance_sensor_message(
+                time_boot_ms, int(config.rangefinder_min_m * 100), max_cm, cur, M.MAV_DISTANCE_SENSOR_LASER,
+                sensor_id, orientation, 0, fov, fov, [0, 0, 0, 0], 0))
+    if layout == "proximity" and not dead["proximity"]:
+        min_cm, max_cm = int(config.proximity_min_m * 100), int(config.proximity_max_m * 100)
+        for i, d in enumerate(readings.sectors_45_m()):
+            cur = int(d * 100) if math.isfinite(d) else max_cm + 1
+            out.append(M.MAVLink_distance_sensor_message(
+                time_boot_ms, min_cm, max_cm, cur, M.MAV_DISTANCE_SENSOR_LASER, 10 + i, i, 0, 0, 0, [0, 0, 0, 0], 0))
+    if layout == "obstacle_distance" and not dead["proximity"]:
+        min_cm, max_cm = int(config.proximity_min_m * 100), int(config.proximity_max_m * 100)
+        d = readings.proximity_m
+        dist = np.where(np.isfinite(d), np.minimum(d * 100, max_cm), max_cm + 1).astype(int)
+        step = 360.0 / PROXIMITY_RAYS
+        out.append(M.MAVLink_obstacle_distance_message(
+            time_usec, M.MAV_DISTANCE_SENSOR_LASER, [int(x) for x in dist], int(step), min_cm, max_cm, step, 0.0,
+            M.MAV_FRAME_BODY_FRD))
+    return out

@@ -1,0 +1,48 @@
+import math
+
+import numpy as np
+
+from companion.obstacle_memory import ObstacleMemory, arc_path, straight_path
+from companion.obstacles import ObstacleView
+
+
+def forward_rangefinder(view, memory, t_s, current_cm, east=0.0, north=0.0, yaw=0.0):
+    beams = view.distance_sensor(t_s, 0, 0, current_cm, 20, 1200)
+    memory.record(beams, east, north, yaw)
+
+
+def test_a_post_that_has_left_the_beam_still_counts_while_the_rover_swings_past():
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    forward_rangefinder(view, memory, 0.0, 180)  # a post 1.8 m east
+    # The rover turns 40 degrees left: the beam now sees nothing, the post is no longer in it.
+    forward_rangefinder(view, memory, 1.0, 1201, yaw=math.radians(40))
+    assert len(memory.points(1.0))
+    assert memory.path_blocked(1.0, straight_path(0.0, 0.0, math.radians(20), 2.5))
+    assert not memory.path_blocked(1.0, straight_path(0.0, 0.0, math.radians(90), 2.5))
+    assert memory.points(16.5).shape == (0, 2)  # short-lived
+
+
+def test_a_beam_that_sees_further_erases_what_it_sees_through():
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    forward_rangefinder(view, memory, 0.0, 180)
+    forward_rangefinder(view, memory, 0.5, 900)
+    points = memory.points(0.5)
+    assert np.all(np.hypot(points[:, 0], points[:, 1]) > 8.0)
+
+
+def test_the_whole_body_keeps_its_clearance_and_may_always_move_away():
+    memory = ObstacleMemory(15.0, 0.3, 0.5)
+    view = ObstacleView(2.0, 4.0, 60.0, 1.0)
+    forward_rangefinder(view, memory, 0.0, 300, yaw=math.radians(15))  # a post 3 m out, 15 degrees left
+    # Straight ahead passes the post 0.78 m from the body's centre: closer than half the width + clearance.
+    assert memory.path_blocked(0.0, straight_path(0.0, 0.0, 0.0, 4.0))
+    # Already near it, backing away is allowed.
+    e, n = 3.0 * math.cos(math.radians(15)) - 0.6, 3.0 * math.sin(math.radians(15))
+    assert not memory.path_blocked(0.0, straight_path(e, n, 0.0, -1.0))
+
+
+def test_arc_paths_turn_the_way_asked():
+    left = arc_path(0.0, 0.0, 0.0, 1.5, 1.0, 1.0, math.pi / 2)
+    assert np.allclose(left[-1], (1.5, 1.5))
+    back = arc_path(0.0, 0.0, 0.0, 1.5, -1.0, 1.0, math.pi / 2)  # backing up, nose swinging left
+    assert np.allclose(back[-1], (-1.5, -1.5))
