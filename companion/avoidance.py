@@ -41,6 +41,7 @@ REVERSE_FAST_M_S = 0.4  # backing up into space a rear sensor sees free ...
 REVERSE_SEEN_MAX_M = 2.0  # ... up to this far
 BACK_UP_M = 1.5  # the ladder's second step backs up this far (or what the rear sensor allows)
 ALIGNED_RAD = math.radians(10.0)
+OPENED_GAIN_M = 1.0  # a hold ends when some sensor sees this much further than any did when it began
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
 SEVERITY_NOTICE = 5
 
@@ -159,6 +160,7 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
+        self._held_longest_m = 0.0
         self._moving_s = now_s  # last time the rover was seen moving while moving on
         self.turns = 0  # manoeuvres started, for the log
         self.notes: list[tuple[str, str]] = []
@@ -239,6 +241,7 @@ class Avoidance:
             return self._hold(s, pose)
         if self.phase is not Phase.MOVING_ON and self._climb(now):
             self._enter(Phase.HOLDING, now, pose)
+            self._held_longest_m = s.longest[1] if s.longest is not None else 0.0
             text = f"boxed in at ({east_m:.1f}, {north_m:.1f}) for {now - self.started_s:.0f} s: holding"
             self.notes.append(("boxed_in", text))
             self.messages.append(StatusText(SEVERITY_WARNING, f"chaos-patrol: {text}"))
@@ -376,10 +379,10 @@ class Avoidance:
     def _hold(self, s: Surroundings, pose: _Pose):
         """Boxed in: stand still and watch for a way out, by any sensor the rover has."""
         opened = self._heading_free(s, pose, pose.yaw_rad)
-        if not opened and s.longest is not None and s.longest[1] > self.config.clear_distance_m:
-            yaw = _wrap_pi(pose.yaw_rad - s.longest[0])
-            path = straight_path(pose.east_m, pose.north_m, yaw, self.config.clear_distance_m)
-            opened = self.config.steering is Steering.SKID and not s.memory.path_blocked(s.t_s, path)
+        if not opened and s.longest is not None:
+            # Some sensor now sees clearly further than anything did when the hold began: worth trying again
+            # (the ladder's clearance checks decide how; a car gets there by arcs and three-point turns).
+            opened = s.longest[1] > max(self.config.clear_distance_m, self._held_longest_m + OPENED_GAIN_M)
         if not opened:
             return STOP
         self.notes.append(("boxed_in_clear", f"a way opened after {s.t_s - self._phase_since_s:.0f} s: resuming"))

@@ -97,7 +97,7 @@ class ObstacleSpec:
     stale_s: float = 1.0
     clearance_m: float = 0.5  # the body keeps at least this far from every return seen
     boxed_in_s: float = 60.0  # the escalation ladder's total time before the rover holds
-    memory_s: float = 15.0  # how long a return is remembered
+    memory_s: float = 30.0  # how long a return is remembered
 
 
 @dataclass(frozen=True)

@@ -172,6 +172,7 @@ class Exit:
 Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | RequestHold | Arm | StatusText | Note | Exit
 MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
+PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
 
 
 @dataclass(frozen=True)
@@ -410,8 +411,11 @@ class Patrol:
         trigger = self.mission.obstacles.trigger_distance_m
         if self.memory.path_blocked(t_s, straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)):
             return f"remembered obstacle within {trigger:g} m ahead"
-        sent = np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path])
-        if len(sent) > 1 and self.memory.path_blocked(t_s, sent):
+        # The path sent and not yet passed, and the next seconds of the plan beyond it.
+        ahead_s = self.plan_t_s + self.config.lead_s + np.arange(0.5, PATH_CHECK_S + 0.01, 0.5)
+        planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
+        path = np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
+        if self.memory.path_blocked(t_s, path):
             return "remembered obstacle on the path"
         return ""
 

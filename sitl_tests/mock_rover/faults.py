@@ -79,6 +79,15 @@ class Faults:
         sensors = self._rover.range_sensors
         sensors.stuck[_check(sensor)] = sensors.dead[sensor] = False
 
+    # -- the world ----------------------------------------------------------------------------------------
+    def replace_obstacles(self, obstacles) -> None:
+        """Obstacles appear or go away (a gate shuts, people box the rover in): the world becomes these."""
+        from .world import World
+
+        r = self._rover
+        r.world = r.range_sensors.world = World(obstacles, home=r.world.home)
+        r.kinematics.forget_clearance()
+
 
 def _check(sensor: str) -> str:
     if sensor not in SENSORS:

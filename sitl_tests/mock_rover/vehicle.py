@@ -131,6 +131,10 @@ class Kinematics:
         self.contacts = 0
         self._free_m = 0.0  # distance the rover can travel before it could touch anything
 
+    def forget_clearance(self) -> None:
+        """The world changed: measure the clearance again at the next step."""
+        self._free_m = 0.0
+
     def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
         """Advance dt_s; returns True when this step started a new contact with an obstacle."""
         c, s = self.config, self.state

@@ -1,0 +1,66 @@
+"""Every obstacle world, both frames, many seeds: contacts, POI visits and time avoiding, as a README table.
+
+Each run is the daemon against the mock ArduPilot rover in lockstep (sitl_tests/obstacle_worlds.py) for
+DURATION simulated seconds; the seeds cycle through the four sensor layouts (seed i carries layout i mod 4),
+so every layout is in every world and frame. Runs go to a pool of JOBS processes.
+
+    python bench/bench_obstacle_worlds.py [--seeds 20] [--duration 1800] [--jobs 2] [--worlds post,box,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from sitl_tests.obstacle_worlds import FRAMES, SENSORS, STALL_LIMIT_S, WORLDS, WorldResult, run_world
+
+
+def _one(args: tuple[str, str, int, float]) -> WorldResult:
+    world, frame, seed, duration_s = args
+    with tempfile.TemporaryDirectory() as tmp:
+        return run_world(world, frame, SENSORS[seed % len(SENSORS)], seed, duration_s, Path(tmp))
+
+
+def table(results: list[WorldResult], seeds: int, duration_s: float) -> str:
+    lines = [f"| world | frame | contacts (sum over {seeds} seeds) | runs with contact | POI visits, min over seeds "
+             f"(A / B) | time avoiding, mean (min-max) | longest stall > {STALL_LIMIT_S:.0f} s | boxed in -> resumed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for world in WORLDS:
+        for frame in FRAMES:
+            rs = [r for r in results if r.world == world and r.frame == frame]
+            if not rs:
+                continue
+            shares = [100 * r.share_avoiding for r in rs]
+            visits = " / ".join(str(min(r.visits[p] for r in rs)) for p in ("A", "B"))
+            stalls = sum(1 for r in rs if r.longest_stall_s > STALL_LIMIT_S)
+            boxed = f"{sum(r.boxed_in for r in rs)} -> {sum(r.resumed for r in rs)}" if world == "boxed_in" else "-"
+            lines.append(f"| {world} | {frame} | {sum(r.contacts for r in rs)} | "
+                         f"{sum(1 for r in rs if r.contacts)} | {visits} | {sum(shares) / len(shares):.0f} % "
+                         f"({min(shares):.0f}-{max(shares):.0f}) | {stalls} | {boxed} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--duration", type=float, default=1800.0)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--worlds", default=",".join(WORLDS))
+    args = p.parse_args()
+    worlds = args.worlds.split(",")
+    jobs = [(w, f, s, args.duration) for w in worlds for f in FRAMES for s in range(1, args.seeds + 1)]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        results = []
+        for r in pool.map(_one, jobs):
+            results.append(r)
+            print(f"# {r.world} {r.frame} {r.sensors} seed {r.seed}: {r.contacts} contact(s), visits {r.visits}, "
+                  f"{100 * r.share_avoiding:.0f} % avoiding, longest stall {r.longest_stall_s:.0f} s", flush=True)
+    print(f"\n{args.duration / 60:.0f} simulated minutes per run, seeds 1-{args.seeds}, layouts cycling "
+          f"{', '.join(SENSORS)}:\n")
+    print(table(results, args.seeds, args.duration))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""The obstacle worlds the avoidance is judged in, and one lockstep run of the daemon in one of them.
+
+Two POIs, A and B 10 m apart, patrolled as in Figure 12, in a 44 x 32 m fenced yard; the rover boots at
+A (the mission origin) and the obstacles are given about the midpoint of A and B: a 1 m post on
+the A-B line; a 2 m box at the midpoint; a wall across the line; a corridor along it; a dead end (a U
+open towards A, its back wall 2.7 m short of B); and "boxed in", where walls close round the rover a while
+after the start and one side opens again once it has held for a while. Shared by the tests
+(sitl_tests/test_obstacle_worlds.py) and the benchmark (bench/bench_obstacle_worlds.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from sitl_tests.daemon_harness import LockstepRun, events, read_track
+from sitl_tests.mock_rover import Circle, Polygon, World
+
+
+def _rect(e0: float, n0: float, e1: float, n1: float) -> Polygon:
+    return Polygon([(e0, n0), (e1, n0), (e1, n1), (e0, n1)])
+
+
+WORLDS: dict[str, list] = {
+    "post": [Circle(0.0, 0.0, 0.5)],
+    "box": [_rect(-1.0, -1.0, 1.0, 1.0)],
+    "wall": [_rect(-0.2, -9.0, 0.2, 4.0)],
+    "corridor": [_rect(-3.5, 2.5, 3.5, 2.8), _rect(-3.5, -2.8, 3.5, -2.5)],
+    "dead_end": [_rect(-2.0, 2.5, 2.3, 2.8), _rect(-2.0, -2.8, 2.3, -2.5), _rect(2.0, -2.8, 2.3, 2.8)],
+    "boxed_in": [],
+}
+FRAMES = ("skid", "ackermann")
+SENSORS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
+BOX_CLOSES_S = 90.0  # boxed_in: the walls close round the rover this long after the start ...
+BOX_HALF_M = 2.0  # ... as a square this far from it on each side (inside face) ...
+OPEN_AFTER_HOLD_S = 20.0  # ... and the side it faces opens this long after it started holding ...
+OPEN_SEEN_M = 8.0  # ... far enough for its forward sensor to see the way out
+MIDPOINT_EAST_M = 5.0  # A is the origin, B 10 m east
+PROGRESS_M = 1.0  # the rover counts as making progress once this far from where it was
+STALL_LIMIT_S = 60.0
+
+MISSION = """\
+[mission]
+name = "world-{world}"
+speed_m_s = 1.0
+visit_radius_m = 2.0
+seed = {seed}
+origin = {{ lat = 44.4268, lon = 26.1025, alt_m = 80.0 }}
+
+[[poi]]
+name = "A"
+east_m = 0.0
+north_m = 0.0
+
+[[poi]]
+name = "B"
+east_m = 10.0
+north_m = 0.0
+
+[schedule]
+kind = "chain"
+cell_time_s = "auto"
+
+[fence]
+polygon_enu = [[-17.0, -16.0], [27.0, -16.0], [27.0, 16.0], [-17.0, 16.0]]
+margin_m = 2.0
+
+[vehicle]
+arm = true
+engage = "switch"
+
+[obstacles]
+boxed_in_s = {boxed_in_s}
+
+[sim]
+sensors = "{sensors}"
+obstacles = [{obstacles}]
+"""
+
+
+def _toml_obstacle(o) -> str:
+    """The obstacle in mission coordinates (about A, the origin)."""
+    if isinstance(o, Circle):
+        return f"{{ circle_enu = [{o.east_m + MIDPOINT_EAST_M}, {o.north_m}, {o.radius_m}] }}"
+    return "{ polygon_enu = [" + ", ".join(f"[{e + MIDPOINT_EAST_M}, {n}]" for e, n in o.vertices_enu) + "] }"
+
+
+def write_mission(path: Path, world: str, seed: int, sensors: str, boxed_in_s: float = 60.0) -> Path:
+    path.write_text(MISSION.format(world=world, seed=seed, sensors=sensors, boxed_in_s=boxed_in_s,
+                                   obstacles=", ".join(_toml_obstacle(o) for o in WORLDS[world])),
+                    encoding="utf-8")
+    return path
+
+
+def box_round(east_m: float, north_m: float) -> list[Polygon]:
+    """Four walls, east, north, west and south of the point, BOX_HALF_M from it."""
+    h, t = BOX_HALF_M, 0.3
+    return [_rect(east_m + h, north_m - h - t, east_m + h + t, north_m + h + t),
+            _rect(east_m - h - t, north_m + h, east_m + h + t, north_m + h + t),
+            _rect(east_m - h - t, north_m - h - t, east_m - h, north_m + h + t),
+            _rect(east_m - h - t, north_m - h - t, east_m + h + t, north_m - h)]
+
+
+def open_ahead(walls: list[Polygon], truth) -> list[Polygon]:
+    """The walls left once those the rover's nose points at are gone, so that even a single forward
+    rangefinder sees the way open."""
+    walls = list(walls)
+    while walls:
+        hits = [float(World([w]).raycast(truth.east_m, truth.north_m, [truth.yaw_rad], OPEN_SEEN_M)[0]) for w in walls]
+        nearest = min(range(len(walls)), key=hits.__getitem__)
+        if not hits[nearest] < OPEN_SEEN_M:
+            break
+        del walls[nearest]
+    return walls
+
+
+@dataclass
+class WorldResult:
+    world: str
+    frame: str
+    sensors: str
+    seed: int
+    duration_s: float
+    contacts: int
+    visits: dict[str, int]
+    time_avoiding_s: float
+    longest_stall_s: float  # longest time without PROGRESS_M of progress, boxed-in holds left out
+    boxed_in: int  # boxed-in holds logged
+    resumed: int  # ... and ways found open again
+    boxed_in_texts: int  # STATUSTEXT lines saying so, as sent to the autopilot
+    held_still: bool  # the rover stood still while it held
+
+    @property
+    def share_avoiding(self) -> float:
+        return self.time_avoiding_s / self.duration_s
+
+
+def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
+              boxed_in_s: float = 60.0) -> WorldResult:
+    out.mkdir(parents=True, exist_ok=True)
+    run = LockstepRun(write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s), out, frame=frame)
+    held_still = True
+    if world == "boxed_in":
+        run.run(BOX_CLOSES_S)
+        truth = run.rover.truth
+        walls = box_round(truth.east_m, truth.north_m)
+        run.rover.faults.replace_obstacles(walls)
+        run.run(duration_s - BOX_CLOSES_S, until=lambda: run.log.summary()["events"].get("boxed_in", 0) > 0)
+        if run.log.summary()["events"].get("boxed_in", 0):
+            start = (run.rover.truth.east_m, run.rover.truth.north_m)
+            run.run(min(OPEN_AFTER_HOLD_S, duration_s - run.rover.now_s))
+            held_still = math.dist(start, (run.rover.truth.east_m, run.rover.truth.north_m)) < 0.1
+            run.rover.faults.replace_obstacles(open_ahead(walls, run.rover.truth))
+    run.run(max(duration_s - run.rover.now_s, 0.0))
+    summary = run.finish()
+    texts = sum(1 for s in run.port.sent if s.type == "STATUSTEXT" and "boxed in" in s.msg.text)
+    rows = read_track(out / "track.csv")
+    return WorldResult(world, frame, sensors, seed, duration_s, summary["contacts"],
+                       {name: p["visits"] for name, p in summary["pois"].items()}, summary["time_avoiding_s"],
+                       longest_stall_s(rows, boxed_in_s), len(events(rows, "boxed_in:")), len(events(rows, "boxed_in_clear")),
+                       texts, held_still)
+
+
+def longest_stall_s(rows: list[dict], boxed_in_s: float) -> float:
+    """The longest time the rover stayed within PROGRESS_M of where a stretch began, once patrolling, with
+    the time it was boxed in left out (the hold and the ladder's boxed_in_s before it)."""
+    holding, hold_from = [], None
+    for r in rows:
+        if r["event"].startswith("boxed_in:"):
+            hold_from = float(r["t_s"]) - boxed_in_s
+        elif r["event"].startswith("boxed_in_clear") and hold_from is not None:
+            holding.append((hold_from, float(r["t_s"])))
+            hold_from = None
+    driven = [(float(r["t_s"]), float(r["east_m"]), float(r["north_m"])) for r in rows
+              if not r["event"] and r["east_m"] and r["state"] in ("patrolling", "avoiding")]
+    if hold_from is not None and driven:
+        holding.append((hold_from, driven[-1][0]))
+    longest, since = 0.0, None
+    for t, e, n in driven:
+        if since is None or math.hypot(e - since[1], n - since[2]) > PROGRESS_M:
+            since = (t, e, n)
+            continue
+        held = sum(max(0.0, min(t, b) - max(since[0], a)) for a, b in holding)
+        longest = max(longest, t - since[0] - held)
+    return longest
