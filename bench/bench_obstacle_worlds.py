@@ -50,7 +50,8 @@ def main() -> None:
     p.add_argument("--worlds", default=",".join(WORLDS))
     args = p.parse_args()
     worlds = args.worlds.split(",")
-    jobs = [(w, f, s, args.duration) for w in worlds for f in FRAMES for s in range(1, args.seeds + 1)]
+    # Seed-major, so that an interrupted run still covers every world and frame.
+    jobs = [(w, f, s, args.duration) for s in range(1, args.seeds + 1) for w in worlds for f in FRAMES]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = []
         for r in pool.map(_one, jobs):

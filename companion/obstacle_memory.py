@@ -14,6 +14,7 @@ in as t_s, poses as (east_m, north_m, yaw_rad) with yaw ENU (from east, counter-
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -47,7 +48,7 @@ class ObstacleMemory:
             return
         bearing, half, dist = bearing[hit], half[hit], dist[hit]
         n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
-        fraction = np.concatenate([np.linspace(-1.0, 1.0, k) if k > 1 else np.zeros(1) for k in n])
+        fraction = np.concatenate([_spread(int(k)) for k in n])
         angle = np.repeat(bearing, n) + fraction * np.repeat(half, n)
         d = np.repeat(dist, n)
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
@@ -61,9 +62,18 @@ class ObstacleMemory:
     def _erase(self, east_m, north_m, bearing, half, distance) -> None:
         de, dn = self._xy[:, 0] - east_m, self._xy[:, 1] - north_m
         rng = np.hypot(de, dn)
-        ang = np.arctan2(dn, de)
-        off = np.abs((ang[:, None] - bearing[None, :] + math.pi) % (2 * math.pi) - math.pi)
-        seen_through = ((off <= half[None, :]) & (rng[:, None] < distance[None, :] - ERASE_MARGIN_M)).any(axis=1)
+        # Each point is checked against the two beams whose centres bracket its bearing (a 72-sector scan
+        # against hundreds of points would otherwise be a large all-pairs table at 10 Hz).
+        base = bearing[0]
+        rel = (bearing - base) % (2 * math.pi)
+        order = np.argsort(rel)
+        rel_sorted = rel[order]
+        point_rel = (np.arctan2(dn, de) - base) % (2 * math.pi)
+        after = np.searchsorted(rel_sorted, point_rel) % len(order)
+        seen_through = np.zeros(len(rng), dtype=bool)
+        for beam in (order[after], order[after - 1]):
+            off = np.abs((point_rel - rel[beam] + math.pi) % (2 * math.pi) - math.pi)
+            seen_through |= (off <= half[beam]) & (rng < distance[beam] - ERASE_MARGIN_M)
         if seen_through.any():
             self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
 
@@ -98,6 +108,12 @@ class ObstacleMemory:
         d = np.hypot(path[:, None, 0] - p[None, :, 0], path[:, None, 1] - p[None, :, 1])
         closest = d.min(axis=0)
         return bool(((closest < self.reach_m) & (closest < d[0] - APPROACH_TOLERANCE_M)).any())
+
+
+@functools.cache
+def _spread(count: int) -> np.ndarray:
+    """Where across a beam's width (-1 edge .. +1 edge) its return is remembered."""
+    return np.linspace(-1.0, 1.0, count) if count > 1 else np.zeros(1)
 
 
 def straight_path(east_m: float, north_m: float, yaw_rad: float, length_m: float) -> np.ndarray:

@@ -1,0 +1,58 @@
+"""The daemon in lockstep against the mock ArduPilot rover in every obstacle world, both frames and every
+sensor layout: no contact, no long stall, every POI visited, and boxed in means a hold, a STATUSTEXT and a
+resumption once a way opens. A few short runs by default; the slow suite runs 20 seeds of every world and
+frame (the layout cycling with the seed) for ten simulated minutes each."""
+
+import pytest
+
+from sitl_tests.mock_rover import MockRover, RoverConfig
+from sitl_tests.mock_rover.sensors import layout_messages
+from sitl_tests.obstacle_worlds import FRAMES, SENSORS, STALL_LIMIT_S, WORLDS, run_world
+
+# One short run per world, the frames alternating and the layouts rotating, so that CI sees each of them.
+QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"), ("wall", "skid", "rangefinders"),
+         ("corridor", "ackermann", "obstacle_distance"), ("dead_end", "skid", "proximity"),
+         ("boxed_in", "ackermann", "rangefinders")]
+SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, marks=pytest.mark.slow, id=f"{w}-{f}-{s}")
+        for w in WORLDS for f in FRAMES for s in range(1, 21)]
+
+
+def check(r) -> None:
+    assert r.contacts == 0, f"{r.contacts} contact(s)"
+    assert all(v >= 1 for v in r.visits.values()), f"visits {r.visits}"
+    assert r.longest_stall_s <= STALL_LIMIT_S, f"no progress for {r.longest_stall_s:.0f} s"
+    if r.world == "boxed_in":
+        assert r.boxed_in >= 1 and r.boxed_in_texts >= 1, "boxed in without a hold and a STATUSTEXT"
+        assert r.held_still, "moved while holding"
+        assert r.resumed >= 1, "never resumed once a way opened"
+
+
+@pytest.mark.parametrize("world, frame, sensors", QUICK)
+def test_world_quick(tmp_path, world, frame, sensors):
+    check(run_world(world, frame, sensors, seed=1, duration_s=200.0, out=tmp_path,
+                    boxed_in_s=30.0))
+
+
+@pytest.mark.parametrize("world, frame, sensors, seed", SLOW)
+def test_world_seeds(tmp_path, world, frame, sensors, seed):
+    check(run_world(world, frame, sensors, seed, duration_s=600.0, out=tmp_path))
+
+
+@pytest.mark.parametrize("layout, expected", [
+    ("rangefinder", [("DISTANCE_SENSOR", 0, 0)]),
+    ("rangefinders", [("DISTANCE_SENSOR", 0, 0), ("DISTANCE_SENSOR", 1, 1), ("DISTANCE_SENSOR", 2, 7),
+                      ("DISTANCE_SENSOR", 3, 4)]),
+    ("proximity", [("DISTANCE_SENSOR", 10 + i, i) for i in range(8)]),
+    ("obstacle_distance", [("OBSTACLE_DISTANCE", None, None)]),
+])
+def test_sensor_layouts_send_what_the_autopilots_send(layout, expected):
+    rover = MockRover(RoverConfig(sensors=layout))
+    readings = rover.range_sensors.sweep(0.0, 0.0, 0.0, 0.0)
+    msgs = layout_messages(layout, rover.config, readings, 0, 0, rover.range_sensors.dead)
+    got = [(m.get_type(), m.id, m.orientation) if m.get_type() == "DISTANCE_SENSOR" else (m.get_type(), None, None)
+           for m in msgs]
+    assert got == expected
+    if layout == "obstacle_distance":
+        assert len(msgs[0].distances) == 72 and msgs[0].frame == 12  # MAV_FRAME_BODY_FRD
+        # Nothing in range is max_distance + 1, never 0 (which means touching).
+        assert set(msgs[0].distances) == {msgs[0].max_distance + 1}
