@@ -6,7 +6,9 @@ import math
 import pytest
 
 from companion.adapters import LinkNote
-from companion.adapters.px4 import Px4Link, _compass_deg
+from companion.adapters.px4 import (ARC_LEAD_S, ARC_MAX_RAD, Px4Link, _compass_deg, arc_heading,
+                                    steering_of_airframe)
+from companion.avoidance import Drive
 from companion.patrol import DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
 from geo.enu import GeoPoint, LocalFrame
 
@@ -154,3 +156,14 @@ def test_mavsdk_heartbeat_is_an_onboard_controller_on_component_191_at_1_hz():
     assert 2 <= len(beats) <= 5
     assert {(m.get_srcComponent(), m.type, m.autopilot) for m in beats} == {
         (191, mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID)}
+
+
+def test_steering_comes_from_the_control_allocator_airframe():
+    assert steering_of_airframe(5) == "ackermann"
+    assert steering_of_airframe(6) == "skid"
+    assert steering_of_airframe(0) is None  # a multirotor is no rover
+
+
+def test_a_forward_arc_is_a_velocity_pointing_ahead_of_the_nose_by_the_turn():
+    assert arc_heading(0.0, Drive(0.4, 0.3)) == pytest.approx(0.3 * ARC_LEAD_S)
+    assert arc_heading(1.0, Drive(0.4, -10.0)) == pytest.approx(1.0 - ARC_MAX_RAD)  # capped

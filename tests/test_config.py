@@ -95,6 +95,12 @@ BAD = [
     ("POI with both", BASE.replace('east_m = -5.0', 'east_m = -5.0\nlat = 44.0\nlon = 26.0'), "poi[0].lat",
      "either lat and lon, or east_m and north_m"),
     ("not toml", "[mission\nname=", "-", "not valid TOML"),
+    ("bad steering", BASE + '\n[vehicle]\nsteering = "tank"\n', "vehicle.steering",
+     "must be one of auto, skid, ackermann, got 'tank'"),
+    ("zero width", BASE + '\n[vehicle]\nwidth_m = 0\n', "vehicle.width_m", "must be > 0"),
+    ("negative clearance", BASE + '\n[obstacles]\nclearance_m = -0.1\n', "obstacles.clearance_m", "must be >= 0"),
+    ("bad sensor layout", BASE + '\n[sim]\nsensors = "sonar"\n', "sim.sensors",
+     "must be one of rangefinder, rangefinders, proximity, obstacle_distance"),
     ("no room for the synthetic partner",
      "[mission]\nname = 't'\nspeed_m_s = 1.0\norigin = { lat = 1.0, lon = 2.0 }\n"
      "[[poi]]\nname = 'P'\neast_m = 0.0\nnorth_m = 0.0\n"
