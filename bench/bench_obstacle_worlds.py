@@ -4,7 +4,8 @@ Each run is the daemon against the mock ArduPilot rover in lockstep (sitl_tests/
 DURATION simulated seconds; the seeds cycle through the four sensor layouts (seed i carries layout i mod 4),
 so every layout is in every world and frame. Runs go to a pool of JOBS processes.
 
-    python bench/bench_obstacle_worlds.py [--seeds 20] [--duration 1800] [--jobs 2] [--worlds post,box,...]
+    python bench/bench_obstacle_worlds.py [--seeds 20] [--first-seed 1] [--duration 1800] [--jobs 2]
+                                          [--worlds post,box,...]
 """
 
 from __future__ import annotations
@@ -45,20 +46,22 @@ def table(results: list[WorldResult], seeds: int, duration_s: float) -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--duration", type=float, default=1800.0)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--worlds", default=",".join(WORLDS))
     args = p.parse_args()
     worlds = args.worlds.split(",")
     # Seed-major, so that an interrupted run still covers every world and frame.
-    jobs = [(w, f, s, args.duration) for s in range(1, args.seeds + 1) for w in worlds for f in FRAMES]
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    jobs = [(w, f, s, args.duration) for s in seeds for w in worlds for f in FRAMES]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = []
         for r in pool.map(_one, jobs):
             results.append(r)
             print(f"# {r.world} {r.frame} {r.sensors} seed {r.seed}: {r.contacts} contact(s), visits {r.visits}, "
                   f"{100 * r.share_avoiding:.0f} % avoiding, longest stall {r.longest_stall_s:.0f} s", flush=True)
-    print(f"\n{args.duration / 60:.0f} simulated minutes per run, seeds 1-{args.seeds}, layouts cycling "
+    print(f"\n{args.duration / 60:.0f} simulated minutes per run, seeds {seeds[0]}-{seeds[-1]}, layouts cycling "
           f"{', '.join(SENSORS)}:\n")
     print(table(results, args.seeds, args.duration))
 

@@ -340,6 +340,8 @@ class Avoidance:
         blocked = s.behind.state is Sector.BLOCKED and s.behind.nearest_m is not None \
             and s.behind.nearest_m < s.memory.reach_m + 0.2
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
+        if stuck:
+            s.memory.bump(s.t_s, pose.east_m, pose.north_m, pose.yaw_rad + math.pi)
         if done >= self._reverse_m or blocked or stuck or s.memory.path_blocked(s.t_s, path):
             return self._after_reverse(s, pose)
         return Drive(-speed, yaw_rate)
@@ -373,6 +375,8 @@ class Avoidance:
         if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:
             self._moving_s = s.t_s
         elif s.t_s - self._moving_s >= STUCK_S:
+            s.memory.bump(s.t_s, pose.east_m, pose.north_m, self._heading_rad)
+            self.notes.append(("avoid_stuck", "not moving on: an unseen obstacle ahead remembered"))
             return self._stop_then(s, pose)
         return Heading(self._heading_rad, c.speed_m_s)
 

@@ -84,6 +84,16 @@ class ObstacleMemory:
             self._xy, self._t = self._xy[fresh], self._t[fresh]
         return self._xy
 
+    def bump(self, t_s: float, east_m: float, north_m: float, yaw_rad: float) -> None:
+        """Remember an obstacle no sensor showed, just beyond the body along yaw_rad: the rover was told to
+        drive that way and did not move, so something it cannot see is holding it (a box beside a single
+        narrow beam, say)."""
+        d = self.reach_m - 0.3  # at the body's edge, inside the clearance
+        angle = yaw_rad + np.radians([-30.0, 0.0, 30.0])
+        new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
+        self._xy = np.vstack([new, self._xy])
+        self._t = np.concatenate([np.full(len(new), t_s), self._t])
+
     def forget(self) -> None:
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
 

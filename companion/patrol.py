@@ -623,6 +623,10 @@ class Patrol:
         self._go(State.PATROLLING, t_s, why)
         self._advance_plan(t_s, 0.0, pose)
 
+    def _clear_zhat(self, pose: Position) -> float:
+        return clear_zhat(self.mission, self.planner, self.plan_t_s, self.memory, self._rng, pose.east_m,
+                          pose.north_m, pose.yaw_rad, LOOKAHEAD_S * self.config.speed_m_s)[0]
+
     def _reseed(self, pose: Position, zhat: float | None = None) -> None:
         self.planner.reseed(self.plan_t_s, pose.east_m, pose.north_m, zhat)
         self._restart_progress(pose)
@@ -659,7 +663,11 @@ class Patrol:
             elif t_s - self._far_since_s >= c.far_s:
                 why = f"{off_path_m:.1f} m off the path" if off_path_m > c.far_m else f"held for {c.far_s:g} s"
                 self._note(t_s, "far_behind", f"{why}: re-seeding from the rover's position")
-                self._reseed(pose)
+                if abs(pose.speed_m_s) < STOPPED_SPEED_M_S:
+                    # Standing while sent on: something no sensor shows is holding it. Remember it, and
+                    # re-seed on a path that keeps clear of it.
+                    self.memory.bump(t_s, pose.east_m, pose.north_m, pose.yaw_rad)
+                self._reseed(pose, self._clear_zhat(pose))
         else:
             self._far_since_s = None
         sp = planner.setpoint_at(self.plan_t_s + c.lead_s)

@@ -46,3 +46,10 @@ def test_arc_paths_turn_the_way_asked():
     assert np.allclose(left[-1], (1.5, 1.5))
     back = arc_path(0.0, 0.0, 0.0, 1.5, -1.0, 1.0, math.pi / 2)  # backing up, nose swinging left
     assert np.allclose(back[-1], (-1.5, -1.5))
+
+
+def test_a_rover_held_by_something_unseen_remembers_it_ahead():
+    memory = ObstacleMemory(15.0, 0.3, 0.5)
+    memory.bump(0.0, 1.0, 2.0, math.pi / 2)
+    assert memory.path_blocked(0.0, straight_path(1.0, 2.0, math.pi / 2, 1.0))
+    assert not memory.path_blocked(0.0, straight_path(1.0, 2.0, -math.pi / 2, 1.0))
