@@ -24,6 +24,7 @@ from companion.obstacles import Beams
 GRID_M = 0.1
 SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this far apart across its width
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
+MIN_OBSTACLE_M = 0.6
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
 
@@ -47,10 +48,13 @@ class ObstacleMemory:
         if not hit.any():
             return
         bearing, half, dist = bearing[hit], half[hit], dist[hit]
+        # A narrow beam shows a speck of a surface: the thing is taken to be at least MIN_OBSTACLE_M across
+        # and as deep, so a post's sides and back count while the rover swings round it.
+        half = np.maximum(half, np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
         n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
         fraction = np.concatenate([_spread(int(k)) for k in n])
-        angle = np.repeat(bearing, n) + fraction * np.repeat(half, n)
-        d = np.repeat(dist, n)
+        angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing])
+        d = np.concatenate([np.repeat(dist, n), dist + MIN_OBSTACLE_M])
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
         xy = np.vstack([new, self._xy])
         t = np.concatenate([np.full(len(new), beams.t_s), self._t])

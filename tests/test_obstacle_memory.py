@@ -27,7 +27,8 @@ def test_a_beam_that_sees_further_erases_what_it_sees_through():
     forward_rangefinder(view, memory, 0.0, 180)
     forward_rangefinder(view, memory, 0.5, 900)
     points = memory.points(0.5)
-    assert np.all(np.hypot(points[:, 0], points[:, 1]) > 8.0)
+    in_beam = np.abs(np.arctan2(points[:, 1], points[:, 0])) <= math.radians(5.0)
+    assert in_beam.any() and np.all(np.hypot(points[in_beam, 0], points[in_beam, 1]) > 8.0)
 
 
 def test_the_whole_body_keeps_its_clearance_and_may_always_move_away():
