@@ -48,13 +48,17 @@ class ObstacleMemory:
         if not hit.any():
             return
         bearing, half, dist = bearing[hit], half[hit], dist[hit]
-        # A narrow beam shows a speck of a surface: the thing is taken to be at least MIN_OBSTACLE_M across
-        # and as deep, so a post's sides and back count while the rover swings round it.
-        half = np.maximum(half, np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
+        deep = np.zeros(0)
+        if len(beams.centre_rad) == 1:
+            # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
+            # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings
+            # round it. A scan of many beams shows the shape itself.
+            half = np.maximum(half, np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
+            deep = dist + MIN_OBSTACLE_M
         n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
         fraction = np.concatenate([_spread(int(k)) for k in n])
-        angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing])
-        d = np.concatenate([np.repeat(dist, n), dist + MIN_OBSTACLE_M])
+        angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing[:len(deep)]])
+        d = np.concatenate([np.repeat(dist, n), deep])
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
         xy = np.vstack([new, self._xy])
         t = np.concatenate([np.full(len(new), beams.t_s), self._t])
