@@ -13,7 +13,11 @@ from sitl_tests.obstacle_worlds import FRAMES, SENSORS, STALL_LIMIT_S, WORLDS, r
 QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"), ("wall", "skid", "rangefinders"),
          ("corridor", "ackermann", "obstacle_distance"), ("dead_end", "skid", "proximity"),
          ("boxed_in", "ackermann", "rangefinders")]
-SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, marks=pytest.mark.slow, id=f"{w}-{f}-{s}")
+# One narrow forward beam does not see the body's sides (README, "Obstacle worlds"): contacts are measured
+# there, not ruled out.
+NARROW = pytest.mark.xfail(reason="a single forward rangefinder cannot see the rover's sides", strict=False)
+SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, id=f"{w}-{f}-{s}",
+                     marks=[pytest.mark.slow] + ([NARROW] if SENSORS[s % len(SENSORS)] == "rangefinder" else []))
         for w in WORLDS for f in FRAMES for s in range(1, 21)]
 
 
