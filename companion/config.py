@@ -15,6 +15,7 @@ from typing import Any
 
 import shapely
 
+from companion.adapters import AUTOPILOTS
 from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
 from geo.enu import GeoPoint, LocalFrame
@@ -22,7 +23,6 @@ from geo.fence import Fence, shrink
 
 SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "custom")
-AUTOPILOTS = ("ardupilot", "px4")
 ENGAGE_MODES = ("wait", "switch")
 STEERINGS = ("auto", "skid", "ackermann")
 SENSOR_LAYOUTS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
@@ -288,9 +288,11 @@ def load_mission(path: str | Path) -> Mission:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except OSError as exc:
-        raise MissionError(path_s, "-", f"cannot read the file ({exc.strerror})") from None
+        raise MissionError(path_s, None, f"cannot read the file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise MissionError(path_s, None, "not a TOML mission file (not UTF-8 text)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise MissionError(path_s, "-", f"not valid TOML ({exc})") from None
+        raise MissionError(path_s, None, f"not valid TOML ({exc})") from None
     return parse_mission(data, path_s)
 
 

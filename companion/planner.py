@@ -339,7 +339,8 @@ class Planner:
             self._dwell_since_s = self._t_s
         elif self._t_s - self._dwell_since_s > DWELL_LIMIT_S:
             self._dwell_since_s = None
-            self._event("trap", f"circling {'B' if x > 0 else 'A'} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
+            poi = self.cell.b if x > 0 else self.cell.a
+            self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
             self._next_segment("segment")
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:
@@ -416,9 +417,19 @@ class _Knots:
         for f in self.FIELDS:
             setattr(self, f, [])
 
-    def append(self, *values) -> None:
-        for f, v in zip(self.FIELDS, values):
-            getattr(self, f).append(v)
+    def append(self, t, e, n, ve, vn, tau, x, y, z, system, cell) -> None:
+        # One append a list, spelled out: this runs once per integration step.
+        self.t.append(t)
+        self.e.append(e)
+        self.n.append(n)
+        self.ve.append(ve)
+        self.vn.append(vn)
+        self.tau.append(tau)
+        self.x.append(x)
+        self.y.append(y)
+        self.z.append(z)
+        self.system.append(system)
+        self.cell.append(cell)
 
     def truncate_after(self, t_s: float) -> None:
         keep = bisect.bisect_right(self.t, t_s)

@@ -94,7 +94,7 @@ BAD = [
      "at least one real POI"),
     ("POI with both", BASE.replace('east_m = -5.0', 'east_m = -5.0\nlat = 44.0\nlon = 26.0'), "poi[0].lat",
      "either lat and lon, or east_m and north_m"),
-    ("not toml", "[mission\nname=", "-", "not valid TOML"),
+    ("not toml", "[mission\nname=", None, "not valid TOML"),
     ("bad steering", BASE + '\n[vehicle]\nsteering = "tank"\n', "vehicle.steering",
      "must be one of auto, skid, ackermann, got 'tank'"),
     ("zero width", BASE + '\n[vehicle]\nwidth_m = 0\n', "vehicle.width_m", "must be > 0"),
@@ -116,7 +116,7 @@ def test_bad_mission_names_the_key_and_the_rule(tmp_path, case, text, key, rule)
         load_mission(path)
     assert info.value.key == key
     assert rule in info.value.rule
-    assert str(info.value).startswith(f"{path}: {key}: ")
+    assert str(info.value).startswith(f"{path}: {key}: " if key else f"{path}: {rule}")
 
 
 @pytest.mark.parametrize("case, text, key, rule", BAD[:3], ids=[b[0] for b in BAD[:3]])

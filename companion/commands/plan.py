@@ -3,70 +3,69 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter
 from pathlib import Path
 
-import numpy as np
-
-from companion.config import Mission, Poi, load_mission
-from companion.metrics import VisitCounter
-from companion.planner import Planner
-from companion.plot import plot_plan
-from companion.seeding import make_rng
-from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
+from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number
 
 SETPOINT_RATE_HZ = 10.0
 CHUNK_S = 60.0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser("plan", help="plan the chaotic patrol and write trajectory.csv, .geojson and plan.png")
+    p = subparsers.add_parser(
+        "plan", help="plan the patrol without a vehicle: trajectory.csv, trajectory.geojson, plan.png",
+        description="Plan S seconds of the chaotic patrol as the daemon would drive it, without a vehicle, and "
+                    "write DIR/trajectory.csv (10 Hz setpoints), DIR/trajectory.geojson (the path by system, "
+                    "the POIs and the fence, for QGIS or geojson.io) and DIR/plan.png; then print the visits "
+                    "to each POI and its longest unwatched gap.")
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--duration", type=float, required=True, metavar="S", help="seconds of patrol to plan")
-    p.add_argument("--seed", type=int, default=None, metavar="N", help="random seed (default: the mission's, "
-                   "else fresh entropy)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--duration", type=positive_seconds, required=True, metavar="S", help="seconds of patrol to plan")
+    p.add_argument("--seed", type=seed_number, default=None, metavar="N",
+                   help="random seed; by default the mission's seed, else fresh entropy (the seed used is printed)")
+    p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
+                   help="output directory (made if missing; files in it are replaced)")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.duration > 0:
-        print("chaos-patrol: plan: --duration: must be > 0 seconds", file=sys.stderr)
-        return 2
+    import numpy as np
+
+    from companion.config import load_mission
+    from companion.console import Progress
+    from companion.metrics import VisitCounter
+    from companion.planner import Planner
+    from companion.seeding import make_rng
+    from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
+
     mission = load_mission(args.mission)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}")
+    out = make_out_dir(args.out)
+    print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
     planner = Planner(mission, rng)
     frame = mission.frame
-    csv = TrajectoryCsv(out / "trajectory.csv")
     pieces = PathPieces()
     visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
-    extra: dict[tuple, Poi] = {}
+    extra: dict[tuple, object] = {}
     events: Counter[str] = Counter()
-    progress = sys.stderr.isatty()
     path_m = 0.0
     last = None
-    times = np.arange(0.0, args.duration + 1e-9, 1.0 / SETPOINT_RATE_HZ)
-    try:
-        for start in np.arange(0.0, args.duration + 1e-9, CHUNK_S):
-            chunk = times[(times >= start) & (times < start + CHUNK_S)]
-            if chunk.size == 0:
-                continue
+    n_times = int(np.floor(args.duration * SETPOINT_RATE_HZ + 1e-6)) + 1  # 10 Hz, both ends
+    per_chunk = int(round(CHUNK_S * SETPOINT_RATE_HZ))
+    with TrajectoryCsv(out / "trajectory.csv") as csv, Progress(args.duration, "planning") as progress:
+        for first in range(0, n_times, per_chunk):
+            chunk = np.arange(first, min(first + per_chunk, n_times)) / SETPOINT_RATE_HZ
             rows = planner.sample(chunk)
             cells = {int(c): planner.cell_by_index(int(c)) for c in np.unique(rows["cell"])}
-            a = np.array([cells[int(c)].a.name for c in rows["cell"]], dtype=object)
-            b = np.array([cells[int(c)].b.name for c in rows["cell"]], dtype=object)
+            names = {index: (cell.a.name, cell.b.name) for index, cell in cells.items()}
             for cell in cells.values():
                 for poi in (cell.a, cell.b):
                     if poi.synthetic and poi not in mission.pois:
                         extra[(poi.name, round(poi.east_m, 2), round(poi.north_m, 2))] = poi
             lat, lon, _ = frame.to_geodetic(rows["east_m"], rows["north_m"])
-            csv.write(rows, lat, lon, a, b)
-            pieces.add(rows, a, b)
+            csv.write(rows, lat, lon, names)
+            pieces.add(rows, names)
             visits.feed(rows["t_s"], rows["east_m"], rows["north_m"])
             e, n = rows["east_m"], rows["north_m"]
             if last is not None:
@@ -75,13 +74,9 @@ def run(args: argparse.Namespace) -> int:
             last = (e[-1], n[-1])
             events.update(ev.kind for ev in planner.drain_events())
             planner.forget_before(float(chunk[-1]))
-            if progress:
-                print(f"\r  {chunk[-1]:9.0f} / {args.duration:g} s ({100 * chunk[-1] / args.duration:5.1f} %)",
-                      end="", file=sys.stderr, flush=True)
-    finally:
-        csv.close()
-        if progress:
-            print(file=sys.stderr)
+            progress.advance_to(float(chunk[-1]))
+
+    from companion.plot import plot_plan
 
     extra_pois = list(extra.values())
     write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
@@ -91,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_summary(mission: Mission, visits: VisitCounter, events: Counter, path_m: float, duration_s: float,
+def _print_summary(mission, visits, events: Counter, path_m: float, duration_s: float,
                    out: Path) -> None:
     print(f"path {path_m:.0f} m in {duration_s:g} s (mean {path_m / duration_s:.2f} m/s)")
     print(f"{'POI':<14} {'visits':>6} {'first_s':>8} {'longest_gap_s':>14}")
