@@ -27,6 +27,8 @@ SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
 CELL_ENDS = ("time", "visits")
 ENGAGE_MODES = ("wait", "switch")
+STEERINGS = ("auto", "skid", "ackermann")
+SENSOR_LAYOUTS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
 
 
 @dataclass(frozen=True)
@@ -88,6 +90,9 @@ class VehicleSpec:
     signing_key_file: str | None = None
     signing_key: bytes | None = field(default=None, repr=False)
     require_signing: bool = False
+    steering: str = "auto"  # auto: read from the autopilot's parameters
+    width_m: float = 0.6
+    turn_radius_m: float = 1.5  # Ackermann: the tightest turn the rover makes
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,9 @@ class ObstacleSpec:
     clear_distance_m: float = 4.0
     sector_deg: float = 60.0
     stale_s: float = 1.0
+    clearance_m: float = 0.5  # the body keeps at least this far from every return seen
+    boxed_in_s: float = 60.0  # the escalation ladder's total time before the rover holds
+    memory_s: float = 30.0  # how long a return is remembered
     given: bool = False  # the mission has an [obstacles] section: the rover must not patrol blind
 
 
@@ -110,6 +118,7 @@ class SimSpec:
     polygons_enu: tuple[tuple[tuple[float, float], ...], ...] = ()
     circles_enu: tuple[tuple[float, float, float], ...] = ()
     frame: str = "ackermann"  # ArduPilot's SITL rover and most RC-car rovers steer like a car
+    sensors: str | None = None  # the mock's range-sensor layout; None = the personality's usual one
 
 
 @dataclass(frozen=True)
@@ -470,6 +479,9 @@ def _read_vehicle(doc: _Table) -> VehicleSpec:
         engage=t.string("engage", VehicleSpec.engage, ENGAGE_MODES),
         log_dir=t.string("log_dir", VehicleSpec.log_dir),
         **_read_signing(t),
+        steering=t.string("steering", VehicleSpec.steering, STEERINGS),
+        width_m=t.number("width_m", VehicleSpec.width_m, gt=0.0),
+        turn_radius_m=t.number("turn_radius_m", VehicleSpec.turn_radius_m, gt=0.0),
     )
     t.finish()
     return spec
@@ -501,7 +513,10 @@ def _read_obstacles(doc: _Table) -> ObstacleSpec:
     if clear <= trigger:
         raise t.error("clear_distance_m", f"must exceed trigger_distance_m ({trigger:g}), got {clear:g}")
     spec = ObstacleSpec(trigger, clear, t.number("sector_deg", ObstacleSpec.sector_deg, gt=0.0, le=180.0),
-                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0), given=True)
+                        t.number("stale_s", ObstacleSpec.stale_s, gt=0.0),
+                        t.number("clearance_m", ObstacleSpec.clearance_m, ge=0.0),
+                        t.number("boxed_in_s", ObstacleSpec.boxed_in_s, gt=0.0),
+                        t.number("memory_s", ObstacleSpec.memory_s, gt=0.0), given=True)
     t.finish()
     return spec
 
@@ -532,8 +547,9 @@ def _read_sim_table(t: _Table, origin: GeoPoint) -> SimSpec:
         else:
             raise o.error("polygon_enu", "each obstacle needs polygon_enu or circle_enu")
         o.finish()
+    sensors = t.string("sensors", None, SENSOR_LAYOUTS)
     t.finish()
-    return SimSpec(home, tuple(polygons), tuple(circles), frame)
+    return SimSpec(home, tuple(polygons), tuple(circles), frame, sensors)
 
 
 def load_sim_world(path: str | Path, default_home: GeoPoint) -> tuple[SimSpec, GeoPoint]:

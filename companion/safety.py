@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from companion.avoidance import STOP, Heading, TurnOnSpot
+from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, Heartbeat, NavStatus, Position, PositionTarget, Rebooted, RequestControl,
                               RequestHold)
 from companion.pilot_latch import HOLD_MODE, LatchState, PilotLatch
@@ -110,6 +110,8 @@ class Gate:
                     return Verdict(None, f"hold request refused: {self.latch.reason}")
                 self.latch.asked_for_hold(t_s)
                 return Verdict(intent)
+            case StatusText():
+                return Verdict(intent)  # a line for the ground station never moves the rover
         if not _finite(intent):
             return Verdict(STOP, f"non-finite {type(intent).__name__} replaced by a stop")
         if is_stop(intent, self._pose):
@@ -144,6 +146,13 @@ class Gate:
             case TurnOnSpot():
                 if abs(intent.yaw_rate_rad_s) > MAX_TURN_RATE_RAD_S:
                     return f"turn rate {intent.yaw_rate_rad_s:.2f} rad/s above {MAX_TURN_RATE_RAD_S}"
+            case Drive():
+                if abs(intent.speed_m_s) > self.speed_limit_m_s or abs(intent.yaw_rate_rad_s) > MAX_TURN_RATE_RAD_S:
+                    return f"drive {intent.speed_m_s:.2f} m/s at {intent.yaw_rate_rad_s:.2f} rad/s out of range"
+                backwards = math.pi if intent.speed_m_s < 0 else 0.0
+                if self.fence is not None and not self._keeps_inside(pose, pose.yaw_rad + backwards,
+                                                                     abs(intent.speed_m_s)):
+                    return "drive leaves the fence within its stopping distance"
         return ""
 
     def _keeps_inside(self, pose: Position, yaw_rad: float, speed_m_s: float) -> bool:

@@ -58,10 +58,10 @@ class LockstepRun:
     """An ArduPilot mock rover and the daemon, advanced together on simulated time."""
 
     def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot",
-                 signing_key: bytes | None = None):
+                 signing_key: bytes | None = None, frame: str | None = None):
         mission = load_mission(mission_path)
         self.mission = sim_mission(mission, personality, out)
-        self.rover = make_rover(self.mission, personality)
+        self.rover = make_rover(self.mission, personality, frame=frame)
         if signing_key is not None:  # both ends sign, the daemon requires it
             self.rover = MockRover(dataclasses.replace(self.rover.config, signing_key=signing_key), self.rover.world)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))

@@ -72,13 +72,15 @@ def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
     return dataclasses.replace(mission, vehicle=vehicle)
 
 
-def make_rover(mission: Mission, personality: str, seed: int | None = None):
-    """The mock in the mission's [sim] world; seed defaults to the mission's (1 without one)."""
+def make_rover(mission: Mission, personality: str, seed: int | None = None, frame: str | None = None):
+    """The mock in the mission's [sim] world; seed defaults to the mission's (1 without one), frame to the
+    world's."""
     from sitl_tests.mock_rover import MockRover, RoverConfig, World
 
     if seed is None:
         seed = 1 if mission.seed is None else mission.seed
-    config = RoverConfig(personality=personality, home=mission.sim.home, frame=mission.sim.frame, seed=seed)
+    config = RoverConfig(personality=personality, home=mission.sim.home, frame=frame or mission.sim.frame, seed=seed,
+                         sensors=mission.sim.sensors)
     return MockRover(config, world=World.from_sim(mission.sim, mission.origin))
 
 

@@ -135,6 +135,10 @@ class Kinematics:
         self.steer_rad = 0.0  # Ackermann: the front wheels' angle, positive to the left
         self._free_m = 0.0  # distance the rover can travel before it could touch anything
 
+    def forget_clearance(self) -> None:
+        """The world changed: measure the clearance again at the next step."""
+        self._free_m = 0.0
+
     def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
         """Advance dt_s; returns True when this step started a new contact with an obstacle."""
         c, s = self.config, self.state
