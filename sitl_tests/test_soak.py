@@ -1,6 +1,7 @@
 """Soak in lockstep on the Figure 10 mission with obstacles: memory flat, log bounded, no drift, no contact.
 
-Four simulated hours as a slow test; four 45-second "hours" in the default suite.
+Four simulated hours as a slow test; four two-minute "hours" in the default suite (shorter windows are
+too short to measure the plan rate: one avoidance early on holds the plan clock for a good part of them).
 """
 
 import pytest
@@ -29,7 +30,7 @@ def check(result, log_max_bytes):
 
 
 def test_soak_short(tmp_path):
-    check(soak(tmp_path, hours=4, hour_s=45.0, log_max_bytes=LOG_MAX_BYTES_SHORT, trace_s=15.0),
+    check(soak(tmp_path, hours=4, hour_s=120.0, log_max_bytes=LOG_MAX_BYTES_SHORT, trace_s=15.0),
           LOG_MAX_BYTES_SHORT)
 
 
