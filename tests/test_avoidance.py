@@ -60,14 +60,16 @@ def test_stop_times_out_for_a_creeping_rover():
 def test_boxed_in_accepts_a_near_opening_after_a_full_turn():
     a = Avoidance(0.0, 1.0, 2.0)
     a.step(0.0, BLOCKED, 0, 0, 0.0, 0.0)
-    yaw, t = 0.0, 0.0
+    yaw, t, turned = 0.0, 0.0, 0.0
     for _ in range(20):  # 20 x 0.35 rad = 7 rad > 2 pi, only ever NEAR
         t += 0.5
         yaw = (yaw + 0.35 + math.pi) % (2 * math.pi) - math.pi
+        turned += 0.35
         cmd = a.step(t, NEAR, 0, 0, yaw, 0.0)
         if isinstance(cmd, Heading):
             break
-    assert isinstance(cmd, Heading)
+    # A near opening is taken only once a whole turn has found nothing clear.
+    assert isinstance(cmd, Heading) and turned >= 2 * math.pi
 
 
 def test_pushing_against_something_unseen_turns_again():

@@ -64,9 +64,16 @@ def engaged(engage="switch", arm=True, prestream=False):
     return r
 
 
-def test_the_table_has_one_handler_per_state_and_event():
-    assert all(isinstance(k[0], State) for k in TRANSITIONS)
-    assert (State.STOPPED, Tick) not in TRANSITIONS
+def test_the_table_handles_what_each_state_must_and_nothing_once_stopped():
+    handled = {state: {event for s, event in TRANSITIONS if s is state} for state in State}
+    live = set(State) - {State.STOPPING, State.STOPPED}
+    assert all({ShutdownRequested, Fault} <= handled[s] for s in live)  # always a way to stop
+    assert all(Tick in handled[s] for s in set(State) - {State.CONNECTING, State.LINK_LOST, State.STOPPED})
+    assert all(Heartbeat in handled[s] for s in (State.CONNECTING, State.PATROLLING, State.AVOIDING, State.PAUSED,
+                                                   State.LINK_LOST, State.STOPPING))
+    assert all(Rebooted in handled[s] for s in (State.WAITING_FIX, State.ENGAGING, State.PATROLLING,
+                                                  State.AVOIDING, State.PAUSED))
+    assert handled[State.STOPPED] == set()
 
 
 def test_switch_requests_guided_retries_then_arms_then_patrols():

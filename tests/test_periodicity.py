@@ -5,10 +5,10 @@ import numpy as np
 from companion.periodicity import PeriodicityDetector
 
 
-def feed_path(detector, points, dt_s=0.1):
+def feed_path(detector, points, dt_s=0.1, t0_s=0.0):
     hits = []
     for i, (e, n) in enumerate(points):
-        found = detector.feed(i * dt_s, e, n)
+        found = detector.feed(t0_s + i * dt_s, e, n)
         if found:
             hits.append((i, found))
     return hits
@@ -38,13 +38,17 @@ def test_a_spiral_that_comes_close_to_itself_is_not_periodic():
 
 
 def test_truncating_forgets_the_path_that_was_never_driven():
+    lap = circle(4.0, 1.0)
+    later_s = len(lap) * 0.1
     d = PeriodicityDetector(tolerance_m=0.3)
-    pts = circle(4.0, 1.5)
-    feed_path(d, pts)
-    d.truncate_after(5.0)
-    # after truncation the detector continues from the sample at t = 5 s, not from the dropped lap
-    hits = feed_path(d, circle(4.0, 0.3, center=(50.0, 0.0)))
-    assert not hits
+    feed_path(d, lap)
+    d.truncate_after(0.0)  # a re-seed at the start: the lap was planned, never driven
+    # Driving the circle now is its first time round: there is no whole lap yet to have retraced.
+    assert not feed_path(d, circle(4.0, 1.2), t0_s=later_s)
+    # Without the truncation the same drive retraces the planned lap.
+    kept = PeriodicityDetector(tolerance_m=0.3)
+    feed_path(kept, lap)
+    assert feed_path(kept, circle(4.0, 1.2), t0_s=later_s)
 
 
 def test_stopping_in_place_is_not_a_loop():
