@@ -34,6 +34,7 @@ from companion.planner import Planner
 
 
 HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
+POSE_MAX_AGE_S = 1.0  # a pose older than this is stale: the rover may have moved since (safety invariant 2)
 
 
 class State(Enum):
@@ -186,10 +187,10 @@ class PatrolConfig:
     far_m: float = 3.0  # the rover this far from the path it is credited with ...
     far_s: float = 8.0  # ... or held back this long: re-seed from where it is
     history_s: float = 30.0  # plan history kept for the planner's look-back
-    pose_max_age_s: float = 1.0  # an older pose is stale: stop and wait for the position
+    pose_max_age_s: float = POSE_MAX_AGE_S
     stop_s: float = 2.0  # on shutdown, brake this long (or to a standstill) before asking for HOLD
     require_range: bool = False  # [obstacles] is set: no patrol until a range sensor has reported
-    range_wait_note_s: float = 10.0
+    waiting_note_s: float = 10.0
 
     @classmethod
     def from_mission(cls, mission: Mission, prestream: bool) -> "PatrolConfig":
@@ -244,7 +245,7 @@ class Patrol:
         self._path: deque = deque()  # (plan t_s, east_m, north_m) sent and not yet passed
         self._stale_noted = False
         self._link_back_s = -math.inf
-        self._range_note_s = -math.inf
+        self._waiting_noted_s: dict[str, float] = {}  # kind -> when a repeated "not patrolling" note last went out
         self._hold_since_s = math.inf  # when the first HOLD request of a shutdown went out
 
     # -- the one entry point ----------------------------------------------------------------------
@@ -309,6 +310,12 @@ class Patrol:
 
     def _note(self, t_s: float, kind: str, detail: str) -> None:
         self._out.append(Note(t_s, kind, detail))
+
+    def _note_waiting(self, t_s: float, kind: str, detail: str) -> None:
+        """A reason the patrol does not start, repeated every waiting_note_s while it lasts."""
+        if t_s - self._waiting_noted_s.get(kind, -math.inf) >= self.config.waiting_note_s:
+            self._waiting_noted_s[kind] = t_s
+            self._note(t_s, kind, detail)
 
     def _link_lost(self, t_s: float) -> bool:
         """No HEARTBEAT for link_timeout_s: go to LINK_LOST (commands stop) and say so."""
@@ -378,19 +385,15 @@ class Patrol:
             self._go(State.WAITING_FIX, t, "position lost")
             return
         if c.require_range and not self.view.has_sensors:
-            if t - self._range_note_s >= c.range_wait_note_s:
-                self._range_note_s = t
-                self._note(t, "range_missing", "[obstacles] is set but no DISTANCE_SENSOR or OBSTACLE_DISTANCE "
-                                               "has arrived: not patrolling blind")
+            self._note_waiting(t, "range_missing", "[obstacles] is set but no DISTANCE_SENSOR or OBSTACLE_DISTANCE "
+                                                   "has arrived: not patrolling blind")
             if c.prestream:
                 self._emit(self._hold_here())
             return
         if self._ours() and v.pose.t_s >= self._link_back_s:
             if self._outside_fence(v.pose):
-                if t - self._range_note_s >= c.range_wait_note_s:
-                    self._range_note_s = t
-                    self._note(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) is outside "
-                                                   "the fence: not patrolling until it is brought back inside")
+                self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) is "
+                                                       "outside the fence: not patrolling until it is brought back inside")
                 self._emit(STOP)
                 return
             self._start_patrol(t)

@@ -24,12 +24,11 @@ import math
 from dataclasses import dataclass, fields
 
 from companion.avoidance import STOP, Heading, TurnOnSpot
-from companion.patrol import (Arm, Heartbeat, NavStatus, Position, PositionTarget, Rebooted, RequestControl,
-                              RequestHold)
+from companion.patrol import (POSE_MAX_AGE_S, Arm, Heartbeat, NavStatus, Position, PositionTarget, Rebooted,
+                              RequestControl, RequestHold)
 from companion.pilot_latch import HOLD_MODE, LatchState, PilotLatch
 from geo.fence import Fence
 
-POSE_MAX_AGE_S = 1.0  # a pose older than this is stale: the rover may have moved since
 STOP_HOLD_RADIUS_M = 0.5  # a zero-velocity position target this close to the rover holds it where it is
 # Stopping distance for the heading check: reaction time at speed plus braking at a gentle deceleration.
 REACTION_S = 0.5

@@ -8,15 +8,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-import numpy as np
+from typing import TYPE_CHECKING
 
 from companion.commands.plan import make_planner
 from companion.commands.report import Path2D, evaluate
-from companion.config import Mission, load_mission, with_schedule
 from companion.errors import MissionError
+
+if TYPE_CHECKING:
+    from companion.config import Mission
 
 SAMPLE_RATE_HZ = 10.0
 CHUNK_S = 60.0
@@ -44,6 +45,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def sample_path(planner, duration_s: float) -> Path2D:
     """The planned path at SAMPLE_RATE_HZ, asked for a minute at a time as `plan` does."""
+    import numpy as np
+
     times = np.arange(0.0, duration_s + 1e-9, 1.0 / SAMPLE_RATE_HZ)
     east, north = [], []
     for start in np.arange(0.0, duration_s + 1e-9, CHUNK_S):
@@ -57,11 +60,17 @@ def sample_path(planner, duration_s: float) -> Path2D:
 
 
 def variant_mission(mission: Mission, variant: str) -> Mission:
+    from companion.config import with_schedule
+
     changes = VARIANTS[variant][1]
     return with_schedule(mission, **changes) if changes else mission
 
 
 def run_one(mission_path: str, variant: str, seed: int, duration_s: float) -> dict:
+    import numpy as np
+
+    from companion.config import load_mission
+
     mission = variant_mission(load_mission(mission_path), variant)
     planner = make_planner(mission, VARIANTS[variant][0], np.random.default_rng(seed))
     return evaluate(mission, sample_path(planner, duration_s))
@@ -76,6 +85,8 @@ def flat(result: dict) -> dict[str, float]:
 
 
 def summarise(runs: list[dict]) -> dict[str, dict[str, float]]:
+    import numpy as np
+
     rows = [flat(r) for r in runs]
     out = {}
     for key in METRICS:
@@ -92,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
         if not value > low:
             print(f"chaos-patrol: compare: {name}: must be > 0, got {value:g}", file=sys.stderr)
             return 2
+    from companion.config import load_mission
+
     mission = load_mission(args.mission)
     variants = []
     for variant in VARIANTS:
@@ -104,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, list[dict]] = {v: [] for v in variants}
     jobs = [(v, seed) for v in variants for seed in range(1, args.seeds + 1)]
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
     from tqdm import tqdm  # only when it runs, so that `chaos-patrol --help` stays quick
 
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

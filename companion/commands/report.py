@@ -13,15 +13,14 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from companion.cells import build_cells, distance_m
-from companion.config import Mission, load_mission
 from companion.errors import MissionError
-from companion.metrics import (VISIT_RULE, VisitCounter, coverage, farthest_from_pois_m, path_length_m)
-from companion.predictability import (FORECAST_HORIZONS_S, entropy_rate_bits, forecast_errors,
-                                      lyapunov_exponent_per_s, return_time_entropy_bits)
+
+if TYPE_CHECKING:  # the measures load when the command runs, so that `chaos-patrol --help` answers at once
+    import numpy as np
+
+    from companion.config import Mission
 
 AVOIDING_STATE = "avoiding"
 
@@ -44,6 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def read_path(path: str) -> Path2D:
+    import numpy as np
+
     """The positions of a plan trajectory or a daemon track (event rows and rows without a fix skipped)."""
     try:
         fh = open(path, newline="", encoding="utf-8")
@@ -74,6 +75,13 @@ def read_path(path: str) -> Path2D:
 
 
 def evaluate(mission: Mission, path: Path2D) -> dict:
+    import numpy as np
+
+    from companion.cells import build_cells, distance_m
+    from companion.metrics import VISIT_RULE, VisitCounter, coverage, farthest_from_pois_m, path_length_m
+    from companion.predictability import (FORECAST_HORIZONS_S, entropy_rate_bits, forecast_errors,
+                                          lyapunov_exponent_per_s, return_time_entropy_bits)
+
     """Every measure of one path, as the JSON of report.json (and one run of compare)."""
     pois = [(p.name, p.east_m, p.north_m) for p in mission.pois]
     counter = VisitCounter(pois, mission.visit_radius_m)
@@ -113,6 +121,8 @@ def _round(x: float, digits: int = 2) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from companion.config import load_mission
+
     mission = load_mission(args.mission)
     path = read_path(args.track)
     out = Path(args.out)
@@ -151,6 +161,9 @@ def markdown(mission: Mission, track: str, r: dict) -> str:
 
 def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     import matplotlib
+    import numpy as np
+
+    from companion.metrics import VisitCounter
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
