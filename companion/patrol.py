@@ -687,9 +687,11 @@ class Patrol:
             elif t_s - self._far_since_s >= c.far_s:
                 why = f"{off_path_m:.1f} m off the path" if off_path_m > c.far_m else f"held for {c.far_s:g} s"
                 self._note(t_s, "far_behind", f"{why}: re-seeding from the rover's position")
-                if abs(pose.speed_m_s) < STOPPED_SPEED_M_S:
+                sent_on = self.target is not None and math.hypot(
+                    self.target.east_m - pose.east_m, self.target.north_m - pose.north_m) > 0.5 * c.lead_s * c.speed_m_s
+                if sent_on and abs(pose.speed_m_s) < STOPPED_SPEED_M_S:
                     # Standing while sent on: something no sensor shows is holding it. Remember it, and
-                    # re-seed on a path that keeps clear of it.
+                    # re-seed on a path that keeps clear of it. (A target at its wheels is no errand.)
                     self.memory.bump(t_s, pose.east_m, pose.north_m, pose.yaw_rad)
                 self._reseed(pose, self._clear_zhat(pose))
         else:

@@ -51,6 +51,9 @@ TRAP_RADIUS = 0.01  # normalised distance to an equilibrium that counts as "at" 
 # that starts or is re-seeded near one circles the POI for minutes. Staying this long this close to it
 # counts as a trap too, left as section 5 says: by switching system.
 DWELL_LIMIT_S = 20.0
+# Started (or re-seeded) at a twin equilibrium's planar position, the flow leaves within a second of model
+# time once zhat is at least this far (in z*) from the equilibrium's; closer, it spirals for many seconds.
+START_Z_BAND = 0.15
 # Obstacles force a loop by sending the rover back to the same spot (Figure 13): re-seeded this many times
 # within this radius, each time after at least LOOP_MIN_M of path, the motion counts as periodic even when
 # the stretches between the re-seeds differ (a loop with a varying number of turns around one POI).
@@ -139,7 +142,7 @@ class Planner:
         east = first.east_m if start_east_m is None else start_east_m
         north = first.north_m if start_north_m is None else start_north_m
         x, y = self.cell.frame.to_local(east, north)
-        z = float(rng.uniform(0.5, 1.5)) * self._system.z_star
+        z = self._off_equilibrium_z(x, y, float(rng.uniform(0.5, 1.5)) * self._system.z_star)
         self._segment_end_s = self._t_s + self._draw_segment_time()
         self._knots = _Knots()
         self._set_state(x, y, z)
@@ -192,7 +195,7 @@ class Planner:
         self._detector.truncate_after(t_s)
         self._t_s = max(t_s, self._knots.t[-1]) if self._knots.t else t_s
         x, y = self.cell.frame.to_local(east_m, north_m)
-        self._set_state(x, y, z)
+        self._set_state(x, y, self._off_equilibrium_z(x, y, z))
         self._append_knot()
         self._detector.feed(self._t_s, east_m, north_m)
         self._event("reseed", f"at ({east_m:.2f}, {north_m:.2f}) in cell {self.cell.label}")
@@ -540,6 +543,18 @@ class Planner:
                 self._in_trap = True
                 return True
         return False
+
+    def _off_equilibrium_z(self, x: float, y: float, z: float) -> float:
+        """z, or if (x, y) lies at a twin equilibrium and z near its z*, the nearer of z* +- START_Z_BAND z*
+        (a zhat jump, as in Pseudocode 2), so that a start on a POI does not circle it for minutes."""
+        mu, z_star = self._system.mu_m, self._system.z_star
+        radius = DWELL_RADIUS_FRACTION * mu
+        band = START_Z_BAND * z_star
+        if abs(abs(x) - mu) < radius and abs(y) < radius and abs(z - z_star) < band:
+            new_z = z_star + (band if z >= z_star else -band)
+            self._event("trap", f"starting at a {self._system.name} twin equilibrium: zhat {z:.2f} -> {new_z:.2f}")
+            return new_z
+        return z
 
     def _watch_dwell(self, x: float, y: float) -> None:
         radius = DWELL_RADIUS_FRACTION * self._system.mu_m

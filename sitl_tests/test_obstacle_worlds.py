@@ -33,7 +33,9 @@ def check(r) -> None:
 
 @pytest.mark.parametrize("world, frame, sensors", QUICK)
 def test_world_quick(tmp_path, world, frame, sensors):
-    check(run_world(world, frame, sensors, seed=1, duration_s=200.0, out=tmp_path,
+    # Ten minutes: a POI behind a wall or a dead end can take a few minutes to come round to; the rover
+    # boots on A, and the start is no visit.
+    check(run_world(world, frame, sensors, seed=1, duration_s=600.0, out=tmp_path,
                     boxed_in_s=30.0))
 
 

@@ -264,3 +264,13 @@ def test_a_rover_re_seeded_far_out_by_the_fence_turns_back_instead_of_sliding_al
         hugging = shapely.distance(inner.exterior, shapely.points(rows["east_m"], rows["north_m"])) < 0.3
         longest = max((len(run) for run in "".join("x" if h else " " for h in hugging).split()), default=0)
         assert longest < 30  # under 3 s along the fence at a time
+
+
+def test_a_start_on_a_poi_leaves_it_at_once_whatever_the_first_zhat():
+    # Lorenz's twin equilibria spiral out slowly: started on A with zhat near z*, the path would circle A
+    # within a metre for tens of seconds (seeds 1 and 6 did, for 22 s).
+    m = two_poi_mission()
+    for seed in range(1, 21):
+        p = Planner(m, np.random.default_rng(seed), -5.0, 0.0)
+        rows = run(p, 5.0)
+        assert np.max(np.hypot(rows["east_m"] + 5.0, rows["north_m"])) > 1.0, f"seed {seed}"
