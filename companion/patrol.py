@@ -28,6 +28,7 @@ import numpy as np
 
 from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
                                   Steering, Surroundings, TurnOnSpot)
+from companion.carrot import within_turn_radius
 from companion.config import Mission
 from companion.lookahead import clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
@@ -701,8 +702,10 @@ class Patrol:
             self._note(t_s, f"plan_{e.kind}", e.detail)
         planner.forget_before(self.plan_t_s - c.history_s)
         self._path.append((sp.t_s, sp.east_m, sp.north_m))
-        self.target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate,
-                                     sp.yaw_rad)
+        target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate, sp.yaw_rad)
+        if self.steering is Steering.ACKERMANN:
+            target = within_turn_radius(pose, target, self.mission.vehicle.turn_radius_m)
+        self.target = target
         self._emit(self.target)
 
 

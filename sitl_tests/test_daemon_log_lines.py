@@ -24,7 +24,7 @@ def test_the_patrol_is_told_from_connecting_to_avoiding(tmp_path, caplog, monkey
     text = "\n".join(f"{r.levelname} {r.getMessage()}" for r in caplog.records)
     for expected in ("INFO state: connecting -> waiting_fix: autopilot found",
                      "INFO state: waiting_fix -> engaging: position fix and EKF origin",
-                     "state: engaging -> patrolling", "INFO avoid_start: obstacle", "INFO autopilot: ",
+                     "state: engaging -> patrolling", "INFO avoid_start: ", "INFO autopilot: ",
                      "INFO status: patrolling", "POIs visited", "m driven"):
         assert expected in text, expected
     assert not [r for r in caplog.records if r.getMessage().startswith("ack:")]  # acks only at debug

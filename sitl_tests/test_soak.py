@@ -12,7 +12,7 @@ LOG_MAX_BYTES_SHORT, LOG_MAX_BYTES_LONG = 40_000, 2_000_000
 KEEP = 2  # rotated files beside track.csv (soak's TrackLog)
 
 
-def check(result, log_max_bytes):
+def check(result, log_max_bytes, cpu_drift=True):
     hours = result.hours
     assert all(h.contacts == 0 for h in hours)
     # Memory flat: live blocks within 5 % of the first hour's, and a traced stretch leaves little behind.
@@ -24,14 +24,17 @@ def check(result, log_max_bytes):
     assert hours[0].log_bytes * len(hours) > bound  # without rotation the run would have outgrown it
     # No drift: the daemon needs no more time per hour late in the run than early on, and the plan clock
     # keeps pace with simulated time (it slows only while the rover is held or turning around obstacles).
-    assert hours[-1].cpu_s <= 1.5 * min(h.cpu_s for h in hours[:2])
+    if cpu_drift:
+        assert hours[-1].cpu_s <= 1.5 * min(h.cpu_s for h in hours[:2])
     assert all(h.plan_rate > 0.6 for h in hours)
     assert hours[-1].plan_rate >= 0.75 * hours[0].plan_rate
 
 
 def test_soak_short(tmp_path):
+    # Two-minute windows cost 2-4 s of CPU each, which a busy neighbour moves by half: their CPU time says
+    # nothing about drift, so only the long soak compares it (the memory and log checks stand here too).
     check(soak(tmp_path, hours=4, hour_s=120.0, log_max_bytes=LOG_MAX_BYTES_SHORT, trace_s=15.0),
-          LOG_MAX_BYTES_SHORT)
+          LOG_MAX_BYTES_SHORT, cpu_drift=False)
 
 
 @pytest.mark.slow

@@ -45,7 +45,9 @@ class Rover:
         out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
         out += self.p.handle(Tick(self.t))
         if follow:
-            for i in of(out, PositionTarget):
+            for i in of(out, PositionTarget):  # drives onto it, facing the way it went
+                if math.hypot(i.east_m - self.e, i.north_m - self.n) > 1e-6:
+                    self.yaw = math.atan2(i.north_m - self.n, i.east_m - self.e)
                 self.e, self.n = i.east_m, i.north_m
         return out
 
@@ -369,3 +371,18 @@ def test_arm_true_arms_at_the_start_only_never_after_a_pilot_disarm():
     out = r.run(10.0)
     assert r.p.state is State.PAUSED and not of(out, Arm) and not of(out, RequestControl)
     assert not of(out, PositionTarget)
+
+
+@pytest.mark.parametrize("steering, limited", [("ackermann", True), ("skid", False)])
+def test_a_car_is_never_asked_for_a_turn_tighter_than_its_turn_radius(steering, limited):
+    from companion.carrot import asked_curvature
+    r = engaged(steering=steering)
+    worst = 0.0
+    for step in range(300):
+        # The rover's nose swings round regardless of the path, so that many targets lie well off it.
+        r.yaw = math.remainder(step * 0.7, math.tau)
+        for target in of(r.tick(), PositionTarget):
+            pose = Position(r.t, r.e, r.n, r.yaw, r.speed)
+            worst = max(worst, abs(asked_curvature(pose, target.east_m, target.north_m)))
+    max_curvature = 1.0 / MISSION.vehicle.turn_radius_m
+    assert (worst <= max_curvature + 1e-9) is limited, f"worst asked curvature {worst:.2f} 1/m"

@@ -44,8 +44,13 @@ class StatusLine:
     def maybe_log(self, now_s: float, status: Status, summary) -> None:
         """summary: a callable returning the track log's summary (visits, distance), read only when due."""
         if status.state != self._state:
-            self._state, self._next_s = status.state, now_s + self._period(status.state)
-            return
+            # A change is logged by itself; the clock restarts only between waiting and driving, so that
+            # avoidances every few seconds do not silence the periodic line.
+            restart = self._state is None or self._period(status.state) != self._period(self._state)
+            self._state = status.state
+            if restart:
+                self._next_s = now_s + self._period(status.state)
+                return
         if now_s < self._next_s:
             return
         self._next_s = now_s + self._period(status.state)
