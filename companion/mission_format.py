@@ -69,8 +69,10 @@ class Number(Key):
         return self.check_at(value, self.name, fail)
 
     def check_at(self, value: Any, key: str, fail: Fail) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise fail(key, f"must be a number, got {type_name(value)}")
+        if not math.isfinite(value):
+            raise fail(key, f"must be a finite number, got {value!r}")
         if self.gt is not None and not value > self.gt:
             raise fail(key, f"must be > {self.gt:g}, got {value:g}")
         if self.ge is not None and not value >= self.ge:

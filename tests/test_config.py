@@ -65,6 +65,8 @@ BAD = [
     ("missing speed", BASE.replace("speed_m_s = 1.0\n", ""), "mission.speed_m_s", "is required"),
     ("wrong type", BASE.replace("speed_m_s = 1.0", 'speed_m_s = "fast"'), "mission.speed_m_s", "must be a number"),
     ("negative speed", BASE.replace("speed_m_s = 1.0", "speed_m_s = -1.0"), "mission.speed_m_s", "must be > 0"),
+    ("non-finite speed", BASE.replace("speed_m_s = 1.0", "speed_m_s = nan"), "mission.speed_m_s",
+     "must be a finite number, got nan"),
     ("lat out of range", BASE.replace("lat = 44.4268", "lat = 94.4268"), "mission.origin.lat", "must be <= 90"),
     ("duplicate name", BASE.replace('name = "B"', 'name = "A"'), "poi[1].name", "duplicate POI name 'A'"),
     ("unknown key", BASE.replace("speed_m_s = 1.0", "speed_m_s = 1.0\nspeed_mps = 2.0"), "mission.speed_mps",
