@@ -18,7 +18,8 @@ from typing import Any
 
 from companion.adapters import AUTOPILOTS
 
-JSON_SCHEMA_DRAFT = "http://json-schema.org/draft-07/schema#"  # the newest draft taplo's validator reads everywhere
+# Draft-07: what taplo (and so Even Better TOML) validates with, as do VS Code and the jsonschema package.
+JSON_SCHEMA_DRAFT = "http://json-schema.org/draft-07/schema#"
 
 SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
@@ -415,7 +416,7 @@ SIM = Table("sim", "The simulated world of `sim` and the mock rover", (
     String("frame", "how the mock rover steers: ackermann (ArduPilot's SITL rover, most RC cars) or skid",
            default="ackermann", choices=SIM_FRAMES),
     TableArray("obstacles", "obstacles as { circle_enu = [e, n, r] } or { polygon_enu = [[e, n], ...] }",
-               SIM_OBSTACLE, what="{ polygon_enu = [...] } or { circle_enu = [e, n, r] }", default=()),
+               SIM_OBSTACLE, what="{ polygon_enu = [...] } or { circle_enu = [e, n, r] }"),
     String("sensors", "the mock's range sensors; left out: the personality's usual ones", choices=SENSOR_LAYOUTS),
 ))
 
