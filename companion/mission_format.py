@@ -371,7 +371,7 @@ FENCE = Table("fence", "Setpoints stay inside this polygon shrunk by margin_m", 
                          members=(_lat("latitude, degrees"), _lon("longitude, degrees")))),
     _enu_polygon("polygon_enu", "the fence as [east_m, north_m] pairs from the mission origin"),
     Number("margin_m", "distance kept inside the fence, m", default=1.0, ge=0.0),
-), alternatives=(("polygon",), ("polygon_enu",)), alternatives_rule="give either polygon or polygon_enu, not both")
+), alternatives=(("polygon",), ("polygon_enu",)), alternatives_rule="needs either polygon or polygon_enu, not both")
 
 VEHICLE = Table("vehicle", "The autopilot link for `run` and `sim`, and the rover's body", (
     String("autopilot", "the autopilot family", default="ardupilot", choices=AUTOPILOTS),
