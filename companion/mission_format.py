@@ -408,7 +408,8 @@ SIM_OBSTACLE = Table("obstacle", "An obstacle of the simulated world, in metres 
     Tuple("circle_enu", "a round obstacle: [east_m, north_m, radius_m]", rule="must be [east_m, north_m, radius_m]",
           members=(_EAST, _NORTH, Number("radius_m", "radius, m", gt=0.0))),
     _enu_polygon("polygon_enu", "a polygonal obstacle: [east_m, north_m] vertices"),
-), alternatives=(("polygon_enu",), ("circle_enu",)), alternatives_rule="needs either polygon_enu or circle_enu, not both")
+), alternatives=(("polygon_enu",), ("circle_enu",)),
+    alternatives_rule="needs either polygon_enu or circle_enu, not both")
 
 SIM = Table("sim", "The simulated world of `sim` and the mock rover", (
     _geo_point("home", "where the mock rover boots; left out: the mission origin",
