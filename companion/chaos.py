@@ -122,17 +122,41 @@ class AdaptedSystem:
     def rk4_step(self, x: float, y: float, z: float, h: float, k1: tuple[float, float, float]):
         """One classical Runge-Kutta step from a known k1 = field(x, y, z); returns the new state, the
         mid-step planar speed estimate (for the arc length) and the field at the new state."""
-        f = self.field
-        h2 = 0.5 * h
-        k2 = f(x + h2 * k1[0], y + h2 * k1[1], z + h2 * k1[2])
-        k3 = f(x + h2 * k2[0], y + h2 * k2[1], z + h2 * k2[2])
-        k4 = f(x + h * k3[0], y + h * k3[1], z + h * k3[2])
-        h6 = h / 6.0
-        nx = x + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        ny = y + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        nz = z + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        mid_speed = 0.5 * (math.hypot(k2[0], k2[1]) + math.hypot(k3[0], k3[1]))
-        return (nx, ny, nz), mid_speed, f(nx, ny, nz)
+        nx, ny, nz, mid_speed, kx, ky, kz = self.rk4(x, y, z, h, k1[0], k1[1], k1[2])
+        return (nx, ny, nz), mid_speed, (kx, ky, kz)
+
+    @cached_property
+    def rk4(self):
+        """rk4_step on flat floats, (x, y, z, h, k1x, k1y, k1z) -> (x, y, z, mid_speed, kx, ky, kz), with the
+        field written out and its coefficients bound once: the planner calls it every integration step."""
+        c1, c2, c3, c4, c5, c6, c7, c8, b = (self.c1, self.c2, self.c3, self.c4, self.c5, self.c6, self.c7, self.c8,
+                                             self.b)
+        hypot = math.hypot
+
+        def step(x, y, z, h, k1x, k1y, k1z):
+            h2 = 0.5 * h
+            px, py, pz = x + h2 * k1x, y + h2 * k1y, z + h2 * k1z
+            k2x = c1 * px + c2 * py - 0.5 * px * pz + c3 * py * pz
+            k2y = c4 * px + c5 * py - c6 * px * pz + 0.5 * py * pz
+            k2z = c7 * px * px - c8 * py * py - b * pz
+            px, py, pz = x + h2 * k2x, y + h2 * k2y, z + h2 * k2z
+            k3x = c1 * px + c2 * py - 0.5 * px * pz + c3 * py * pz
+            k3y = c4 * px + c5 * py - c6 * px * pz + 0.5 * py * pz
+            k3z = c7 * px * px - c8 * py * py - b * pz
+            px, py, pz = x + h * k3x, y + h * k3y, z + h * k3z
+            k4x = c1 * px + c2 * py - 0.5 * px * pz + c3 * py * pz
+            k4y = c4 * px + c5 * py - c6 * px * pz + 0.5 * py * pz
+            k4z = c7 * px * px - c8 * py * py - b * pz
+            h6 = h / 6.0
+            nx = x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+            ny = y + h6 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+            nz = z + h6 * (k1z + 2.0 * k2z + 2.0 * k3z + k4z)
+            return (nx, ny, nz, 0.5 * (hypot(k2x, k2y) + hypot(k3x, k3y)),
+                    c1 * nx + c2 * ny - 0.5 * nx * nz + c3 * ny * nz,
+                    c4 * nx + c5 * ny - c6 * nx * nz + 0.5 * ny * nz,
+                    c7 * nx * nx - c8 * ny * ny - b * nz)
+
+        return step
 
 
 def largest_lyapunov_exponent(system: StandardSystem, duration: float = 400.0, dt: float = 0.005,

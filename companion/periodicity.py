@@ -10,6 +10,7 @@ does.
 from __future__ import annotations
 
 import math
+from array import array
 
 import numpy as np
 
@@ -24,27 +25,26 @@ class PeriodicityDetector:
         self._max_lag = int(round(max_period_m / spacing_m))
         self._capacity = 2 * self._max_lag + self._window
         self._check_every = max(1, int(round(check_every_m / spacing_m)))
-        self._xy = np.empty((self._capacity, 2))
-        self._t = np.empty(self._capacity)
-        self._count = 0
+        # Samples in growable C arrays: cheap appends (one a step of the planner), read as numpy views by _check.
+        self._e, self._n, self._t = array("d"), array("d"), array("d")
         self._since_check = 0
         self._last = None  # last raw point, for resampling
         self._carry_m = 0.0
 
     def reset(self) -> None:
-        self._count = 0
+        del self._e[:], self._n[:], self._t[:]
         self._since_check = 0
         self._last = None
         self._carry_m = 0.0
 
     def truncate_after(self, t_s: float) -> None:
         """Forget samples later than t_s (the path after a re-seed was never driven)."""
-        n = self._count
+        count = n = len(self._t)
         while n and self._t[n - 1] > t_s:
             n -= 1
-        if n != self._count:
-            self._count = n
-            self._last = (self._t[n - 1], self._xy[n - 1, 0], self._xy[n - 1, 1]) if n else None
+        if n != count:
+            del self._e[n:], self._n[n:], self._t[n:]
+            self._last = (self._t[n - 1], self._e[n - 1], self._n[n - 1]) if n else None
             self._carry_m = 0.0
 
     def feed(self, t_s: float, east_m: float, north_m: float) -> float | None:
@@ -54,50 +54,54 @@ class PeriodicityDetector:
             self._last = (t_s, east_m, north_m)
             return None
         t0, e0, n0 = self._last
-        seg = math.hypot(east_m - e0, north_m - n0)
-        found = None
-        if seg > 0.0:
-            # Place samples every spacing_m along the straight piece from the last point.
-            pos = self.spacing_m - self._carry_m
-            while pos <= seg:
-                f = pos / seg
-                self._append(t0 + f * (t_s - t0), e0 + f * (east_m - e0), n0 + f * (north_m - n0))
-                self._since_check += 1
-                if self._since_check >= self._check_every:
-                    self._since_check = 0
-                    found = found or self._check()
-                pos += self.spacing_m
-            self._carry_m = seg - (pos - self.spacing_m)
         self._last = (t_s, east_m, north_m)
+        seg = math.hypot(east_m - e0, north_m - n0)
+        if seg <= 0.0:
+            return None
+        # Place samples every spacing_m along the straight piece from the last point.
+        spacing = self.spacing_m
+        pos = spacing - self._carry_m
+        found = None
+        while pos <= seg:
+            f = pos / seg
+            self._append(t0 + f * (t_s - t0), e0 + f * (east_m - e0), n0 + f * (north_m - n0))
+            self._since_check += 1
+            if self._since_check >= self._check_every:
+                self._since_check = 0
+                found = found or self._check()
+            pos += spacing
+        self._carry_m = seg - (pos - spacing)
         return found
 
     def _append(self, t_s: float, e: float, n: float) -> None:
-        if self._count == self._capacity:
-            keep = self._capacity // 2
-            self._xy[:keep] = self._xy[self._count - keep:self._count]
-            self._t[:keep] = self._t[self._count - keep:self._count]
-            self._count = keep
-        self._xy[self._count] = (e, n)
-        self._t[self._count] = t_s
-        self._count += 1
+        if len(self._t) == self._capacity:
+            drop = self._capacity - self._capacity // 2
+            del self._e[:drop], self._n[:drop], self._t[:drop]
+        self._e.append(e)
+        self._n.append(n)
+        self._t.append(t_s)
 
     def _check(self) -> float | None:
-        n = self._count
-        xy = self._xy[:n]
-        last = xy[n - 1]
+        es, ns = self._e, self._n
+        n = len(es)
         hi = n - 1 - self._min_lag
         lo = max(0, n - 1 - self._max_lag)
         if hi <= lo:
             return None
-        d2 = np.sum((xy[lo:hi] - last) ** 2, axis=1)
+        e, north = np.frombuffer(es), np.frombuffer(ns)
+        de, dn = e[lo:hi] - es[n - 1], north[lo:hi] - ns[n - 1]
         tol2 = self.tolerance_m ** 2
-        for j in np.flatnonzero(d2 < tol2)[::-1] + lo:  # shortest period first
+        for j in np.flatnonzero(de * de + dn * dn < tol2)[::-1] + lo:  # shortest period first
             lag = n - 1 - j
             length = max(self._window, lag)
-            if n - length - lag < 0:
+            first = n - length
+            if first - lag < 0:
                 continue
-            a = xy[n - length:n]
-            b = xy[n - length - lag:n - lag]
-            if np.all(np.sum((a - b) ** 2, axis=1) < tol2):
+            # The oldest sample of the stretch first: a chaotic pass near the present point rarely matches it.
+            d_e, d_n = es[first] - es[first - lag], ns[first] - ns[first - lag]
+            if d_e * d_e + d_n * d_n >= tol2:
+                continue
+            de, dn = e[first:n] - e[first - lag:n - lag], north[first:n] - north[first - lag:n - lag]
+            if np.all(de * de + dn * dn < tol2):
                 return lag * self.spacing_m
         return None

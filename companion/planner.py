@@ -252,50 +252,121 @@ class Planner:
 
     def _advance_to(self, t_s: float) -> None:
         while self._knots.t[-1] < t_s:
-            self._step()
+            if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
+                self._next_cell()
+            # A cell switch waiting for its heading holds the system switch back, so that the two never add up.
+            elif (self._t_s >= self._segment_end_s and self._upcoming_cell is None
+                  and not self._system_switch_waits()):
+                self._next_segment("segment")
+            else:
+                self._integrate(t_s)
         self._knots.drop_before(t_s - HISTORY_S)
 
-    def _step(self) -> None:
-        if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
-            self._next_cell()
-            return
-        # A cell switch waiting for its heading holds the system switch back, so that the two never add up.
-        if self._t_s >= self._segment_end_s and self._upcoming_cell is None and not self._system_switch_waits():
-            self._next_segment("segment")
-            return
-        if self._homing:
-            self._steer_home()
-        elif self._seek is not None:
-            self._steer_seek()
+    def _integrate(self, t_until_s: float) -> None:
+        """RK4 steps, each a knot, until t_until_s or until a cell or system switch is due (at least one step).
+
+        This is the planner's hot loop: the state lives in local variables and is written back to the
+        planner only before a rule that reads or changes it (steering, trap escape, fence, periodicity)."""
+        t, tau, arc = self._t_s, self._tau, self._arc_m
         x, y, z = self._state
-        k = self._k
-        speed = math.hypot(k[0], k[1])
-        if speed < 2.0 * self._f_min and self._escape_trap(x, y, z):
-            x, y, z = self._state
-            k = self._k
-            speed = math.hypot(k[0], k[1])
-        else:
-            self._in_trap = False
-        h = min(ARC_STEP_M / max(speed, self._f_min), MAX_DTAU)
-        new, mid_speed, k_new = self._system.rk4_step(x, y, z, h, k)
-        east, north = self.cell.frame.to_enu(new[0], new[1])
-        if self._fence is not None and not self._fence.contains(east, north):
-            self._steer_into_fence(east, north)
-            return
-        end_speed = math.hypot(k_new[0], k_new[1])
-        f_min = self._f_min
-        dt = h / 6.0 * (max(speed, f_min) + 4.0 * max(mid_speed, f_min) + max(end_speed, f_min)) / self._speed_m_s
-        self._t_s += dt
-        self._tau += h
-        self._arc_m += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
-        self._state, self._k = new, k_new
-        self._append_knot(east, north)
-        if self._watch is not None:
-            self._watch_visits(east, north)
-        self._watch_dwell(new[0], new[1])
-        period_m = self._detector.feed(self._t_s, east, north)
-        if period_m is not None:
-            self._on_periodic(f"path retraced with a period of {period_m:.1f} m")
+        kx, ky, kz = self._k
+        rk4, system_name, cell_index = self._system.rk4, self._system.name, self._cell.index
+        frame = self._cell.frame
+        cos, sin, origin_e, origin_n = frame.cos_theta, frame.sin_theta, frame.origin_east_m, frame.origin_north_m
+        f_min, speed_m_s, trap_speed = self._f_min, self._speed_m_s, 2.0 * self._f_min
+        mu = self._system.mu_m
+        dwell_radius, dwell_since = DWELL_RADIUS_FRACTION * mu, self._dwell_since_s
+        fence, watch, feed_detector = self._fence, self._watch, self._detector.feed
+        # A knot closer to the last fence-tested knot than that knot's clearance is inside without a test.
+        fence_e, fence_n, fence_clear = 0.0, 0.0, -1.0
+        knots = self._knots
+        add_t, add_e, add_n, add_ve, add_vn = (knots.t.append, knots.e.append, knots.n.append, knots.ve.append,
+                                               knots.vn.append)
+        add_tau, add_x, add_y, add_z = knots.tau.append, knots.x.append, knots.y.append, knots.z.append
+        add_system, add_cell = knots.system.append, knots.cell.append
+        hypot = math.hypot
+        end_s = min(t_until_s, self._cell_end_s, self._segment_end_s)
+        steering = self._homing or self._seek is not None
+        in_trap = self._in_trap
+        keep = self._keep_integration_state
+        while True:
+            if steering:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                if self._homing:
+                    self._steer_home()
+                else:
+                    self._steer_seek()
+                (x, y, z), (kx, ky, kz) = self._state, self._k
+                steering = self._homing or self._seek is not None
+            speed = hypot(kx, ky)
+            if speed >= trap_speed:
+                in_trap = False
+            else:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                if self._escape_trap(x, y, z):  # it keeps in_trap, for one event a trap
+                    (x, y, z), (kx, ky, kz), in_trap = self._state, self._k, True
+                    speed = hypot(kx, ky)
+                else:
+                    in_trap = False
+            h = ARC_STEP_M / (speed if speed > f_min else f_min)
+            if h > MAX_DTAU:
+                h = MAX_DTAU
+            nx, ny, nz, mid_speed, nkx, nky, nkz = rk4(x, y, z, h, kx, ky, kz)
+            east, north = origin_e + cos * nx - sin * ny, origin_n + sin * nx + cos * ny
+            if fence is not None and hypot(east - fence_e, north - fence_n) >= fence_clear:
+                if not fence.contains(east, north):
+                    keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                    self._steer_into_fence(east, north)
+                    return
+                fence_e, fence_n, fence_clear = east, north, fence.clearance_m(east, north)
+            end_speed = hypot(nkx, nky)
+            # max() spelled as comparisons: builtin calls cost more than the arithmetic here
+            start_rate, mid_rate, end_rate = (speed if speed > f_min else f_min, mid_speed if mid_speed > f_min
+                                              else f_min, end_speed if end_speed > f_min else f_min)
+            dt = h / 6.0 * (start_rate + 4.0 * mid_rate + end_rate) / speed_m_s
+            t += dt
+            tau += h
+            arc += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
+            x, y, z, kx, ky, kz = nx, ny, nz, nkx, nky, nkz
+            rate = speed_m_s / end_rate  # d tau / dt
+            add_t(t)
+            add_e(east)
+            add_n(north)
+            vx, vy = kx * rate, ky * rate
+            add_ve(cos * vx - sin * vy)
+            add_vn(sin * vx + cos * vy)
+            add_tau(tau)
+            add_x(x)
+            add_y(y)
+            add_z(z)
+            add_system(system_name)
+            add_cell(cell_index)
+            if watch is not None:
+                self._t_s = t
+                self._watch_visits(east, north)
+                end_s = min(self._cell_end_s, end_s)
+            if not (abs(y) < dwell_radius and abs(abs(x) - mu) < dwell_radius):
+                dwell_since = None
+            elif dwell_since is None:
+                dwell_since = t
+            elif t - dwell_since > DWELL_LIMIT_S:
+                dwell_since = None
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                self._dwell_trap(x)
+                end_s = min(self._segment_end_s, end_s)
+            period_m = feed_detector(t, east, north)
+            if period_m is not None:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                self._on_periodic(f"path retraced with a period of {period_m:.1f} m")
+                return
+            if t >= end_s:
+                break
+        keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+
+    def _keep_integration_state(self, t_s, tau, arc_m, x, y, z, kx, ky, kz, dwell_since_s, in_trap) -> None:
+        """_integrate's local state, written back before a rule that reads or changes it, and at its end."""
+        self._t_s, self._tau, self._arc_m, self._dwell_since_s, self._in_trap = t_s, tau, arc_m, dwell_since_s, in_trap
+        self._state, self._k = (x, y, z), (kx, ky, kz)
 
     def _set_state(self, x: float, y: float, z: float) -> None:
         self._state = (x, y, z)
@@ -556,18 +627,11 @@ class Planner:
             return new_z
         return z
 
-    def _watch_dwell(self, x: float, y: float) -> None:
-        radius = DWELL_RADIUS_FRACTION * self._system.mu_m
-        near = abs(abs(x) - self._system.mu_m) < radius and abs(y) < radius
-        if not near:
-            self._dwell_since_s = None
-        elif self._dwell_since_s is None:
-            self._dwell_since_s = self._t_s
-        elif self._t_s - self._dwell_since_s > DWELL_LIMIT_S:
-            self._dwell_since_s = None
-            poi = self.cell.b if x > 0 else self.cell.a
-            self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
-            self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
+    def _dwell_trap(self, x: float) -> None:
+        """The rover has circled a twin equilibrium for DWELL_LIMIT_S: a trap, left by switching system."""
+        poi = self.cell.b if x > 0 else self.cell.a
+        self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
+        self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:
         x, y, _ = self._state

@@ -37,6 +37,11 @@ class Fence:
     def contains(self, east_m: float, north_m: float) -> bool:
         return bool(shapely.contains_xy(self.inner, east_m, north_m))
 
+    def clearance_m(self, east_m: float, north_m: float) -> float:
+        """How far a point inside the shrunk fence lies from its boundary: every point closer to it than
+        this is inside too, so a path moving less than this needs no further test."""
+        return float(self._boundary.distance(shapely.Point(east_m, north_m)))
+
     def distance_m(self, east_m: float, north_m: float) -> float:
         """How far (east, north) lies outside the shrunk fence; 0 inside."""
         return float(self.inner.distance(shapely.Point(east_m, north_m)))
