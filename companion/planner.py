@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -212,26 +213,25 @@ class Planner:
             self._check_in_history(float(times_s[0]))
             self._advance_to(float(times_s[-1]))
         k = self._knots
-        t = np.asarray(k.t)
+        t = k.column("t")
         idx = np.clip(np.searchsorted(t, times_s, side="right") - 1, 0, len(t) - 1)
         nxt = np.minimum(idx + 1, len(t) - 1)
         h = t[nxt] - t[idx]
         zero = h <= 0.0
         s = np.where(zero, 0.0, (times_s - t[idx]) / np.where(zero, 1.0, h))
         s = np.clip(s, 0.0, 1.0)
-        e, n, ve, vn = (np.asarray(a) for a in (k.e, k.n, k.ve, k.vn))
+        e, n, ve, vn = (k.column(name) for name in ("e", "n", "ve", "vn"))
         h00, h10, h01, h11 = _hermite_basis(s)
         east = h00 * e[idx] + h10 * h * ve[idx] + h01 * e[nxt] + h11 * h * ve[nxt]
         north = h00 * n[idx] + h10 * h * vn[idx] + h01 * n[nxt] + h11 * h * vn[nxt]
 
-        def lin(a):
-            a = np.asarray(a)
+        def lin(name):
+            a = k.column(name)
             return a[idx] + s * (a[nxt] - a[idx])
 
-        cells = np.asarray(k.cell)[idx]
-        return {"t_s": times_s, "east_m": east, "north_m": north, "cell": cells,
-                "system": np.asarray(k.system, dtype=object)[idx], "tau": lin(k.tau), "xhat": lin(k.x),
-                "yhat": lin(k.y), "zhat": lin(k.z)}
+        return {"t_s": times_s, "east_m": east, "north_m": north, "cell": k.column("cell")[idx],
+                "system": np.asarray(k.system, dtype=object)[idx], "tau": lin("tau"), "xhat": lin("x"),
+                "yhat": lin("y"), "zhat": lin("z")}
 
     def cell_by_index(self, index: int) -> Cell:
         return self._cells[index]
@@ -708,16 +708,24 @@ class Planner:
 
 
 class _Knots:
-    """Parallel lists of the path's knots: cheap appends in the hot loop, arrays on demand."""
+    """Parallel columns of the path's knots: cheap appends in the hot loop, numpy views on demand (C arrays
+    of doubles, so that sample() reads them without copying)."""
 
     FIELDS = ("t", "e", "n", "ve", "vn", "tau", "x", "y", "z", "system", "cell")
+    NUMERIC = ("t", "e", "n", "ve", "vn", "tau", "x", "y", "z")
 
     def __init__(self):
-        for f in self.FIELDS:
-            setattr(self, f, [])
+        for f in self.NUMERIC:
+            setattr(self, f, array("d"))
+        self.system: list[str] = []
+        self.cell = array("q")
+
+    def column(self, name: str) -> np.ndarray:
+        """A numpy view of a numeric column (or the cell indices); valid until the next change of the knots."""
+        return np.frombuffer(getattr(self, name), dtype=np.int64 if name == "cell" else float)
 
     def append(self, t, e, n, ve, vn, tau, x, y, z, system, cell) -> None:
-        # One append a list, spelled out: this runs once per integration step.
+        # One append a column, spelled out: this runs at every rule that adds a knot.
         self.t.append(t)
         self.e.append(e)
         self.n.append(n)
@@ -738,7 +746,7 @@ class _Knots:
 
     def drop_before(self, t_s: float) -> None:
         cut = bisect.bisect_left(self.t, t_s) - 1
-        if cut > 256:  # amortise: trimming lists costs a copy
+        if cut > 256:  # amortise: trimming a column costs a copy
             for f in self.FIELDS:
                 del getattr(self, f)[:cut]
 
