@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
 from dataclasses import dataclass, field
@@ -11,13 +10,16 @@ from pathlib import Path
 import numpy as np
 
 from companion.config import Mission, Poi
+from companion.decimal_text import fixed_point, formattable
 from geo.enu import LocalFrame
 
 CSV_COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "cell", "a", "b", "system", "tau", "xhat", "yhat",
                "zhat")
-# One %-format for a whole chunk of rows: a single C-level formatting call instead of one f-string a row.
-# The labels (cell, a, b, system) come in already joined, since they repeat.
-_ROW_FORMAT = "%.1f,%.8f,%.8f,%.3f,%.3f,%s,%.5f,%.4f,%.4f,%.4f\n"
+# Decimals of each numeric column; the labels (cell, a, b, system) sit between north_m and tau, one string.
+_BEFORE_LABELS = (("t_s", 1), ("lat", 8), ("lon", 8), ("east_m", 3), ("north_m", 3))
+_AFTER_LABELS = (("tau", 5), ("xhat", 4), ("yhat", 4), ("zhat", 4))
+# Rows gathered before they are formatted together: numpy's per-call cost is spread over many rows.
+_ROWS_PER_WRITE = 8192
 # The map and the plot keep two points a second: at walking speed that is the spacing of the planner's own
 # knots (0.5 m of path), so the curves lose nothing the Hermite dense output adds, at a fifth of the CSV's rows.
 PATH_STEP_S = 0.5
@@ -33,8 +35,10 @@ class TrajectoryCsv:
     def __init__(self, path: Path):
         self._path = path
         self._partial = path.with_name(path.name + ".partial")
-        self._fh = open(self._partial, "w", encoding="utf-8", newline="")
-        self._fh.write(",".join(CSV_COLUMNS) + "\n")
+        self._fh = open(self._partial, "wb")
+        self._fh.write((",".join(CSV_COLUMNS) + "\n").encode())
+        self._pending: list[dict[str, np.ndarray]] = []
+        self._pending_rows = 0
 
     def write(self, rows: dict[str, np.ndarray], lat: np.ndarray, lon: np.ndarray,
               names: dict[int, tuple[str, str]]) -> None:
@@ -42,17 +46,30 @@ class TrajectoryCsv:
         cells, systems = rows["cell"], rows["system"]
         # The labels change only where the cell or the system does: one string per run of rows.
         starts = np.flatnonzero(np.r_[True, (cells[1:] != cells[:-1]) | (systems[1:] != systems[:-1])])
-        label_column: list[str] = []
-        for start, end in zip(starts.tolist(), starts[1:].tolist() + [cells.size]):
-            cell = int(cells[start])
-            label_column += [f"{cell},{names[cell][0]},{names[cell][1]},{systems[start]}"] * (end - start)
-        columns = (rows["t_s"].tolist(), lat.tolist(), lon.tolist(), rows["east_m"].tolist(),
-                   rows["north_m"].tolist(), label_column, rows["tau"].tolist(), rows["xhat"].tolist(),
-                   rows["yhat"].tolist(), rows["zhat"].tolist())
-        self._fh.write((_ROW_FORMAT * len(label_column)) % tuple(itertools.chain.from_iterable(zip(*columns))))
+        labels = [f"{int(cells[i])},{names[int(cells[i])][0]},{names[int(cells[i])][1]},{systems[i]}".encode()
+                  for i in starts.tolist()]
+        columns = {name: np.asarray(rows[name], dtype=float) for name in ("t_s", "east_m", "north_m", "tau",
+                                                                           "xhat", "yhat", "zhat")}
+        columns.update(lat=np.asarray(lat, dtype=float), lon=np.asarray(lon, dtype=float),
+                       labels=np.repeat(np.array(labels), np.diff(np.r_[starts, cells.size])))
+        self._pending.append(columns)
+        self._pending_rows += cells.size
+        if self._pending_rows >= _ROWS_PER_WRITE:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        chunk = {name: np.concatenate([p[name] for p in self._pending]) for name in self._pending[0]}
+        self._pending, self._pending_rows = [], 0
+        self._fh.write(_csv_lines(chunk))
 
     def close(self, complete: bool = True) -> None:
-        self._fh.close()
+        try:
+            if complete:
+                self._flush()
+        finally:
+            self._fh.close()
         if complete:
             os.replace(self._partial, self._path)
         else:
@@ -63,6 +80,30 @@ class TrajectoryCsv:
 
     def __exit__(self, exc_type, *exc) -> None:
         self.close(complete=exc_type is None)
+
+
+def _csv_lines(chunk: dict[str, np.ndarray]) -> bytes:
+    """The CSV lines of a chunk of rows, as %.Nf would write each number."""
+    labels = chunk["labels"]
+    numeric = [(name, decimals) for name, decimals in _BEFORE_LABELS + _AFTER_LABELS]
+    if not (all(formattable(chunk[name], decimals) for name, decimals in numeric)
+            and all(b"\0" not in label for label in np.unique(labels).tolist())):
+        # What the byte matrix cannot carry (nan, inf, a NUL in a name): this chunk is %-formatted instead.
+        row = ",".join(f"%.{d}f" for _, d in _BEFORE_LABELS) + ",%s," + ",".join(f"%.{d}f" for _, d in _AFTER_LABELS)
+        columns = [chunk[name].tolist() for name, _ in _BEFORE_LABELS] + [[b.decode() for b in labels.tolist()]]
+        columns += [chunk[name].tolist() for name, _ in _AFTER_LABELS]
+        return "".join(row % values + "\n" for values in zip(*columns)).encode()
+    n = labels.size
+    comma = np.full((n, 1), ord(","), dtype=np.uint8)
+    parts = []
+    for name, decimals in _BEFORE_LABELS:
+        parts += [fixed_point(chunk[name], decimals), comma]
+    parts += [labels.view(np.uint8).reshape(n, labels.itemsize), comma]
+    for name, decimals in _AFTER_LABELS:
+        parts += [fixed_point(chunk[name], decimals), comma]
+    parts[-1] = np.full((n, 1), ord("\n"), dtype=np.uint8)
+    text = np.hstack(parts).ravel()
+    return text[text != 0].tobytes()
 
 
 @dataclass
