@@ -46,7 +46,7 @@ class TrajectoryCsv:
         cells, systems = rows["cell"], rows["system"]
         # The labels change only where the cell or the system does: one string per run of rows.
         starts = np.flatnonzero(np.r_[True, (cells[1:] != cells[:-1]) | (systems[1:] != systems[:-1])])
-        labels = [f"{int(cells[i])},{names[int(cells[i])][0]},{names[int(cells[i])][1]},{systems[i]}".encode()
+        labels = [f"{int(cells[i])},{names[int(cells[i])][0]},{names[int(cells[i])][1]},{systems[i]},".encode()
                   for i in starts.tolist()]
         columns = {name: np.asarray(rows[name], dtype=float) for name in ("t_s", "east_m", "north_m", "tau",
                                                                            "xhat", "yhat", "zhat")}
@@ -84,26 +84,22 @@ class TrajectoryCsv:
 
 def _csv_lines(chunk: dict[str, np.ndarray]) -> bytes:
     """The CSV lines of a chunk of rows, as %.Nf would write each number."""
-    labels = chunk["labels"]
-    numeric = [(name, decimals) for name, decimals in _BEFORE_LABELS + _AFTER_LABELS]
-    if not (all(formattable(chunk[name], decimals) for name, decimals in numeric)
-            and all(b"\0" not in label for label in np.unique(labels).tolist())):
+    labels = chunk["labels"]  # each with the comma after it
+    label_bytes = labels.view(np.uint8).reshape(labels.size, labels.itemsize)
+    if not (all(formattable(chunk[name], decimals) for name, decimals in _BEFORE_LABELS + _AFTER_LABELS)
+            and not np.any((label_bytes[:, :-1] == 0) & (label_bytes[:, 1:] != 0))):
         # What the byte matrix cannot carry (nan, inf, a NUL in a name): this chunk is %-formatted instead.
-        row = ",".join(f"%.{d}f" for _, d in _BEFORE_LABELS) + ",%s," + ",".join(f"%.{d}f" for _, d in _AFTER_LABELS)
+        row = ",".join(f"%.{d}f" for _, d in _BEFORE_LABELS) + ",%s" + ",".join(f"%.{d}f" for _, d in _AFTER_LABELS)
         columns = [chunk[name].tolist() for name, _ in _BEFORE_LABELS] + [[b.decode() for b in labels.tolist()]]
         columns += [chunk[name].tolist() for name, _ in _AFTER_LABELS]
         return "".join(row % values + "\n" for values in zip(*columns)).encode()
-    n = labels.size
-    comma = np.full((n, 1), ord(","), dtype=np.uint8)
-    parts = []
+    blocks = []
     for name, decimals in _BEFORE_LABELS:
-        parts += [fixed_point(chunk[name], decimals), comma]
-    parts += [labels.view(np.uint8).reshape(n, labels.itemsize), comma]
+        blocks += fixed_point(chunk[name], decimals, b",")
+    blocks.append(label_bytes)
     for name, decimals in _AFTER_LABELS:
-        parts += [fixed_point(chunk[name], decimals), comma]
-    parts[-1] = np.full((n, 1), ord("\n"), dtype=np.uint8)
-    text = np.hstack(parts).ravel()
-    return text[text != 0].tobytes()
+        blocks += fixed_point(chunk[name], decimals, b"\n" if name == _AFTER_LABELS[-1][0] else b",")
+    return np.hstack(blocks).tobytes().translate(None, b"\0")
 
 
 @dataclass

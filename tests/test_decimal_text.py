@@ -4,8 +4,8 @@ from companion.decimal_text import fixed_point, formattable
 from companion.trajectory_files import _csv_lines
 
 
-def as_text(matrix):
-    return [bytes(row[row != 0]).decode() for row in matrix]
+def as_text(blocks):
+    return [bytes(row[row != 0]).decode() for row in np.hstack(blocks)]
 
 
 def test_fixed_point_writes_what_percent_formatting_writes():
@@ -17,6 +17,7 @@ def test_fixed_point_writes_what_percent_formatting_writes():
         near_ties = np.round(values, decimals) + 0.5 * 10.0 ** -decimals
         column = np.concatenate([values, edges, near_ties])
         assert as_text(fixed_point(column, decimals)) == [f"{v:.{decimals}f}" for v in column]
+        assert as_text(fixed_point(column, decimals, b",")) == [f"{v:.{decimals}f}," for v in column]
 
 
 def test_what_fixed_point_cannot_take_is_said():
@@ -31,7 +32,7 @@ def chunk(zhat):
     columns = {name: np.linspace(-2.0, 3.0, n) for name in ("t_s", "lat", "lon", "east_m", "north_m", "tau",
                                                             "xhat", "yhat")}
     columns["zhat"] = np.asarray(zhat, dtype=float)
-    columns["labels"] = np.array([b"0,POI1,POI2,lorenz"] * n)
+    columns["labels"] = np.array([b"0,POI1,POI2,lorenz,"] * n)
     return columns
 
 
