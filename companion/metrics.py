@@ -24,6 +24,7 @@ EXIT_FACTOR = 2.0
 VISIT_RULE = (f"a visit is an entry within visit_radius_m of a POI; the next one counts only after the rover has "
               f"been farther than {EXIT_FACTOR:g} x visit_radius_m; starting inside the radius is not a visit")
 COVERAGE_GRID_M = 1.0
+LOOKAHEAD = 8  # points SharpestTurn looks ahead at once for the next one a step away
 
 
 @dataclass(frozen=True)
@@ -199,7 +200,7 @@ def farthest_from_pois_m(east_m: np.ndarray, north_m: np.ndarray, pois_xy: np.nd
 
 
 class SharpestTurn:
-    """The largest heading change per metre of path, fed point by point or chunk by chunk.
+    """The largest heading change per metre of path, fed chunk by chunk.
 
     The path is taken at points at least `step_m` apart, so that a rover creeping near an equilibrium (a few
     millimetres per sample) does not turn rounding noise into huge rates; a heading jump at a switch shows
@@ -213,20 +214,47 @@ class SharpestTurn:
         self.at_t_s: float | None = None
 
     def feed(self, t_s, east_m, north_m) -> None:
-        for t, e, n in zip(np.atleast_1d(t_s), np.atleast_1d(east_m), np.atleast_1d(north_m)):
-            self._feed_point(float(t), float(e), float(n))
+        t, e, n = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (t_s, east_m, north_m))
+        if t.size == 0:
+            return
+        kept = self._points
+        if kept:  # the chain of kept points goes on from the last one
+            t, e, n = np.r_[kept[-1][0], t], np.r_[kept[-1][1], e], np.r_[kept[-1][2], n]
+        chain = self._chain(e, n)
+        points = kept[:-1] + list(zip(t[chain].tolist(), e[chain].tolist(), n[chain].tolist()))
+        if len(points) >= 3:
+            _, pe, pn = (np.array(c) for c in zip(*points))
+            de, dn = np.diff(pe), np.diff(pn)
+            heading = np.arctan2(dn, de)
+            turn = np.abs(_remainder_2pi(heading[1:] - heading[:-1]))
+            seg = np.hypot(de, dn)
+            rate = np.degrees(turn) / (0.5 * (seg[:-1] + seg[1:]))
+            best = int(np.argmax(rate))  # the first of equal maxima, as point by point
+            if rate[best] > self.deg_per_m:
+                self.deg_per_m, self.at_t_s = float(rate[best]), points[best + 1][0]
+        self._points = points[-2:]
 
-    def _feed_point(self, t: float, e: float, n: float) -> None:
-        pts = self._points
-        if pts and math.hypot(e - pts[-1][1], n - pts[-1][2]) < self._step_m:
-            return
-        pts.append((t, e, n))
-        if len(pts) < 3:
-            return
-        (_, e0, n0), (t1, e1, n1), (_, e2, n2) = pts
-        turn = abs(math.remainder(math.atan2(n2 - n1, e2 - e1) - math.atan2(n1 - n0, e1 - e0), 2 * math.pi))
-        length = 0.5 * (math.hypot(e1 - e0, n1 - n0) + math.hypot(e2 - e1, n2 - n1))
-        rate = math.degrees(turn) / length
-        if rate > self.deg_per_m:
-            self.deg_per_m, self.at_t_s = rate, t1
-        pts.pop(0)
+    def _chain(self, e: np.ndarray, n: np.ndarray) -> list[int]:
+        """Indices of the points kept: the first, then each next point at least step_m from the last kept."""
+        # For every point, the next one far enough from it, looked for LOOKAHEAD points ahead at once.
+        far = np.full(e.size, -1)
+        for offset in range(LOOKAHEAD, 0, -1):
+            reach = np.flatnonzero(np.hypot(e[offset:] - e[:-offset], n[offset:] - n[:-offset]) >= self._step_m)
+            far[reach] = reach + offset
+        far = far.tolist()
+        chain = [0]
+        i = 0
+        while True:
+            j = far[i]
+            if j < 0:  # creeping: look further, point by point
+                j = next((k for k in range(i + LOOKAHEAD + 1, e.size)
+                          if math.hypot(e[k] - e[i], n[k] - n[i]) >= self._step_m), -1)
+                if j < 0:
+                    return chain
+            chain.append(j)
+            i = j
+
+
+def _remainder_2pi(a: np.ndarray) -> np.ndarray:
+    """math.remainder(a, 2 pi) for angle differences in (-2 pi, 2 pi): the turn between two headings."""
+    return a - 2 * math.pi * np.rint(a / (2 * math.pi))
