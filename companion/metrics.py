@@ -220,10 +220,11 @@ class SharpestTurn:
         kept = self._points
         if kept:  # the chain of kept points goes on from the last one
             t, e, n = np.r_[kept[-1][0], t], np.r_[kept[-1][1], e], np.r_[kept[-1][2], n]
-        chain = self._chain(e, n)
-        points = kept[:-1] + list(zip(t[chain].tolist(), e[chain].tolist(), n[chain].tolist()))
-        if len(points) >= 3:
-            _, pe, pn = (np.array(c) for c in zip(*points))
+        chain = np.array(self._chain(e, n))
+        pt, pe, pn = t[chain], e[chain], n[chain]
+        if len(kept) == 2:  # the point before the last kept one starts the first turn of this chunk
+            pt, pe, pn = np.r_[kept[0][0], pt], np.r_[kept[0][1], pe], np.r_[kept[0][2], pn]
+        if pt.size >= 3:
             de, dn = np.diff(pe), np.diff(pn)
             heading = np.arctan2(dn, de)
             turn = np.abs(_remainder_2pi(heading[1:] - heading[:-1]))
@@ -231,8 +232,8 @@ class SharpestTurn:
             rate = np.degrees(turn) / (0.5 * (seg[:-1] + seg[1:]))
             best = int(np.argmax(rate))  # the first of equal maxima, as point by point
             if rate[best] > self.deg_per_m:
-                self.deg_per_m, self.at_t_s = float(rate[best]), points[best + 1][0]
-        self._points = points[-2:]
+                self.deg_per_m, self.at_t_s = float(rate[best]), float(pt[best + 1])
+        self._points = list(zip(pt[-2:].tolist(), pe[-2:].tolist(), pn[-2:].tolist()))
 
     def _chain(self, e: np.ndarray, n: np.ndarray) -> list[int]:
         """Indices of the points kept: the first, then each next point at least step_m from the last kept."""
