@@ -211,7 +211,7 @@ class Planner:
         times_s = np.asarray(times_s, dtype=float)
         if times_s.size:
             self._check_in_history(float(times_s[0]))
-            self._advance_to(float(times_s[-1]))
+            self._advance_to(float(times_s[-1]), keep_from_s=float(times_s[0]))
         k = self._knots
         t = k.column("t")
         idx = np.clip(np.searchsorted(t, times_s, side="right") - 1, 0, len(t) - 1)
@@ -250,7 +250,8 @@ class Planner:
         if t_s < self._knots.t[0] - 1e-9:
             raise ValueError(f"t_s = {t_s:.3f} s is before the kept history (from {self._knots.t[0]:.3f} s)")
 
-    def _advance_to(self, t_s: float) -> None:
+    def _advance_to(self, t_s: float, keep_from_s: float = math.inf) -> None:
+        """Plan up to t_s, keeping the knots from HISTORY_S before it (or from keep_from_s, if earlier)."""
         while self._knots.t[-1] < t_s:
             if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
                 self._next_cell()
@@ -260,7 +261,7 @@ class Planner:
                 self._next_segment("segment")
             else:
                 self._integrate(t_s)
-        self._knots.drop_before(t_s - HISTORY_S)
+        self._knots.drop_before(min(t_s - HISTORY_S, keep_from_s))
 
     def _integrate(self, t_until_s: float) -> None:
         """RK4 steps, each a knot, until t_until_s or until a cell or system switch is due (at least one step).

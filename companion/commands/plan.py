@@ -11,7 +11,7 @@ from companion.commands.arguments import make_out_dir, out_dir, positive_seconds
 from companion.errors import UsageError
 
 SETPOINT_RATE_HZ = 10.0
-CHUNK_S = 60.0
+CHUNK_S = 600.0  # planned and written at a time: long enough to spread numpy's per-call cost
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
