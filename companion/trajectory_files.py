@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -102,29 +101,43 @@ def _csv_lines(chunk: dict[str, np.ndarray]) -> bytes:
     return np.hstack(blocks).tobytes().translate(None, b"\0")
 
 
-@dataclass
 class PathPieces:
     """The path cut where the system or the cell changes, decimated for maps and plots."""
 
-    pieces: list[dict] = field(default_factory=list)
+    def __init__(self):
+        self._pieces: list[dict] = []  # each with "parts": its ENU points, an (n, 2) array a chunk
+
+    @property
+    def pieces(self) -> list[dict]:
+        """One dict a piece: system, cell, a, b, t_start_s, t_end_s and enu, its (n, 2) ENU points."""
+        out = []
+        for piece in self._pieces:
+            done = {k: v for k, v in piece.items() if k != "parts"}
+            done["enu"] = np.concatenate(piece["parts"])
+            out.append(done)
+        return out
 
     def add(self, rows: dict[str, np.ndarray], names: dict[int, tuple[str, str]]) -> None:
         t = rows["t_s"]
         keep = np.flatnonzero(np.diff(np.floor(t / PATH_STEP_S), prepend=-1.0) > 0)
-        systems, cells = rows["system"][keep].tolist(), rows["cell"][keep].tolist()
-        east, north, times = rows["east_m"][keep].tolist(), rows["north_m"][keep].tolist(), t[keep].tolist()
-        for system, cell, e, n, t_s in zip(systems, cells, east, north, times):
-            key = (system, cell)
-            point = (e, n)
-            if self.pieces and self.pieces[-1]["key"] == key:
-                self.pieces[-1]["enu"].append(point)
-                self.pieces[-1]["t_end_s"] = t_s
+        if not keep.size:
+            return
+        systems, cells, t = rows["system"][keep], rows["cell"][keep], t[keep]
+        enu = np.column_stack([rows["east_m"][keep], rows["north_m"][keep]])
+        starts = np.flatnonzero(np.r_[True, (cells[1:] != cells[:-1]) | (systems[1:] != systems[:-1])]).tolist()
+        for start, end in zip(starts, starts[1:] + [keep.size]):
+            key = (systems[start], int(cells[start]))
+            last = self._pieces[-1] if self._pieces else None
+            if last is not None and last["key"] == key:
+                last["parts"].append(enu[start:end])
             else:
-                if self.pieces:  # join the pieces so the drawn path has no holes
-                    self.pieces[-1]["enu"].append(point)
-                a, b = names[cell]
-                self.pieces.append({"key": key, "system": system, "cell": cell, "a": a, "b": b,
-                                    "t_start_s": t_s, "t_end_s": t_s, "enu": [point]})
+                if last is not None:  # join the pieces so the drawn path has no holes
+                    last["parts"].append(enu[start:start + 1])
+                a, b = names[key[1]]
+                last = {"key": key, "system": key[0], "cell": key[1], "a": a, "b": b,
+                        "t_start_s": float(t[start]), "parts": [enu[start:end]]}
+                self._pieces.append(last)
+            last["t_end_s"] = float(t[end - 1])
 
 
 def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: list[Poi]) -> None:
@@ -132,29 +145,43 @@ def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: 
     lines = [p for p in pieces.pieces if len(p["enu"]) >= 2]
     ring = list(mission.fence.polygon_enu) + [mission.fence.polygon_enu[0]] if mission.fence else []
     # One geodetic conversion for every vertex of every line and of the fence, split afterwards.
-    points = [pt for p in lines for pt in p["enu"]] + ring
-    enu = np.array(points, dtype=float).reshape(-1, 2)
+    enu = np.concatenate([p["enu"] for p in lines] + [np.array(ring, dtype=float).reshape(-1, 2)])
     lat, lon, _ = frame.to_geodetic(enu[:, 0], enu[:, 1])
-    lonlat = np.round(np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)]), GEOJSON_DECIMALS).tolist()
+    lat, lon = np.atleast_1d(lat), np.atleast_1d(lon)
+    vertices = sum(len(p["enu"]) for p in lines)
+    coordinates = _coordinate_lists(lon[:vertices], lat[:vertices], [len(p["enu"]) for p in lines])
     features = []
-    start = 0
-    for piece in lines:
-        end = start + len(piece["enu"])
+    for piece, text in zip(lines, coordinates):
         properties = {"system": piece["system"], "cell": piece["cell"], "a": piece["a"], "b": piece["b"],
                       "t_start_s": round(piece["t_start_s"], TIME_DECIMALS),
                       "t_end_s": round(piece["t_end_s"], TIME_DECIMALS),
                       "stroke": "#1f77b4" if piece["system"] == "lorenz" else "#ff7f0e"}
-        features.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": lonlat[start:end]},
-                         "properties": properties})
-        start = end
+        features.append(f'{{"type": "Feature", "geometry": {{"type": "LineString", "coordinates": {text}}}, '
+                        f'"properties": {json.dumps(properties)}}}')
     for poi in list(mission.pois) + extra_pois:
-        coordinates = [round(poi.lon_deg, GEOJSON_DECIMALS), round(poi.lat_deg, GEOJSON_DECIMALS)]
-        features.append({"type": "Feature", "geometry": {"type": "Point", "coordinates": coordinates},
-                         "properties": {"name": poi.name, "kind": "synthetic" if poi.synthetic else "real",
-                                        "east_m": round(poi.east_m, ENU_DECIMALS),
-                                        "north_m": round(poi.north_m, ENU_DECIMALS)}})
+        point = [round(poi.lon_deg, GEOJSON_DECIMALS), round(poi.lat_deg, GEOJSON_DECIMALS)]
+        features.append(json.dumps({"type": "Feature", "geometry": {"type": "Point", "coordinates": point},
+                                    "properties": {"name": poi.name, "kind": "synthetic" if poi.synthetic else "real",
+                                                   "east_m": round(poi.east_m, ENU_DECIMALS),
+                                                   "north_m": round(poi.north_m, ENU_DECIMALS)}}))
     if mission.fence:
-        features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [lonlat[start:]]},
-                         "properties": {"name": "fence", "margin_m": mission.fence.margin_m, "fill-opacity": 0.05}})
-    doc = {"type": "FeatureCollection", "name": mission.name, "features": features}
-    path.write_text(json.dumps(doc) + "\n", encoding="utf-8")
+        polygon = np.round(np.column_stack([lon[vertices:], lat[vertices:]]), GEOJSON_DECIMALS).tolist()
+        features.append(json.dumps({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [polygon]},
+                                    "properties": {"name": "fence", "margin_m": mission.fence.margin_m,
+                                                   "fill-opacity": 0.05}}))
+    path.write_text(f'{{"type": "FeatureCollection", "name": {json.dumps(mission.name)}, '
+                    f'"features": [{", ".join(features)}]}}\n', encoding="utf-8")
+
+
+def _coordinate_lists(lon: np.ndarray, lat: np.ndarray, lengths: list[int]) -> list[str]:
+    """The GeoJSON text of each line's [[lon, lat], ...], the lines' vertices one after the other."""
+    if not (formattable(lon, GEOJSON_DECIMALS) and formattable(lat, GEOJSON_DECIMALS)):  # nan, inf
+        lonlat = np.round(np.column_stack([lon, lat]), GEOJSON_DECIMALS).tolist()
+        ends = np.cumsum(lengths).tolist()
+        return [json.dumps(lonlat[end - n:end]) for n, end in zip(lengths, ends)]
+    opening = np.full((lon.size, 1), ord("["), dtype=np.uint8)
+    rows = np.hstack([opening] + fixed_point(lon, GEOJSON_DECIMALS, b", ") + fixed_point(lat, GEOJSON_DECIMALS, b"], "))
+    text = rows.tobytes().translate(None, b"\0").decode()
+    offsets = np.r_[0, np.cumsum(np.count_nonzero(rows, axis=1))].tolist()
+    starts = np.r_[0, np.cumsum(lengths)].tolist()
+    return [f"[{text[offsets[a]:offsets[b] - 2]}]" for a, b in zip(starts, starts[1:])]
