@@ -207,16 +207,16 @@ class AttractorSpeeds:
 def attractor_speeds(system: StandardSystem) -> AttractorSpeeds:
     """Measured once per parameter set on a deterministic orbit (no randomness involved)."""
     adapted = AdaptedSystem(system, mu_m=1.0)
-    inv = np.linalg.inv(adapted.transform)
-    x, y, z = adapted.transform @ np.array([1.0, 1.0, system.z_star])
-    k = adapted.field(x, y, z)
+    # Python floats: arithmetic on numpy scalars is several times slower.
+    x, y, z = (adapted.transform @ np.array([1.0, 1.0, system.z_star])).tolist()
+    kx, ky, kz = adapted.field(x, y, z)
+    # In the standard frame (x' + y') / sqrt(2) = alpha xhat' and (y' - x') / sqrt(2) = yhat' (lateral scale 1).
     sum_sq = diff_sq = 0.0
-    steps = 0
-    for i in range(12000):
-        (x, y, z), _, k = adapted.rk4_step(x, y, z, 0.002, k)
-        if i >= 2000:
-            d = inv @ np.array(k)  # standard-frame derivative
-            sum_sq += 0.5 * (d[0] + d[1]) ** 2
-            diff_sq += 0.5 * (d[1] - d[0]) ** 2
-            steps += 1
-    return AttractorSpeeds(math.sqrt(sum_sq / steps), math.sqrt(diff_sq / steps))
+    step = adapted.rk4
+    for _ in range(2000):  # the transient, not measured
+        x, y, z, _, kx, ky, kz = step(x, y, z, 0.002, kx, ky, kz)
+    for _ in range(10000):
+        x, y, z, _, kx, ky, kz = step(x, y, z, 0.002, kx, ky, kz)
+        sum_sq += kx * kx
+        diff_sq += ky * ky
+    return AttractorSpeeds(adapted.alpha * math.sqrt(sum_sq / 10000), math.sqrt(diff_sq / 10000))

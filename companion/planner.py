@@ -370,6 +370,7 @@ class Planner:
         self._state, self._k = (x, y, z), (kx, ky, kz)
 
     def _set_state(self, x: float, y: float, z: float) -> None:
+        x, y, z = float(x), float(y), float(z)  # not numpy scalars, whose arithmetic is several times slower
         self._state = (x, y, z)
         self._k = self._system.field(x, y, z)
 
