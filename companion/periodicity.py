@@ -27,19 +27,12 @@ class PeriodicityDetector:
         self._check_every = max(1, int(round(check_every_m / spacing_m)))
         # Samples in growable C arrays: cheap appends (one a step of the planner), read as numpy views by _check.
         self._e, self._n, self._t = array("d"), array("d"), array("d")
-        # The samples by square of a grid a little coarser than the tolerance, so that those within the
-        # tolerance of a point lie in the 3 x 3 squares around it: _check looks at those only. Values are the
-        # samples' indices counted from the first ever kept (_base is the one at position 0), ascending.
-        self._square_m = 1.001 * tolerance_m
-        self._grid: dict[tuple[int, int], list[int]] = {}
-        self._base = 0
         self._since_check = 0
         self._last = None  # last raw point, for resampling
         self._carry_m = 0.0
 
     def reset(self) -> None:
         del self._e[:], self._n[:], self._t[:]
-        self._grid.clear()
         self._since_check = 0
         self._last = None
         self._carry_m = 0.0
@@ -51,7 +44,6 @@ class PeriodicityDetector:
             n -= 1
         if n != count:
             del self._e[n:], self._n[n:], self._t[n:]
-            self._index_grid()
             self._last = (self._t[n - 1], self._e[n - 1], self._n[n - 1]) if n else None
             self._carry_m = 0.0
 
@@ -85,45 +77,9 @@ class PeriodicityDetector:
         if len(self._t) == self._capacity:
             drop = self._capacity - self._capacity // 2
             del self._e[:drop], self._n[:drop], self._t[:drop]
-            self._base += drop
-            self._index_grid()
-        self._file(self._base + len(self._e), e, n)
         self._e.append(e)
         self._n.append(n)
         self._t.append(t_s)
-
-    def _file(self, index: int, e: float, n: float) -> None:
-        key = (math.floor(e / self._square_m), math.floor(n / self._square_m))
-        square = self._grid.get(key)
-        if square is None:
-            self._grid[key] = [index]
-        else:
-            square.append(index)
-
-    def _index_grid(self) -> None:
-        self._grid.clear()
-        for position, (e, n) in enumerate(zip(self._e, self._n)):
-            self._file(self._base + position, e, n)
-
-    def _near_last(self, lo: int, hi: int) -> list[int]:
-        """Positions in [lo, hi) of the samples within the tolerance of the last one, latest first."""
-        es, ns = self._e, self._n
-        last_e, last_n = es[-1], ns[-1]
-        col, row = math.floor(last_e / self._square_m), math.floor(last_n / self._square_m)
-        tol2 = self.tolerance_m ** 2
-        base = self._base
-        near = []
-        for key in ((col + i, row + j) for i in (-1, 0, 1) for j in (-1, 0, 1)):
-            for index in reversed(self._grid.get(key, ())):
-                position = index - base
-                if position >= hi:
-                    continue
-                if position < lo:
-                    break
-                de, dn = es[position] - last_e, ns[position] - last_n
-                if de * de + dn * dn < tol2:
-                    near.append(position)
-        return sorted(near, reverse=True)
 
     def _check(self) -> float | None:
         es, ns = self._e, self._n
@@ -132,8 +88,13 @@ class PeriodicityDetector:
         lo = max(0, n - 1 - self._max_lag)
         if hi <= lo:
             return None
+        e, north = np.frombuffer(es), np.frombuffer(ns)
+        d2, dn = e[lo:hi] - es[n - 1], north[lo:hi] - ns[n - 1]
+        d2 *= d2  # in place, and .nonzero() rather than np.flatnonzero: this runs every check_every_m of path
+        dn *= dn
+        d2 += dn
         tol2 = self.tolerance_m ** 2
-        for j in self._near_last(lo, hi):  # shortest period first
+        for j in ((d2 < tol2).nonzero()[0][::-1] + lo).tolist():  # shortest period first
             lag = n - 1 - j
             length = max(self._window, lag)
             first = n - length
@@ -143,7 +104,6 @@ class PeriodicityDetector:
             d_e, d_n = es[first] - es[first - lag], ns[first] - ns[first - lag]
             if d_e * d_e + d_n * d_n >= tol2:
                 continue
-            e, north = np.frombuffer(es), np.frombuffer(ns)
             de, dn = e[first:n] - e[first - lag:n - lag], north[first:n] - north[first - lag:n - lag]
             if np.all(de * de + dn * dn < tol2):
                 return lag * self.spacing_m

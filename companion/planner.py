@@ -32,6 +32,7 @@ Pseudocode 2 - so there are no clamped stretches along the fence and no mirrored
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from array import array
 from dataclasses import dataclass
@@ -394,7 +395,7 @@ class Planner:
         return float(self._rng.uniform(low, high))
 
     def _use_system(self, name: str) -> None:
-        self._system = AdaptedSystem(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
+        self._system = _adapted(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
         self._f_min = SLOW_FRACTION * attractor_speeds(self._standard[name]).typical_planar_speed(self._system)
 
     def _enter_cell(self, cell: Cell) -> None:
@@ -523,7 +524,7 @@ class Planner:
         if waited_s >= SWITCH_SEARCH_S:
             return False
         name = self._order[(self._order_index + 1) % len(self._order)]
-        upcoming = AdaptedSystem(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
+        upcoming = _adapted(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
         x, y, z = self._state
         self._switch_zhat = self._aligned_zhat(upcoming, self.cell.frame, x, y, z, _zhat_ranges(waited_s))
         return self._switch_zhat is None
@@ -543,8 +544,8 @@ class Planner:
         return self._switch_zhat is None
 
     def _system_in(self, cell: Cell) -> AdaptedSystem:
-        return AdaptedSystem(self._standard[self._order[self._order_index]], cell.frame.mu_m,
-                             self._mission.chaos.lateral_scale)
+        return _adapted(self._standard[self._order[self._order_index]], cell.frame.mu_m,
+                        self._mission.chaos.lateral_scale)
 
     def _draw_next_cell(self) -> Cell:
         """The schedule's next cell, handed over from where the rover is now."""
@@ -751,6 +752,12 @@ class _Knots:
         if cut > 256:  # amortise: trimming a column costs a copy
             for f in self.FIELDS:
                 del getattr(self, f)[:cut]
+
+
+@functools.lru_cache(maxsize=64)
+def _adapted(standard: StandardSystem, mu_m: float, lateral_scale: float) -> AdaptedSystem:
+    """The adapted system of a cell, made once: a due switch asks for the next one at every step it waits."""
+    return AdaptedSystem(standard, mu_m, lateral_scale)
 
 
 def _hermite_basis(s):
