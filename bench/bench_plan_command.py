@@ -19,11 +19,13 @@ import argparse
 import contextlib
 import io
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))  # the checkout this file is in, not whichever one is installed
 DOP853_RTOL = 1e-6
 DOP853_ATOL = 1e-9
 PLAN_TARGET = 2.5

@@ -215,12 +215,18 @@ class Planner:
             self._advance_to(float(times_s[-1]), keep_from_s=float(times_s[0]))
         k = self._knots
         t = k.column("t")
-        idx = np.clip(np.searchsorted(t, times_s, side="right") - 1, 0, len(t) - 1)
+        # Elementwise minimum and maximum rather than np.clip, and np.where only where a knot interval is
+        # empty: numpy's per-call cost matters at the setpoint rate.
+        idx = np.maximum(np.searchsorted(t, times_s, side="right") - 1, 0)
         nxt = np.minimum(idx + 1, len(t) - 1)
-        h = t[nxt] - t[idx]
+        t_idx = t[idx]
+        h = t[nxt] - t_idx
         zero = h <= 0.0
-        s = np.where(zero, 0.0, (times_s - t[idx]) / np.where(zero, 1.0, h))
-        s = np.clip(s, 0.0, 1.0)
+        if zero.any():
+            s = np.where(zero, 0.0, (times_s - t_idx) / np.where(zero, 1.0, h))
+        else:
+            s = (times_s - t_idx) / h
+        s = np.minimum(np.maximum(s, 0.0), 1.0)
         e, n, ve, vn = (k.column(name) for name in ("e", "n", "ve", "vn"))
         h00, h10, h01, h11 = _hermite_basis(s)
         east = h00 * e[idx] + h10 * h * ve[idx] + h01 * e[nxt] + h11 * h * ve[nxt]
