@@ -353,7 +353,7 @@ class Planner:
                 self._t_s = t
                 self._watch_visits(east, north)
                 end_s = min(self._cell_end_s, end_s)
-            if not (abs(y) < dwell_radius and abs(abs(x) - mu) < dwell_radius):
+            if not (-dwell_radius < y < dwell_radius and -dwell_radius < abs(x) - mu < dwell_radius):
                 dwell_since = None
             elif dwell_since is None:
                 dwell_since = t
