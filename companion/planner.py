@@ -32,7 +32,9 @@ Pseudocode 2 - so there are no clamped stretches along the fence and no mirrored
 from __future__ import annotations
 
 import bisect
+import functools
 import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -210,28 +212,33 @@ class Planner:
         times_s = np.asarray(times_s, dtype=float)
         if times_s.size:
             self._check_in_history(float(times_s[0]))
-            self._advance_to(float(times_s[-1]))
+            self._advance_to(float(times_s[-1]), keep_from_s=float(times_s[0]))
         k = self._knots
-        t = np.asarray(k.t)
-        idx = np.clip(np.searchsorted(t, times_s, side="right") - 1, 0, len(t) - 1)
+        t = k.column("t")
+        # Elementwise minimum and maximum rather than np.clip, and np.where only where a knot interval is
+        # empty: numpy's per-call cost matters at the setpoint rate.
+        idx = np.maximum(np.searchsorted(t, times_s, side="right") - 1, 0)
         nxt = np.minimum(idx + 1, len(t) - 1)
-        h = t[nxt] - t[idx]
+        t_idx = t[idx]
+        h = t[nxt] - t_idx
         zero = h <= 0.0
-        s = np.where(zero, 0.0, (times_s - t[idx]) / np.where(zero, 1.0, h))
-        s = np.clip(s, 0.0, 1.0)
-        e, n, ve, vn = (np.asarray(a) for a in (k.e, k.n, k.ve, k.vn))
+        if zero.any():
+            s = np.where(zero, 0.0, (times_s - t_idx) / np.where(zero, 1.0, h))
+        else:
+            s = (times_s - t_idx) / h
+        s = np.minimum(np.maximum(s, 0.0), 1.0)
+        e, n, ve, vn = (k.column(name) for name in ("e", "n", "ve", "vn"))
         h00, h10, h01, h11 = _hermite_basis(s)
         east = h00 * e[idx] + h10 * h * ve[idx] + h01 * e[nxt] + h11 * h * ve[nxt]
         north = h00 * n[idx] + h10 * h * vn[idx] + h01 * n[nxt] + h11 * h * vn[nxt]
 
-        def lin(a):
-            a = np.asarray(a)
+        def lin(name):
+            a = k.column(name)
             return a[idx] + s * (a[nxt] - a[idx])
 
-        cells = np.asarray(k.cell)[idx]
-        return {"t_s": times_s, "east_m": east, "north_m": north, "cell": cells,
-                "system": np.asarray(k.system, dtype=object)[idx], "tau": lin(k.tau), "xhat": lin(k.x),
-                "yhat": lin(k.y), "zhat": lin(k.z)}
+        return {"t_s": times_s, "east_m": east, "north_m": north, "cell": k.column("cell")[idx],
+                "system": np.asarray(k.system, dtype=object)[idx], "tau": lin("tau"), "xhat": lin("x"),
+                "yhat": lin("y"), "zhat": lin("z")}
 
     def cell_by_index(self, index: int) -> Cell:
         return self._cells[index]
@@ -250,54 +257,127 @@ class Planner:
         if t_s < self._knots.t[0] - 1e-9:
             raise ValueError(f"t_s = {t_s:.3f} s is before the kept history (from {self._knots.t[0]:.3f} s)")
 
-    def _advance_to(self, t_s: float) -> None:
+    def _advance_to(self, t_s: float, keep_from_s: float = math.inf) -> None:
+        """Plan up to t_s, keeping the knots from HISTORY_S before it (or from keep_from_s, if earlier)."""
         while self._knots.t[-1] < t_s:
-            self._step()
-        self._knots.drop_before(t_s - HISTORY_S)
+            if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
+                self._next_cell()
+            # A cell switch waiting for its heading holds the system switch back, so that the two never add up.
+            elif (self._t_s >= self._segment_end_s and self._upcoming_cell is None
+                  and not self._system_switch_waits()):
+                self._next_segment("segment")
+            else:
+                self._integrate(t_s)
+        self._knots.drop_before(min(t_s - HISTORY_S, keep_from_s))
 
-    def _step(self) -> None:
-        if self._t_s >= self._cell_end_s and not self._cell_switch_waits():
-            self._next_cell()
-            return
-        # A cell switch waiting for its heading holds the system switch back, so that the two never add up.
-        if self._t_s >= self._segment_end_s and self._upcoming_cell is None and not self._system_switch_waits():
-            self._next_segment("segment")
-            return
-        if self._homing:
-            self._steer_home()
-        elif self._seek is not None:
-            self._steer_seek()
+    def _integrate(self, t_until_s: float) -> None:
+        """RK4 steps, each a knot, until t_until_s or until a cell or system switch is due (at least one step).
+
+        This is the planner's hot loop: the state lives in local variables and is written back to the
+        planner only before a rule that reads or changes it (steering, trap escape, fence, periodicity)."""
+        t, tau, arc = self._t_s, self._tau, self._arc_m
         x, y, z = self._state
-        k = self._k
-        speed = math.hypot(k[0], k[1])
-        if speed < 2.0 * self._f_min and self._escape_trap(x, y, z):
-            x, y, z = self._state
-            k = self._k
-            speed = math.hypot(k[0], k[1])
-        else:
-            self._in_trap = False
-        h = min(ARC_STEP_M / max(speed, self._f_min), MAX_DTAU)
-        new, mid_speed, k_new = self._system.rk4_step(x, y, z, h, k)
-        east, north = self.cell.frame.to_enu(new[0], new[1])
-        if self._fence is not None and not self._fence.contains(east, north):
-            self._steer_into_fence(east, north)
-            return
-        end_speed = math.hypot(k_new[0], k_new[1])
-        f_min = self._f_min
-        dt = h / 6.0 * (max(speed, f_min) + 4.0 * max(mid_speed, f_min) + max(end_speed, f_min)) / self._speed_m_s
-        self._t_s += dt
-        self._tau += h
-        self._arc_m += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
-        self._state, self._k = new, k_new
-        self._append_knot(east, north)
-        if self._watch is not None:
-            self._watch_visits(east, north)
-        self._watch_dwell(new[0], new[1])
-        period_m = self._detector.feed(self._t_s, east, north)
-        if period_m is not None:
-            self._on_periodic(f"path retraced with a period of {period_m:.1f} m")
+        kx, ky, kz = self._k
+        rk4, system_name, cell_index = self._system.rk4, self._system.name, self._cell.index
+        frame = self._cell.frame
+        cos, sin, origin_e, origin_n = frame.cos_theta, frame.sin_theta, frame.origin_east_m, frame.origin_north_m
+        f_min, speed_m_s, trap_speed = self._f_min, self._speed_m_s, 2.0 * self._f_min
+        mu = self._system.mu_m
+        dwell_radius, dwell_since = DWELL_RADIUS_FRACTION * mu, self._dwell_since_s
+        fence, watch, feed_detector = self._fence, self._watch, self._detector.feed
+        # A knot closer to the last fence-tested knot than that knot's clearance is inside without a test.
+        fence_e, fence_n, fence_clear = 0.0, 0.0, -1.0
+        knots = self._knots
+        add_t, add_e, add_n, add_ve, add_vn = (knots.t.append, knots.e.append, knots.n.append, knots.ve.append,
+                                               knots.vn.append)
+        add_tau, add_x, add_y, add_z = knots.tau.append, knots.x.append, knots.y.append, knots.z.append
+        add_system, add_cell = knots.system.append, knots.cell.append
+        hypot = math.hypot
+        end_s = min(t_until_s, self._cell_end_s, self._segment_end_s)
+        steering = self._homing or self._seek is not None
+        in_trap = self._in_trap
+        keep = self._keep_integration_state
+        while True:
+            if steering:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                if self._homing:
+                    self._steer_home()
+                else:
+                    self._steer_seek()
+                (x, y, z), (kx, ky, kz) = self._state, self._k
+                steering = self._homing or self._seek is not None
+            speed = hypot(kx, ky)
+            if speed >= trap_speed:
+                in_trap = False
+            else:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                if self._escape_trap(x, y, z):  # it keeps in_trap, for one event a trap
+                    (x, y, z), (kx, ky, kz), in_trap = self._state, self._k, True
+                    speed = hypot(kx, ky)
+                else:
+                    in_trap = False
+            h = ARC_STEP_M / (speed if speed > f_min else f_min)
+            if h > MAX_DTAU:
+                h = MAX_DTAU
+            nx, ny, nz, mid_speed, nkx, nky, nkz = rk4(x, y, z, h, kx, ky, kz)
+            east, north = origin_e + cos * nx - sin * ny, origin_n + sin * nx + cos * ny
+            if fence is not None and hypot(east - fence_e, north - fence_n) >= fence_clear:
+                if not fence.contains(east, north):
+                    keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                    self._steer_into_fence(east, north)
+                    return
+                fence_e, fence_n, fence_clear = east, north, fence.clearance_m(east, north)
+            end_speed = hypot(nkx, nky)
+            # max() spelled as comparisons: builtin calls cost more than the arithmetic here
+            start_rate, mid_rate, end_rate = (speed if speed > f_min else f_min, mid_speed if mid_speed > f_min
+                                              else f_min, end_speed if end_speed > f_min else f_min)
+            dt = h / 6.0 * (start_rate + 4.0 * mid_rate + end_rate) / speed_m_s
+            t += dt
+            tau += h
+            arc += h / 6.0 * (speed + 4.0 * mid_speed + end_speed)
+            x, y, z, kx, ky, kz = nx, ny, nz, nkx, nky, nkz
+            rate = speed_m_s / end_rate  # d tau / dt
+            add_t(t)
+            add_e(east)
+            add_n(north)
+            vx, vy = kx * rate, ky * rate
+            add_ve(cos * vx - sin * vy)
+            add_vn(sin * vx + cos * vy)
+            add_tau(tau)
+            add_x(x)
+            add_y(y)
+            add_z(z)
+            add_system(system_name)
+            add_cell(cell_index)
+            if watch is not None:
+                self._t_s = t
+                self._watch_visits(east, north)
+                end_s = min(self._cell_end_s, end_s)
+            if not (-dwell_radius < y < dwell_radius and -dwell_radius < abs(x) - mu < dwell_radius):
+                dwell_since = None
+            elif dwell_since is None:
+                dwell_since = t
+            elif t - dwell_since > DWELL_LIMIT_S:
+                dwell_since = None
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                self._dwell_trap(x)
+                end_s = min(self._segment_end_s, end_s)
+            period_m = feed_detector(t, east, north)
+            if period_m is not None:
+                keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+                self._on_periodic(f"path retraced with a period of {period_m:.1f} m")
+                return
+            if t >= end_s:
+                break
+        keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
+
+    def _keep_integration_state(self, t_s, tau, arc_m, x, y, z, kx, ky, kz, dwell_since_s, in_trap) -> None:
+        """_integrate's local state, written back before a rule that reads or changes it, and at its end."""
+        self._t_s, self._tau, self._arc_m, self._dwell_since_s, self._in_trap = t_s, tau, arc_m, dwell_since_s, in_trap
+        self._state, self._k = (x, y, z), (kx, ky, kz)
 
     def _set_state(self, x: float, y: float, z: float) -> None:
+        x, y, z = float(x), float(y), float(z)  # not numpy scalars, whose arithmetic is several times slower
         self._state = (x, y, z)
         self._k = self._system.field(x, y, z)
 
@@ -321,7 +401,7 @@ class Planner:
         return float(self._rng.uniform(low, high))
 
     def _use_system(self, name: str) -> None:
-        self._system = AdaptedSystem(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
+        self._system = _adapted(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
         self._f_min = SLOW_FRACTION * attractor_speeds(self._standard[name]).typical_planar_speed(self._system)
 
     def _enter_cell(self, cell: Cell) -> None:
@@ -450,7 +530,7 @@ class Planner:
         if waited_s >= SWITCH_SEARCH_S:
             return False
         name = self._order[(self._order_index + 1) % len(self._order)]
-        upcoming = AdaptedSystem(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
+        upcoming = _adapted(self._standard[name], self._cell.frame.mu_m, self._mission.chaos.lateral_scale)
         x, y, z = self._state
         self._switch_zhat = self._aligned_zhat(upcoming, self.cell.frame, x, y, z, _zhat_ranges(waited_s))
         return self._switch_zhat is None
@@ -470,8 +550,8 @@ class Planner:
         return self._switch_zhat is None
 
     def _system_in(self, cell: Cell) -> AdaptedSystem:
-        return AdaptedSystem(self._standard[self._order[self._order_index]], cell.frame.mu_m,
-                             self._mission.chaos.lateral_scale)
+        return _adapted(self._standard[self._order[self._order_index]], cell.frame.mu_m,
+                        self._mission.chaos.lateral_scale)
 
     def _draw_next_cell(self) -> Cell:
         """The schedule's next cell, handed over from where the rover is now."""
@@ -556,18 +636,11 @@ class Planner:
             return new_z
         return z
 
-    def _watch_dwell(self, x: float, y: float) -> None:
-        radius = DWELL_RADIUS_FRACTION * self._system.mu_m
-        near = abs(abs(x) - self._system.mu_m) < radius and abs(y) < radius
-        if not near:
-            self._dwell_since_s = None
-        elif self._dwell_since_s is None:
-            self._dwell_since_s = self._t_s
-        elif self._t_s - self._dwell_since_s > DWELL_LIMIT_S:
-            self._dwell_since_s = None
-            poi = self.cell.b if x > 0 else self.cell.a
-            self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
-            self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
+    def _dwell_trap(self, x: float) -> None:
+        """The rover has circled a twin equilibrium for DWELL_LIMIT_S: a trap, left by switching system."""
+        poi = self.cell.b if x > 0 else self.cell.a
+        self._event("trap", f"circling {poi.name} for {DWELL_LIMIT_S:.0f} s in {self._system.name}")
+        self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:
         x, y, _ = self._state
@@ -644,16 +717,24 @@ class Planner:
 
 
 class _Knots:
-    """Parallel lists of the path's knots: cheap appends in the hot loop, arrays on demand."""
+    """Parallel columns of the path's knots: cheap appends in the hot loop, numpy views on demand (C arrays
+    of doubles, so that sample() reads them without copying)."""
 
     FIELDS = ("t", "e", "n", "ve", "vn", "tau", "x", "y", "z", "system", "cell")
+    NUMERIC = ("t", "e", "n", "ve", "vn", "tau", "x", "y", "z")
 
     def __init__(self):
-        for f in self.FIELDS:
-            setattr(self, f, [])
+        for f in self.NUMERIC:
+            setattr(self, f, array("d"))
+        self.system: list[str] = []
+        self.cell = array("q")
+
+    def column(self, name: str) -> np.ndarray:
+        """A numpy view of a numeric column (or the cell indices); valid until the next change of the knots."""
+        return np.frombuffer(getattr(self, name), dtype=np.int64 if name == "cell" else float)
 
     def append(self, t, e, n, ve, vn, tau, x, y, z, system, cell) -> None:
-        # One append a list, spelled out: this runs once per integration step.
+        # One append a column, spelled out: this runs at every rule that adds a knot.
         self.t.append(t)
         self.e.append(e)
         self.n.append(n)
@@ -674,9 +755,15 @@ class _Knots:
 
     def drop_before(self, t_s: float) -> None:
         cut = bisect.bisect_left(self.t, t_s) - 1
-        if cut > 256:  # amortise: trimming lists costs a copy
+        if cut > 256:  # amortise: trimming a column costs a copy
             for f in self.FIELDS:
                 del getattr(self, f)[:cut]
+
+
+@functools.lru_cache(maxsize=64)
+def _adapted(standard: StandardSystem, mu_m: float, lateral_scale: float) -> AdaptedSystem:
+    """The adapted system of a cell, made once: a due switch asks for the next one at every step it waits."""
+    return AdaptedSystem(standard, mu_m, lateral_scale)
 
 
 def _hermite_basis(s):
