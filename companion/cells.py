@@ -100,6 +100,15 @@ def cell_time_s(mission: "Mission", a: "Poi", b: "Poi") -> float:
     return float(math.ceil(auto_margin(mission) * min_cell_time_s(a, b, mission.speed_m_s)))
 
 
+def overdue_s(mission: "Mission") -> float | None:
+    """maxent with cell_end = "visits": the idleness past which a POI left out of the current cell is
+    overdue, the longest bound of eq. (2.8) among the cells (no cell needs longer to do its job); None for
+    the other schedules, whose next cell does not depend on who waits."""
+    if mission.schedule.kind != "maxent" or mission.schedule.cell_end != "visits" or needs_auto_synthetic(mission):
+        return None
+    return max(min_cell_time_s(a, b, mission.speed_m_s) for a, b in build_cells(mission))
+
+
 def cell_chain(mission: "Mission") -> tuple[list[tuple["Poi", "Poi"]], np.ndarray]:
     """The schedule as a Markov chain over build_cells(): the transition matrix (before any idleness tilt)."""
     cells = build_cells(mission)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.cells import Cell, Handover, Schedule
+from companion.cells import Cell, Handover, Schedule, overdue_s
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
@@ -137,6 +137,7 @@ class Planner:
         self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
                                    mission.visit_radius_m) if needs_watch else None
         self._watch_index = {p.name: i for i, p in enumerate(mission.pois)}
+        self._overdue_s = overdue_s(mission)
         self._enter_cell(self._schedule.current)
         first = self._schedule.current.a
         east = first.east_m if start_east_m is None else start_east_m
@@ -362,10 +363,19 @@ class Planner:
         self._watch.feed_point(self._t_s, east, north)
         if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
             return
-        need = self._mission.schedule.visits_per_cell
-        if all(self._visits_of(p.name) - start >= need
-               for p, start in zip((self.cell.a, self.cell.b), self._cell_visits_from)):
+        seen = min(self._visits_of(p.name) - start for p, start in zip((self.cell.a, self.cell.b),
+                                                                        self._cell_visits_from))
+        if seen >= self._mission.schedule.visits_per_cell or (seen >= 1 and self._outside_poi_overdue()):
             self._cell_end_s = min(self._cell_end_s, self._t_s)
+
+    def _outside_poi_overdue(self) -> bool:
+        """maxent: a POI outside the cell has waited longer than the budget, so one visit of each cell POI
+        is enough and the next cell, drawn towards the POI that waited longest, brings it in."""
+        if self._overdue_s is None:
+            return False
+        inside = (self.cell.a.name, self.cell.b.name)
+        return any(self._watch.idle_s(k, self._t_s) > self._overdue_s
+                   for name, k in self._watch_index.items() if name not in inside)
 
     def _handover(self, east: float, north: float) -> Handover | None:
         if self._watch is None:
@@ -402,12 +412,20 @@ class Planner:
     def _steer_seek(self) -> None:
         """Re-draw zhat whenever the planar velocity points away from the sought POI, as _steer_home does."""
         which, target_x = self._seek
-        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
-        if self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi):
-            self._seek = None
+        if self._seen_in_cell(which):
+            self._seek = self._seek_after(which, target_x)
             return
         x, y, _ = self._state
         self._steer_towards(x, y, target_x - x, -y, "seek_steer")
+
+    def _seek_after(self, which: int, target_x: float):
+        """Once the sought POI was seen: the cell's other POI if the cell has not seen it yet (a POI the last
+        cell never saw is kept for this one, but the rover is not near it), else the flow runs free."""
+        return None if self._seen_in_cell(1 - which) else (1 - which, -target_x)
+
+    def _seen_in_cell(self, which: int) -> bool:
+        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
+        return self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi)
 
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's

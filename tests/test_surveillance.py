@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from companion.cells import build_cells, distance_m
+from companion.cells import build_cells, distance_m, overdue_s
 from companion.commands.compare import sample_path
 from companion.metrics import VisitCounter, farthest_from_pois_m
 from companion.planner import SWITCH_SEARCH_S, Planner
@@ -89,24 +89,86 @@ def test_no_schedule_strays_over_ten_seeds_of_two_hours(kind, cell_end):
 
 
 
-def share_of_cells_that_see_the_poi_they_start_away_from(m, seed, duration_s):
+def how_cells_reach_the_poi_they_start_away_from(m, seed, duration_s):
+    """(share of cells that see it, mean time from the cell's start to its first visit or the cell's end)."""
     planner = Planner(m, np.random.default_rng(seed))
     path = sample_path(planner, duration_s)
     counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
     counter.feed(path.t_s, path.east_m, path.north_m)
     index = {n: k for k, n in enumerate(counter.names)}
-    seen = []
+    seen, waited_s = [], []
     for label, start, end in cell_spans(planner)[1:]:
         i = min(np.searchsorted(path.t_s, start), path.t_s.size - 1)
         far = max((m.poi(n) for n in label.split("-")),
                   key=lambda p: np.hypot(path.east_m[i] - p.east_m, path.north_m[i] - p.north_m))
-        seen.append(any(start <= s <= end for s in counter.starts[index[far.name]]))
-    return float(np.mean(seen))
+        first = [s for s in counter.starts[index[far.name]] if start <= s <= end]
+        seen.append(bool(first))
+        waited_s.append((first[0] if first else end) - start)
+    return float(np.mean(seen)), float(np.mean(waited_s))
 
 
 def test_a_new_cell_steers_for_the_poi_it_starts_away_from(monkeypatch):
     m = five_poi_mission("maxent", schedule={"cell_end": "visits"})
-    steered = np.mean([share_of_cells_that_see_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)])
+    steered = np.mean([how_cells_reach_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)], axis=0)
     monkeypatch.setattr(Planner, "_start_seek", lambda self, east, north: None)
-    drifting = np.mean([share_of_cells_that_see_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)])
-    assert steered > 0.9 and steered > drifting + 0.1
+    drifting = np.mean([how_cells_reach_the_poi_they_start_away_from(m, seed, 2400.0) for seed in (1, 2)], axis=0)
+    assert steered[0] > 0.9 and steered[0] >= drifting[0]
+    assert steered[1] < 0.5 * drifting[1]  # reached in a fraction of the time the free flow takes
+
+def densely_counted_visits(planner, m, duration_s):
+    """The planner's visits, counted at 100 Hz so that brushes it sees on its knots count too."""
+    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
+    for start in np.arange(0.0, duration_s, 60.0):
+        rows = planner.sample(start + np.arange(0.0, 60.0, 0.01))
+        counter.feed(rows["t_s"], rows["east_m"], rows["north_m"])
+    return counter
+
+
+def visits_in_cell(counter, label, start_s, end_s):
+    """Visits of each of the cell's POIs while it lasted, a visit going on as it began included."""
+    index = {n: k for k, n in enumerate(counter.names)}
+    return [sum(s <= end_s + 0.02 and e >= start_s for s, e in
+                zip(counter.starts[index[n]], counter.ends[index[n]] + [np.inf])) for n in label.split("-")]
+
+
+def test_a_new_cell_sees_both_its_pois_even_the_one_the_rover_starts_near_but_not_on(monkeypatch):
+    def share_of_cells_seeing_both(seeds):
+        shares = []
+        for end in ("time", "visits"):
+            m = five_poi_mission("maxent", schedule={"cell_end": end})
+            for seed in seeds:
+                planner = Planner(m, np.random.default_rng(seed))
+                counter = densely_counted_visits(planner, m, 2400.0)
+                shares += [min(visits_in_cell(counter, label, start, stop)) >= 1
+                           for label, start, stop in cell_spans(planner)[1:]]
+        return float(np.mean(shares))
+
+    steered = share_of_cells_seeing_both((1, 2, 3))
+    monkeypatch.setattr(Planner, "_seek_after", lambda self, which, target_x: None)
+    first_only = share_of_cells_seeing_both((1, 2, 3))
+    assert steered > 0.98 and steered > first_only + 0.02
+
+
+def test_a_poi_left_out_past_the_longest_cell_bound_ends_the_cell_and_is_brought_in():
+    m = five_poi_mission("maxent", schedule={"cell_end": "visits"})
+    budget_s = overdue_s(m)
+    assert budget_s == pytest.approx(max(15.0 * distance_m(a, b) for a, b in build_cells(m)))
+    bounds = {f"{a.name}-{b.name}": 15.0 * distance_m(a, b) for a, b in build_cells(m)}
+    cut_short = brought_in = 0
+    for seed in (1, 2):
+        planner = Planner(m, np.random.default_rng(seed))
+        counter = densely_counted_visits(planner, m, 3600.0)
+        index = {n: k for k, n in enumerate(counter.names)}
+        spans = cell_spans(planner)[1:]
+        idle = counter.idle_timeline(np.array([stop for _, _, stop in spans]))
+        for i, ((label, start, stop), (next_label, _, _)) in enumerate(zip(spans, spans[1:])):
+            inside = label.split("-")
+            seen = visits_in_cell(counter, label, start, stop)
+            if stop - start > bounds[label] - 1.0 or min(seen) >= 2:
+                continue  # ended at its time, or on its visits
+            # Ended early on one visit each: only because a POI left out of it was overdue.
+            overdue = [n for n in counter.names if n not in inside and idle[index[n], i] > budget_s - 1.0]
+            assert min(seen) >= 1 and overdue, (seed, label, start, stop, seen)
+            cut_short += 1
+            brought_in += any(n in next_label.split("-") for n in overdue)
+    assert cut_short >= 4 and brought_in >= 0.8 * cut_short
