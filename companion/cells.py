@@ -5,9 +5,9 @@ Kinds of schedule:
 - ring: the chain closed by (Pn,P1), as in Figure 10;
 - random: K is every pair of POIs; each next cell is drawn uniformly among the cells that share exactly
   one POI with the current one, so the rover always hands over from a POI it is already near;
-- maxent: K is every pair of POIs, as for random; the next cell shares the POI the rover is nearest to (or
-  the one the ending cell never saw visited: it keeps its turn), and is drawn from the maximum-entropy-per-second chain over cells (companion.maxent; a move's time is the
-  next cell's time) tilted towards the POI that has waited longest: p(c) ~ p_maxent(c) exp(IDLE_TILT w_c),
+- maxent: K is every pair of POIs, as for random; the next cell keeps the POI of the ending one that has
+  waited longer (the planner says which), and is drawn from the maximum-entropy-per-second chain over
+  cells (companion.maxent; a move's time is the next cell's time) tilted towards the POI that has waited longest: p(c) ~ p_maxent(c) exp(IDLE_TILT w_c),
   w_c the idleness of c's new POI over the largest among the choices. Among all draws that bring in as much
   waiting on average, this is the one of largest entropy relative to the maximum-entropy chain (a Gibbs
   tilt), so IDLE_TILT alone trades unpredictability for idleness;
@@ -125,10 +125,10 @@ def cell_chain(mission: "Mission") -> tuple[list[tuple["Poi", "Poi"]], np.ndarra
 
 @dataclass(frozen=True)
 class Handover:
-    """What the planner tells the schedule as a cell ends: the cell POI the rover is nearest to, and how
-    long every POI has gone unwatched."""
+    """What the planner tells the schedule as a cell ends: the cell POI the next cell keeps, and how long
+    every POI has gone unwatched."""
 
-    near: str
+    kept: str
     idle_s: dict[str, float]
 
 
@@ -209,12 +209,12 @@ class Schedule:
         cur = self._cells[self._position]
         options = [i for i, c in enumerate(self._cells) if shares_one_poi(c, cur)]
         holding = [i for i in options if handover is not None and
-                   handover.near in (self._cells[i][0].name, self._cells[i][1].name)]
-        if holding:  # hand over from the POI the rover is at (none of K after a detour's synthetic POI)
+                   handover.kept in (self._cells[i][0].name, self._cells[i][1].name)]
+        if holding:  # hand over from the kept POI (none of K after a detour's synthetic POI)
             options = holding
         weights = self._chain[self._position, options]
         if holding:
-            new = [self._cells[i][1] if self._cells[i][0].name == handover.near else self._cells[i][0]
+            new = [self._cells[i][1] if self._cells[i][0].name == handover.kept else self._cells[i][0]
                    for i in options]
             idle = np.array([handover.idle_s.get(p.name, 0.0) for p in new])
             if idle.max() > 0.0:

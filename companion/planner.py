@@ -378,19 +378,14 @@ class Planner:
         return any(self._watch.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
 
-    def _handover(self, east: float, north: float) -> Handover | None:
+    def _handover(self) -> Handover | None:
+        """The next cell keeps the cell POI that has waited longer: the one the cell saw least lately, or
+        never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
         if self._watch is None:
             return None
-        a, b = self.cell.a, self.cell.b
-        near = a if math.hypot(east - a.east_m, north - a.north_m) <= math.hypot(east - b.east_m,
-                                                                                 north - b.north_m) else b
         idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
-        # A POI the cell never saw (it ended at its time) stays for the next cell, which starts in reach of it.
-        unseen = [p for p, start in zip((a, b), self._cell_visits_from)
-                  if start is not None and self._visits_of(p.name) == start]
-        if len(unseen) == 1:
-            near = unseen[0]
-        return Handover(near.name, idle)
+        kept = max((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
+        return Handover(kept.name, idle)
 
     def _start_homing_if_far(self, x: float, y: float) -> None:
         """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can
@@ -493,9 +488,8 @@ class Planner:
                              self._mission.chaos.lateral_scale)
 
     def _draw_next_cell(self) -> Cell:
-        """The schedule's next cell, handed over from where the rover is now."""
-        east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
-        return self._schedule.advance(self._handover(east, north))
+        """The schedule's next cell, handed over from the POI that has waited longer."""
+        return self._schedule.advance(self._handover())
 
     def _take_upcoming_cell(self) -> Cell:
         cell = self._upcoming_cell if self._upcoming_cell is not None else self._draw_next_cell()

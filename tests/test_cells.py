@@ -99,14 +99,14 @@ def test_auto_cell_time_of_maxent_and_of_cells_that_end_on_visits():
         assert min_cell_time_s(a, b, 1.0) <= cell_time_s(visits, a, b) < min_cell_time_s(a, b, 1.0) + 1
 
 
-def test_maxent_hands_over_from_the_poi_the_rover_is_at():
+def test_maxent_keeps_the_poi_it_is_handed():
     m = five_poi_mission("maxent")
     s = Schedule(m, np.random.default_rng(3))
     prev = s.current
     for i in range(100):
-        near = prev.a.name if i % 2 else prev.b.name
-        cell = s.advance(Handover(near, {p.name: 10.0 for p in m.pois}))
-        assert near in (cell.a.name, cell.b.name)
+        kept = prev.a.name if i % 2 else prev.b.name
+        cell = s.advance(Handover(kept, {p.name: 10.0 for p in m.pois}))
+        assert kept in (cell.a.name, cell.b.name)
         assert shares_one_poi((cell.a, cell.b), (prev.a, prev.b))
         prev = cell
 

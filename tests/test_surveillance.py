@@ -172,3 +172,23 @@ def test_a_poi_left_out_past_the_longest_cell_bound_ends_the_cell_and_is_brought
             cut_short += 1
             brought_in += any(n in next_label.split("-") for n in overdue)
     assert cut_short >= 4 and brought_in >= 0.8 * cut_short
+
+
+@pytest.mark.parametrize("cell_end", ["time", "visits"])
+def test_maxent_keeps_the_cell_poi_that_has_waited_longer(cell_end):
+    m = five_poi_mission("maxent", schedule={"cell_end": cell_end})
+    planner = Planner(m, np.random.default_rng(1))
+    counter = densely_counted_visits(planner, m, 3600.0)
+    index = {n: k for k, n in enumerate(counter.names)}
+    spans = cell_spans(planner)[1:]
+    judged = 0
+    for (label, _, stop), (next_label, _, _) in zip(spans, spans[1:]):
+        # The next cell is drawn when the switch falls due, up to SWITCH_SEARCH_S before it happens: judge
+        # the switches where one of the two POIs has waited longer all through that time.
+        idle = counter.idle_timeline(stop + np.arange(-SWITCH_SEARCH_S - 1.0, 0.5, 0.25))
+        a, b = (index[n] for n in label.split("-"))
+        if np.all(idle[a] > idle[b]) or np.all(idle[b] > idle[a]):
+            judged += 1
+            longer = counter.names[a if idle[a, 0] > idle[b, 0] else b]
+            assert longer in next_label.split("-"), (label, next_label)
+    assert judged >= 6
