@@ -17,10 +17,11 @@ periodic motion, detected from the emitted path, first ends the segment early an
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
 Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses), ends a cell once both POIs were seen enough, tells
-the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new
-cell starts away from until its first visit. A cell entered far from both its POIs (a chain wrapping
-round) is steered for the same way, towards its centre. Steering is the fence's, below.
+knots (companion.metrics, the rule every command uses), ends a cell once both POIs were seen enough (with
+maxent, seen once while a POI outside the cell is overdue), tells the schedule where the rover is and how
+long each POI has waited, and steers zhat towards the POI a new cell starts away from until its first
+visit, then towards the other if the cell has not seen it. A cell entered far from both its POIs (a chain
+wrapping round) is steered for the same way, towards its centre. Steering is the fence's, below.
 
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
@@ -39,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.cells import Cell, Handover, Schedule
+from companion.cells import Cell, Handover, Schedule, overdue_s
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
@@ -139,6 +140,7 @@ class Planner:
         self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
                                    mission.visit_radius_m) if needs_watch else None
         self._watch_index = {p.name: i for i, p in enumerate(mission.pois)}
+        self._overdue_s = overdue_s(mission)
         self._enter_cell(self._schedule.current)
         first = self._schedule.current.a
         east = first.east_m if start_east_m is None else start_east_m
@@ -442,24 +444,28 @@ class Planner:
         self._watch.feed_point(self._t_s, east, north)
         if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
             return
-        need = self._mission.schedule.visits_per_cell
-        if all(self._visits_of(p.name) - start >= need
-               for p, start in zip((self.cell.a, self.cell.b), self._cell_visits_from)):
+        seen = min(self._visits_of(p.name) - start for p, start in zip((self.cell.a, self.cell.b),
+                                                                        self._cell_visits_from))
+        if seen >= self._mission.schedule.visits_per_cell or (seen >= 1 and self._outside_poi_overdue()):
             self._cell_end_s = min(self._cell_end_s, self._t_s)
 
-    def _handover(self, east: float, north: float) -> Handover | None:
+    def _outside_poi_overdue(self) -> bool:
+        """maxent: a POI outside the cell has waited longer than the budget, so one visit of each cell POI
+        is enough and the next cell, drawn towards the POI that waited longest, brings it in."""
+        if self._overdue_s is None:
+            return False
+        inside = (self.cell.a.name, self.cell.b.name)
+        return any(self._watch.idle_s(k, self._t_s) > self._overdue_s
+                   for name, k in self._watch_index.items() if name not in inside)
+
+    def _handover(self) -> Handover | None:
+        """The next cell keeps the cell POI that has waited longer: the one the cell saw least lately, or
+        never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
         if self._watch is None:
             return None
-        a, b = self.cell.a, self.cell.b
-        near = a if math.hypot(east - a.east_m, north - a.north_m) <= math.hypot(east - b.east_m,
-                                                                                 north - b.north_m) else b
         idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
-        # A POI the cell never saw (it ended at its time) stays for the next cell, which starts in reach of it.
-        unseen = [p for p, start in zip((a, b), self._cell_visits_from)
-                  if start is not None and self._visits_of(p.name) == start]
-        if len(unseen) == 1:
-            near = unseen[0]
-        return Handover(near.name, idle)
+        kept = max((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
+        return Handover(kept.name, idle)
 
     def _start_homing_if_far(self, x: float, y: float) -> None:
         """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can
@@ -482,12 +488,20 @@ class Planner:
     def _steer_seek(self) -> None:
         """Re-draw zhat whenever the planar velocity points away from the sought POI, as _steer_home does."""
         which, target_x = self._seek
-        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
-        if self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi):
-            self._seek = None
+        if self._seen_in_cell(which):
+            self._seek = self._seek_after(which, target_x)
             return
         x, y, _ = self._state
         self._steer_towards(x, y, target_x - x, -y, "seek_steer")
+
+    def _seek_after(self, which: int, target_x: float):
+        """Once the sought POI was seen: the cell's other POI if the cell has not seen it yet (a POI the last
+        cell never saw is kept for this one, but the rover is not near it), else the flow runs free."""
+        return None if self._seen_in_cell(1 - which) else (1 - which, -target_x)
+
+    def _seen_in_cell(self, which: int) -> bool:
+        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
+        return self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi)
 
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's
@@ -554,9 +568,8 @@ class Planner:
                         self._mission.chaos.lateral_scale)
 
     def _draw_next_cell(self) -> Cell:
-        """The schedule's next cell, handed over from where the rover is now."""
-        east, north = self.cell.frame.to_enu(self._state[0], self._state[1])
-        return self._schedule.advance(self._handover(east, north))
+        """The schedule's next cell, handed over from the POI that has waited longer."""
+        return self._schedule.advance(self._handover())
 
     def _take_upcoming_cell(self) -> Cell:
         cell = self._upcoming_cell if self._upcoming_cell is not None else self._draw_next_cell()
