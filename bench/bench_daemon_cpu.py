@@ -18,10 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from companion.commands.sim import make_rover, sim_mission
-from companion.config import load_mission
+from companion.config import as_simulated, load_mission
 from sitl_tests.daemon_harness import LockstepRun
-from sitl_tests.mock_rover import MockRoverServer
+from sitl_tests.mock_rover import MockRoverServer, rover_for
 
 MISSION = "config/fig12-obstacles.toml"
 
@@ -57,8 +56,8 @@ def process_cpu(real_s: float) -> float:
         text = Path(MISSION).read_text().replace('log_dir = "logs"', f'log_dir = "{tmp}/logs"')
         mission_file = Path(tmp) / "mission.toml"
         mission_file.write_text(text)
-        mission = sim_mission(load_mission(MISSION), "ardupilot", Path(tmp))
-        rover = make_rover(mission, "ardupilot")
+        mission = as_simulated(load_mission(MISSION), "ardupilot", Path(tmp))
+        rover = rover_for(mission, "ardupilot")
         with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"]) as server:
             port = server.addresses["udpin:127.0.0.1:0"][1]
             proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "run", str(mission_file), "--connect",

@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.config import Mission, Poi
+from companion.cells import Poi
+from companion.config import Mission
 from companion.maxent import max_entropy_chain
 
 STRATEGIES = ("chaotic", "tour", "random", "maxent-walk")

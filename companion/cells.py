@@ -29,7 +29,22 @@ from companion.maxent import max_entropy_chain
 from geo.cellframe import CellFrame
 
 if TYPE_CHECKING:
-    from companion.config import Mission, Poi
+    from companion.config import Mission
+
+
+
+@dataclass(frozen=True)
+class Poi:
+    """A point of interest in the mission's local ENU frame (and where it is on the globe); synthetic ones
+    are placed by the program (section 4.1.2)."""
+
+    name: str
+    east_m: float
+    north_m: float
+    lat_deg: float
+    lon_deg: float
+    synthetic: bool
+
 
 EQ_2_8_FACTOR = 15.0
 # "auto" cell time: this much above the lower bound of eq. (2.8), so that a cell is never cut at the bound.
@@ -40,11 +55,11 @@ IDLE_TILT = 30.0  # maxent: the weight of idleness against the maximum-entropy d
 MAXENT_CELL_TIME_MARGIN = 1.01  # maxent's "auto": just above the bound (tuned with `compare`)
 
 
-def distance_m(a: "Poi", b: "Poi") -> float:
+def distance_m(a: Poi, b: Poi) -> float:
     return math.hypot(b.east_m - a.east_m, b.north_m - a.north_m)
 
 
-def min_cell_time_s(a: "Poi", b: "Poi", speed_m_s: float) -> float:
+def min_cell_time_s(a: Poi, b: Poi, speed_m_s: float) -> float:
     """The lower bound of eq. (2.8): time(l) > 15 * dist(A, B) / v_robot."""
     return EQ_2_8_FACTOR * distance_m(a, b) / speed_m_s
 
@@ -53,7 +68,7 @@ def needs_auto_synthetic(mission: "Mission") -> bool:
     return len(mission.pois) == 1
 
 
-def build_cells(mission: "Mission") -> list[tuple["Poi", "Poi"]]:
+def build_cells(mission: "Mission") -> list[tuple[Poi, Poi]]:
     """The set K of cells the schedule draws from, in schedule order for chain, ring and custom.
 
     With one POI the partner is the auto synthetic POI at its farthest allowed distance, which bounds
@@ -74,14 +89,12 @@ def build_cells(mission: "Mission") -> list[tuple["Poi", "Poi"]]:
     return [(pois[i], pois[j]) for i in range(len(pois)) for j in range(i + 1, len(pois))]
 
 
-def _synthetic(mission: "Mission", name: str, east_m: float, north_m: float) -> "Poi":
-    from companion.config import Poi
-
+def _synthetic(mission: "Mission", name: str, east_m: float, north_m: float) -> Poi:
     lat, lon, _ = mission.frame.to_geodetic(east_m, north_m)
     return Poi(name, float(east_m), float(north_m), float(lat), float(lon), synthetic=True)
 
 
-def shares_one_poi(a: tuple["Poi", "Poi"], b: tuple["Poi", "Poi"]) -> bool:
+def shares_one_poi(a: tuple[Poi, Poi], b: tuple[Poi, Poi]) -> bool:
     return len({a[0].name, a[1].name} & {b[0].name, b[1].name}) == 1
 
 
@@ -92,7 +105,7 @@ def auto_margin(mission: "Mission") -> float:
     return MAXENT_CELL_TIME_MARGIN if mission.schedule.kind == "maxent" else AUTO_CELL_TIME_MARGIN
 
 
-def cell_time_s(mission: "Mission", a: "Poi", b: "Poi") -> float:
+def cell_time_s(mission: "Mission", a: Poi, b: Poi) -> float:
     """The cell's time: the mission's, else "auto": the margin above eq. (2.8), or with cell_end = "visits"
     the bound itself, the time by which the cell has surely done its job."""
     if mission.schedule.cell_time_s:
@@ -100,7 +113,7 @@ def cell_time_s(mission: "Mission", a: "Poi", b: "Poi") -> float:
     return float(math.ceil(auto_margin(mission) * min_cell_time_s(a, b, mission.speed_m_s)))
 
 
-def cell_chain(mission: "Mission") -> tuple[list[tuple["Poi", "Poi"]], np.ndarray]:
+def cell_chain(mission: "Mission") -> tuple[list[tuple[Poi, Poi]], np.ndarray]:
     """The schedule as a Markov chain over build_cells(): the transition matrix (before any idleness tilt)."""
     cells = build_cells(mission)
     n = len(cells)
@@ -128,8 +141,8 @@ class Cell:
     """One visit of the schedule: the pair (A, B), its frame, and how long the rover stays."""
 
     index: int  # position in the schedule sequence, counting every visit
-    a: "Poi"
-    b: "Poi"
+    a: Poi
+    b: Poi
     time_s: float
     frame: CellFrame
 
@@ -147,7 +160,7 @@ class Schedule:
         self._fence = mission.fence
         self._cells, self._chain = cell_chain(mission)
         self._position = -1  # index into self._cells of the current cell
-        self._detours: list[tuple["Poi", "Poi"]] = []
+        self._detours: list[tuple[Poi, Poi]] = []
         self._visits = 0
         self._detour_count = 0
         self.current: Cell = self.advance()
@@ -171,7 +184,7 @@ class Schedule:
         self._visits += 1
         return self.current
 
-    def insert_detour(self) -> "Poi":
+    def insert_detour(self) -> Poi:
         """Section 5: a synthetic POI S and the two cells (A, S), (S, B) come next, then the schedule goes on."""
         a, b = self.current.a, self.current.b
         self._detour_count += 1
@@ -181,7 +194,7 @@ class Schedule:
         self._detours = [(a, s), (s, b)]
         return s
 
-    def _next_pair(self) -> tuple["Poi", "Poi"]:
+    def _next_pair(self) -> tuple[Poi, Poi]:
         m = self._mission
         if needs_auto_synthetic(m):
             p = m.pois[0]
@@ -196,7 +209,7 @@ class Schedule:
         self._position = (self._position + 1) % len(self._cells)
         return self._cells[self._position]
 
-    def _next_maxent_pair(self, handover: Handover | None) -> tuple["Poi", "Poi"]:
+    def _next_maxent_pair(self, handover: Handover | None) -> tuple[Poi, Poi]:
         cur = self._cells[self._position]
         options = [i for i, c in enumerate(self._cells) if shares_one_poi(c, cur)]
         holding = [i for i in options if handover is not None and
@@ -213,12 +226,12 @@ class Schedule:
         self._position = int(self._rng.choice(options, p=weights / weights.sum()))
         return self._cells[self._position]
 
-    def _make_cell(self, a: "Poi", b: "Poi") -> Cell:
+    def _make_cell(self, a: Poi, b: Poi) -> Cell:
         frame = CellFrame.from_points(a.east_m, a.north_m, b.east_m, b.north_m)
         return Cell(self._visits, a, b, cell_time_s(self._mission, a, b), frame)
 
     def _place_synthetic(self, name: str, center_east_m: float, center_north_m: float,
-                         avoid: tuple["Poi", ...]) -> "Poi":
+                         avoid: tuple[Poi, ...]) -> Poi:
         """A random bearing and distance from the centre, inside the shrunk fence, clear of the other POIs."""
         low, high = self._mission.schedule.synthetic_distance_m
         clearance_m = 2.0 * self._mission.visit_radius_m

@@ -32,8 +32,6 @@ from functools import cached_property
 
 import numpy as np
 
-from companion.config import ChenParams, LorenzParams
-
 
 @dataclass(frozen=True)
 class StandardSystem:
@@ -46,11 +44,13 @@ class StandardSystem:
     b: float
 
     @classmethod
-    def lorenz(cls, params: LorenzParams = LorenzParams()) -> "StandardSystem":
+    def lorenz(cls, params) -> "StandardSystem":
+        """params: sigma, r and b, as a mission's [chaos.lorenz] holds them."""
         return cls("lorenz", params.sigma, params.r, -1.0, params.b)
 
     @classmethod
-    def chen(cls, params: ChenParams = ChenParams()) -> "StandardSystem":
+    def chen(cls, params) -> "StandardSystem":
+        """params: a, b and c, as a mission's [chaos.chen] holds them."""
         return cls("chen", params.a, params.c - params.a, params.c, params.b)
 
     @property

@@ -19,22 +19,12 @@ from typing import Any
 import shapely
 
 from companion import mission_format as fmt
-from companion.cells import build_cells, min_cell_time_s, needs_auto_synthetic
+from companion.cells import Poi, build_cells, min_cell_time_s, needs_auto_synthetic
 from companion.errors import MissionError
 from companion.mission_format import type_name
-from companion.signing import PX4_CANNOT_SIGN, SigningKeyError, load_key
+from companion.signing_key import PX4_CANNOT_SIGN, SigningKeyError, load_key
 from geo.enu import GeoPoint, LocalFrame
 from geo.fence import Fence, shrink
-
-
-@dataclass(frozen=True)
-class Poi:
-    name: str
-    east_m: float
-    north_m: float
-    lat_deg: float
-    lon_deg: float
-    synthetic: bool
 
 
 @dataclass(frozen=True)
@@ -453,6 +443,14 @@ def _check_cells(mission: Mission) -> None:
                 mission.path, "schedule.cell_time_s",
                 f"{mission.schedule.cell_time_s:g} s is not above the bound of eq. (2.8) for cell "
                 f"{a.name}-{b.name}: 15 x {dist:.2f} m / {mission.speed_m_s:g} m/s = {bound:.1f} s")
+
+
+def as_simulated(mission: Mission, autopilot: str, log_dir: str | Path) -> Mission:
+    """The mission as a simulation flies it: the given autopilot, engaging and arming by itself, logging
+    to log_dir."""
+    vehicle = dataclasses.replace(mission.vehicle, autopilot=autopilot, engage="switch", arm=True,
+                                  log_dir=str(log_dir))
+    return dataclasses.replace(mission, vehicle=vehicle)
 
 
 def with_schedule(mission: Mission, **changes: Any) -> Mission:

@@ -16,11 +16,10 @@ from collections.abc import Callable
 from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
-from companion.adapters import AUTOPILOTS
-
 # Draft-07: what taplo (and so Even Better TOML) validates with, as do VS Code and the jsonschema package.
 JSON_SCHEMA_DRAFT = "http://json-schema.org/draft-07/schema#"
 
+AUTOPILOTS = ("ardupilot", "px4")  # the families an adapter exists for (companion.adapters)
 SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
 CELL_ENDS = ("time", "visits")

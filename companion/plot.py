@@ -13,8 +13,8 @@ import numpy as np  # noqa: E402
 import shapely  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from companion.cells import build_cells  # noqa: E402
-from companion.config import Mission, Poi  # noqa: E402
+from companion.cells import Poi, build_cells  # noqa: E402
+from companion.config import Mission  # noqa: E402
 
 SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e", "tour": "#2ca02c", "random": "#9467bd",
                   "maxent-walk": "#8c564b"}

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.config import Mission, Poi
+from companion.cells import Poi
+from companion.config import Mission
 from geo.enu import LocalFrame
 
 CSV_COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "cell", "a", "b", "system", "tau", "xhat", "yhat",

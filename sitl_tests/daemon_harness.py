@@ -14,12 +14,12 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters.mavlink_signing import SigningSetup
-from companion.commands.sim import lockstep_daemon, make_rover, sim_mission
-from companion.config import load_mission
+from companion.runtime.lockstep import lockstep_daemon
+from companion.config import as_simulated, load_mission
 from companion.runtime.latch_store import LatchStore
 from companion.signing import wall_timestamp
 from companion.tracklog import TrackLog
-from sitl_tests.mock_rover import MockRover
+from sitl_tests.mock_rover import MockRover, rover_for
 
 SETPOINT_MESSAGES = ("SET_POSITION_TARGET_GLOBAL_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
 
@@ -60,8 +60,8 @@ class LockstepRun:
     def __init__(self, mission_path: str | Path, out: Path, personality: str = "ardupilot",
                  signing_key: bytes | None = None, frame: str | None = None):
         mission = load_mission(mission_path)
-        self.mission = sim_mission(mission, personality, out)
-        self.rover = make_rover(self.mission, personality, frame=frame)
+        self.mission = as_simulated(mission, personality, out)
+        self.rover = rover_for(self.mission, personality, frame=frame)
         if signing_key is not None:  # both ends sign, the daemon requires it
             self.rover = MockRover(dataclasses.replace(self.rover.config, signing_key=signing_key), self.rover.world)
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))

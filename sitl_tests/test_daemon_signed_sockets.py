@@ -14,11 +14,10 @@ import threading
 import time
 from pathlib import Path
 
-from companion.commands.sim import make_rover, sim_mission
-from companion.config import load_mission
+from companion.config import as_simulated, load_mission
 from companion.signing import TIMESTAMPS_FILE
 from sitl_tests.daemon_harness import events, read_track
-from sitl_tests.mock_rover import MockRover, MockRoverServer
+from sitl_tests.mock_rover import MockRover, MockRoverServer, rover_for
 
 FIG12 = "config/fig12-obstacles.toml"
 PASSPHRASE = "fig12 field day"
@@ -66,8 +65,8 @@ def signed_setup(tmp_path):
     text = text.replace("[vehicle]\n", f'[vehicle]\nsigning_key_file = "{key_file}"\n')
     mission_file = tmp_path / "mission.toml"
     mission_file.write_text(text, encoding="utf-8")
-    mission = sim_mission(load_mission(FIG12), "ardupilot", tmp_path)
-    plain = make_rover(mission, "ardupilot")
+    mission = as_simulated(load_mission(FIG12), "ardupilot", tmp_path)
+    plain = rover_for(mission, "ardupilot")
     rover = MockRover(dataclasses.replace(plain.config, signing_key=hashlib.sha256(PASSPHRASE.encode()).digest()),
                       plain.world)
     return mission_file, logs, rover

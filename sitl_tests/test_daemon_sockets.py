@@ -13,14 +13,13 @@ import numpy as np
 import pytest
 
 from companion.cli import main
-from companion.commands.sim import make_rover, sim_mission
-from companion.config import load_mission
+from companion.config import as_simulated, load_mission
 from companion.runtime import serve
 from companion.runtime.clock import ScaledClock
 from companion.tracklog import COLUMNS, TrackLog
 from sitl_tests.contract import SOCKET_OFFBOARD_LOSS_S
 from sitl_tests.daemon_harness import events, read_track
-from sitl_tests.mock_rover import MockRoverServer
+from sitl_tests.mock_rover import MockRoverServer, rover_for
 
 FIG10 = "config/fig10-five-pois.toml"
 FIG12 = "config/fig12-obstacles.toml"
@@ -37,11 +36,11 @@ def _free_port():
 
 
 def test_sigterm_holds_exits_zero_and_leaves_a_complete_log(tmp_path):
-    mission = sim_mission(load_mission(FIG12), "ardupilot", tmp_path)
+    mission = as_simulated(load_mission(FIG12), "ardupilot", tmp_path)
     mission_file = tmp_path / "mission.toml"
     text = open(FIG12, encoding="utf-8").read().replace('log_dir = "logs"', f'log_dir = "{tmp_path / "logs"}"')
     mission_file.write_text(text, encoding="utf-8")
-    rover = make_rover(mission, "ardupilot")
+    rover = rover_for(mission, "ardupilot")
     with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"]) as server:
         port = server.addresses["udpin:127.0.0.1:0"][1]
         proc = subprocess.Popen([sys.executable, "-m", "companion.cli", "run", str(mission_file), "--connect",
@@ -79,8 +78,8 @@ def test_sigterm_holds_exits_zero_and_leaves_a_complete_log(tmp_path):
 def _px4_run(tmp_path, mission_path, duration_s, speedup, stop_when=None):
     """Serve the PX4 mock on UDP and run the daemon through mavsdk until duration_s, or until stop_when(log)
     is true, when the test sends itself SIGTERM as an operator would."""
-    mission = sim_mission(load_mission(mission_path), "px4", tmp_path)
-    rover = make_rover(mission, "px4")
+    mission = as_simulated(load_mission(mission_path), "px4", tmp_path)
+    rover = rover_for(mission, "px4")
     rover.params["COM_OF_LOSS_T"] = SOCKET_OFFBOARD_LOSS_S
     port = _free_port()
     log = TrackLog(tmp_path, mission, contacts=lambda: rover.truth.contacts)
@@ -248,8 +247,8 @@ class Relay:
 
 def test_over_sockets_pilot_takeover_then_link_cut_then_sigterm(tmp_path):
     speedup = 5.0
-    mission = sim_mission(load_mission(FIG12), "ardupilot", tmp_path)
-    rover = make_rover(mission, "ardupilot")
+    mission = as_simulated(load_mission(FIG12), "ardupilot", tmp_path)
+    rover = rover_for(mission, "ardupilot")
     log = TrackLog(tmp_path, mission)
     checks = {}
 

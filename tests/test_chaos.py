@@ -4,7 +4,7 @@ import pytest
 from companion.chaos import AdaptedSystem, StandardSystem, largest_lyapunov_exponent
 from companion.config import ChenParams, LorenzParams
 
-SYSTEMS = [StandardSystem.lorenz(), StandardSystem.chen(),
+SYSTEMS = [StandardSystem.lorenz(LorenzParams()), StandardSystem.chen(ChenParams()),
            StandardSystem.lorenz(LorenzParams(sigma=16.0, r=45.92, b=4.0)),
            StandardSystem.chen(ChenParams(a=40.0, b=3.0, c=28.0))]
 
@@ -33,16 +33,16 @@ def test_transform_moves_the_twin_equilibria_onto_the_pois(standard):
 
 
 def test_standard_equilibria_are_on_the_pois_with_the_papers_heights():
-    lorenz = AdaptedSystem(StandardSystem.lorenz(), 5.0)
-    chen = AdaptedSystem(StandardSystem.chen(), 5.0)
+    lorenz = AdaptedSystem(StandardSystem.lorenz(LorenzParams()), 5.0)
+    chen = AdaptedSystem(StandardSystem.chen(ChenParams()), 5.0)
     assert lorenz.equilibria() == ((0.0, 0.0, 0.0), (5.0, 0.0, 27.0), (-5.0, 0.0, 27.0))
     assert chen.equilibria() == ((0.0, 0.0, 0.0), (5.0, 0.0, 21.0), (-5.0, 0.0, 21.0))
     for system in (lorenz, chen):
         for eq in system.equilibria():
             assert np.allclose(system.field(*eq), 0.0, atol=1e-12)
     # The paper's P2 = (6 sqrt 2, 6 sqrt 2, 27) and E2 = (3 sqrt 7, 3 sqrt 7, 21).
-    assert StandardSystem.lorenz().equilibria()[1] == pytest.approx([6 * 2**0.5, 6 * 2**0.5, 27.0])
-    assert StandardSystem.chen().equilibria()[1] == pytest.approx([3 * 7**0.5, 3 * 7**0.5, 21.0])
+    assert StandardSystem.lorenz(LorenzParams()).equilibria()[1] == pytest.approx([6 * 2**0.5, 6 * 2**0.5, 27.0])
+    assert StandardSystem.chen(ChenParams()).equilibria()[1] == pytest.approx([3 * 7**0.5, 3 * 7**0.5, 21.0])
 
 
 def test_paper_printed_lorenz_3_6_is_not_the_push_forward():
@@ -54,13 +54,13 @@ def test_paper_printed_lorenz_3_6_is_not_the_push_forward():
         return -0.5 * (r - 1) * x - (r - 2 * sigma + 1) / (2 * alpha) * y - 0.5 * x * z + y * z / (2 * alpha)
 
     assert printed_xhat_dot(mu, 0.0, r - 1) == pytest.approx(-(r - 1) * mu)
-    assert AdaptedSystem(StandardSystem.lorenz(), mu).field(mu, 0.0, r - 1)[0] == pytest.approx(0.0)
+    assert AdaptedSystem(StandardSystem.lorenz(LorenzParams()), mu).field(mu, 0.0, r - 1)[0] == pytest.approx(0.0)
 
 
 def test_chen_3_8_as_printed_matches_the_push_forward():
     a, b, c, mu = 35.0, 3.0, 28.0, 5.0
     beta = (2 * b * (2 * c - a)) ** 0.5 / mu
-    adapted = AdaptedSystem(StandardSystem.chen(), mu)
+    adapted = AdaptedSystem(StandardSystem.chen(ChenParams()), mu)
     rng = np.random.default_rng(5)
     for x, y, z in rng.normal(scale=10.0, size=(50, 3)):
         printed = (0.5 * (2 * c - a) * x + 3 * a / (2 * beta) * y - 0.5 * x * z + y * z / (2 * beta),
@@ -70,7 +70,7 @@ def test_chen_3_8_as_printed_matches_the_push_forward():
 
 
 def test_planar_velocity_is_affine_in_zhat():
-    adapted = AdaptedSystem(StandardSystem.lorenz(), 4.0, 0.8)
+    adapted = AdaptedSystem(StandardSystem.lorenz(LorenzParams()), 4.0, 0.8)
     ux, uy, wx, wy = adapted.planar_field_in_z(1.3, -2.1)
     for z in (0.0, 10.0, 33.0):
         fx, fy, _ = adapted.field(1.3, -2.1, z)
@@ -78,8 +78,8 @@ def test_planar_velocity_is_affine_in_zhat():
 
 
 def test_largest_lyapunov_exponent_of_lorenz_is_near_0_906():
-    assert largest_lyapunov_exponent(StandardSystem.lorenz(), duration=300.0, dt=0.01) == pytest.approx(0.906, abs=0.05)
+    assert largest_lyapunov_exponent(StandardSystem.lorenz(LorenzParams()), duration=300.0, dt=0.01) == pytest.approx(0.906, abs=0.05)
 
 
 def test_largest_lyapunov_exponent_of_chen_is_near_2_02():
-    assert largest_lyapunov_exponent(StandardSystem.chen(), duration=200.0, dt=0.005) == pytest.approx(2.02, abs=0.1)
+    assert largest_lyapunov_exponent(StandardSystem.chen(ChenParams()), duration=200.0, dt=0.005) == pytest.approx(2.02, abs=0.1)

@@ -16,7 +16,8 @@ from companion.adapters.px4 import Px4Link
 from companion.config import parse_mission
 from companion.errors import MissionError
 from companion.patrol import DistanceSensor, Heartbeat, ObstacleDistance, Position, Rebooted
-from companion.signing import SigningTimestamps, load_key, wall_timestamp
+from companion.signing import SigningTimestamps, wall_timestamp
+from companion.signing_key import load_key
 from geo.enu import GeoPoint, LocalFrame
 
 FRAME = LocalFrame(GeoPoint(44.4268, 26.1025, 80.0))

@@ -22,5 +22,4 @@ class LinkNote:
     detail: str
 
 
-AUTOPILOTS = ("ardupilot", "px4")  # the families an adapter exists for
 COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER

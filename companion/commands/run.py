@@ -7,7 +7,7 @@ import logging
 import time
 from pathlib import Path
 
-from companion.adapters import AUTOPILOTS
+from companion.mission_format import AUTOPILOTS
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
 from companion.errors import MissionError, UsageError
 

@@ -14,19 +14,16 @@ the wall clock, and above PX4_MAX_SPEEDUP its gaps trip the mock's 1 s Offboard-
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import socket
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from companion.adapters import AUTOPILOTS
 from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number, speedup_factor
 from companion.errors import MissionError
+from companion.mission_format import AUTOPILOTS
 
 if TYPE_CHECKING:  # the command's heavy imports wait until it runs, so that `--help` answers at once
-    import numpy as np
-
     from companion.config import Mission
     from companion.runtime.lockstep import Lockstep
     from companion.tracklog import TrackLog
@@ -66,36 +63,11 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def sim_mission(mission: Mission, personality: str, out: Path) -> Mission:
-    """The mission as the simulation flies it: the chosen autopilot, engaging and arming by itself."""
-    vehicle = dataclasses.replace(mission.vehicle, autopilot=personality, engage="switch", arm=True, log_dir=str(out))
-    return dataclasses.replace(mission, vehicle=vehicle)
+def _mock():
+    """The mock autopilot ships with the test suite: the product reaches it here only, when `sim` runs."""
+    import sitl_tests.mock_rover as mock
 
-
-def make_rover(mission: Mission, personality: str, seed: int | None = None, frame: str | None = None):
-    """The mock in the mission's [sim] world; seed defaults to the mission's (1 without one), frame to the
-    world's."""
-    from sitl_tests.mock_rover import MockRover, RoverConfig, World
-
-    if seed is None:
-        seed = 1 if mission.seed is None else mission.seed
-    config = RoverConfig(personality=personality, home=mission.sim.home, frame=frame or mission.sim.frame, seed=seed,
-                         sensors=mission.sim.sensors)
-    return MockRover(config, world=World.from_sim(mission.sim, mission.origin))
-
-
-def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None,
-                    latch_store=None, signing=None) -> Lockstep:
-    """The ArduPilot daemon and the mock on one simulated clock, through a memory port (or the given one);
-    signing: a SigningSetup for a signed link."""
-    from companion.adapters.ardupilot import ArduPilotCodec
-    from companion.runtime.daemon import Daemon
-    from companion.runtime.lockstep import Lockstep
-
-    codec = ArduPilotCodec(mission.frame, signing=signing)
-    daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
-    port = rover.open_memory_port("companion") if port is None else port
-    return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
+    return mock
 
 
 def run_lockstep(lockstep: Lockstep, duration_s: float) -> int:
@@ -113,14 +85,14 @@ def _run_sockets(mission: Mission, personality: str, rover, log: TrackLog, rng, 
 
     from companion.runtime import serve
     from companion.runtime.clock import ScaledClock
-    from sitl_tests.mock_rover import MockRoverServer
 
+    serve_mock = _mock().MockRoverServer
     if personality == "px4":
         port = _free_udp_port()
-        server = MockRoverServer(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=speedup)
+        server = serve_mock(rover, urls=[f"udpout:127.0.0.1:{port}"], speedup=speedup)
         url = f"udpin://127.0.0.1:{port}"
     else:
-        server = MockRoverServer(rover, urls=["udpin:127.0.0.1:0"], speedup=speedup)
+        server = serve_mock(rover, urls=["udpin:127.0.0.1:0"], speedup=speedup)
         url = f"udpout:127.0.0.1:{server.addresses['udpin:127.0.0.1:0'][1]}"
     with server:
         code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(speedup), duration_s=duration_s))
@@ -139,9 +111,10 @@ def _refusal(args: argparse.Namespace, personality: str) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from companion.config import load_mission
+    from companion.config import as_simulated, load_mission
     from companion.console import polled_progress
     from companion.plot import plot_track
+    from companion.runtime.lockstep import lockstep_daemon
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
 
@@ -155,9 +128,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     realtime = args.realtime or personality == "px4"
     out = make_out_dir(args.out)
-    mission = sim_mission(mission, personality, out)
+    mission = as_simulated(mission, personality, out)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
-    rover = make_rover(mission, personality, seed)
+    rover = _mock().rover_for(mission, personality, seed)
     log = TrackLog(out, mission, contacts=lambda: rover.kinematics.contacts)
     pace = f"at x{args.speedup:g} over loopback UDP" if realtime else "in lockstep"
     print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} "

@@ -15,7 +15,8 @@ from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
 from companion.runtime.shell import MavlinkLink, run
 from companion.runtime.transport import Endpoint, Transport, is_loopback_listener, parse_url
-from companion.signing import PX4_CANNOT_SIGN, TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
+from companion.signing import TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
+from companion.signing_key import PX4_CANNOT_SIGN
 from companion.tracklog import TrackLog
 
 

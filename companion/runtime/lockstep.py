@@ -7,9 +7,16 @@ rover's memory port); `step(dt_s)` advances the vehicle and `now_s()` reads its 
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
+from companion.adapters.ardupilot import ArduPilotCodec
 from companion.runtime.daemon import Daemon
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from companion.config import Mission
+    from companion.tracklog import TrackLog
 
 HEARTBEAT_PERIOD_S = 1.0
 
@@ -57,3 +64,14 @@ class Lockstep:
     def _send(self, data: bytes) -> None:
         if data and self.connected:
             self.port.send(data)
+
+
+def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None,
+                    latch_store=None, signing=None) -> Lockstep:
+    """The ArduPilot daemon and an in-process rover (the mock's interface: open_memory_port, step, now_s) on
+    one simulated clock, through a memory port (or the given one); signing: a SigningSetup for a signed
+    link."""
+    codec = ArduPilotCodec(mission.frame, signing=signing)
+    daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
+    port = rover.open_memory_port("companion") if port is None else port
+    return Lockstep(daemon, port, rover.step, lambda: rover.now_s)

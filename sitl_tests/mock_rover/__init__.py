@@ -41,12 +41,14 @@ Interface (stable; the daemon's integration tests build against it)::
 Mode names are the autopilot's own: ArduPilot MANUAL, HOLD, GUIDED, RTL, ... (custom_mode numbers);
 PX4 MANUAL, HOLD, OFFBOARD, RTL, ... (custom_mode = main << 16 | sub << 24). The world is ENU metres
 about `RoverConfig.home`; `World.from_sim(spec, origin)` builds it from `companion.config.load_sim_world(path)`
-(a mission file's [sim] section or a bare world file: the one reader of the world format).
+(a mission file's [sim] section or a bare world file: the one reader of the world format), and
+`rover_for(mission, personality)` builds the whole mock a loaded mission's [sim] section describes.
 """
 
 from .config import RoverConfig
+from .from_mission import rover_for
 from .rover import MockRover, Truth
 from .server import MockRoverServer
 from .world import Circle, Polygon, World
 
-__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth"]
+__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth", "rover_for"]
