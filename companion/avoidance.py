@@ -28,6 +28,7 @@ from enum import Enum
 
 from companion.obstacle_memory import ObstacleMemory, arc_path, straight_path
 from companion.obstacles import Sector, SectorView
+from geo.angles import wrap_pi
 
 STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
@@ -128,8 +129,6 @@ class Surroundings:
     memory: ObstacleMemory
 
 
-def _wrap_pi(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass
@@ -276,8 +275,8 @@ class Avoidance:
         if self.rung is Rung.LONGEST_RANGE and self._target_yaw_rad is None:
             if s.longest is not None:
                 bearing, distance = s.longest
-                self._target_yaw_rad = _wrap_pi(pose.yaw_rad - bearing)
-                self._turn_sign = 1.0 if _wrap_pi(self._target_yaw_rad - pose.yaw_rad) >= 0 else -1.0
+                self._target_yaw_rad = wrap_pi(pose.yaw_rad - bearing)
+                self._turn_sign = 1.0 if wrap_pi(self._target_yaw_rad - pose.yaw_rad) >= 0 else -1.0
                 self.notes.append(("avoid_longest", f"{distance:.1f} m at {math.degrees(bearing):.0f} deg "
                                                     f"from the nose"))
         if c.steering is Steering.SKID:
@@ -301,7 +300,7 @@ class Avoidance:
     def _aligned_or_clear(self, s: Surroundings, pose: _Pose) -> bool:
         """The turn may end here: heading for the longest range (last step), or the paper's clear view."""
         if self._target_yaw_rad is not None:
-            if abs(_wrap_pi(self._target_yaw_rad - pose.yaw_rad)) > ALIGNED_RAD:
+            if abs(wrap_pi(self._target_yaw_rad - pose.yaw_rad)) > ALIGNED_RAD:
                 return False
             if self._heading_free(s, pose, pose.yaw_rad, loose=True):
                 return True

@@ -14,6 +14,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from geo.angles import wrap_pi
+
 MIN_DISTANCE_M = 0.2  # a target this close asks for no turn worth limiting
 
 
@@ -35,7 +37,7 @@ def within_turn_radius(pose, target, turn_radius_m: float):
     distance_m = math.hypot(de, dn)
     if distance_m < MIN_DISTANCE_M:
         return target
-    alpha = math.remainder(math.atan2(dn, de) - pose.yaw_rad, math.tau)
+    alpha = wrap_pi(math.atan2(dn, de) - pose.yaw_rad)
     alpha_max = math.asin(min(1.0, distance_m / (2.0 * turn_radius_m)))
     if abs(alpha) <= alpha_max:
         return target
@@ -46,4 +48,4 @@ def within_turn_radius(pose, target, turn_radius_m: float):
         target, east_m=pose.east_m + distance_m * math.cos(bearing), north_m=pose.north_m + distance_m * math.sin(bearing),
         vel_east_m_s=c * target.vel_east_m_s - s * target.vel_north_m_s,
         vel_north_m_s=s * target.vel_east_m_s + c * target.vel_north_m_s,
-        yaw_rad=math.remainder(target.yaw_rad + swing, math.tau))
+        yaw_rad=wrap_pi(target.yaw_rad + swing))

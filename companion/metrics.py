@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from geo.angles import wrap_pi
 
 EXIT_FACTOR = 2.0
 VISIT_RULE = (f"a visit is an entry within visit_radius_m of a POI; the next one counts only after the rover has "
@@ -224,7 +225,7 @@ class SharpestTurn:
         if len(pts) < 3:
             return
         (_, e0, n0), (t1, e1, n1), (_, e2, n2) = pts
-        turn = abs(math.remainder(math.atan2(n2 - n1, e2 - e1) - math.atan2(n1 - n0, e1 - e0), 2 * math.pi))
+        turn = abs(wrap_pi(math.atan2(n2 - n1, e2 - e1) - math.atan2(n1 - n0, e1 - e0)))
         length = 0.5 * (math.hypot(e1 - e0, n1 - n0) + math.hypot(e2 - e1, n2 - n1))
         rate = math.degrees(turn) / length
         if rate > self.deg_per_m:

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from companion.obstacles import Beams
+from geo.angles import wrap_pi
 
 GRID_M = 0.1
 SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this far apart across its width
@@ -80,7 +81,7 @@ class ObstacleMemory:
         after = np.searchsorted(rel_sorted, point_rel) % len(order)
         seen_through = np.zeros(len(rng), dtype=bool)
         for beam in (order[after], order[after - 1]):
-            off = np.abs((point_rel - rel[beam] + math.pi) % (2 * math.pi) - math.pi)
+            off = np.abs(wrap_pi(point_rel - rel[beam]))
             seen_through |= (off <= half[beam]) & (rng < distance[beam] - ERASE_MARGIN_M)
         if seen_through.any():
             self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+from geo.angles import wrap_pi
 
 PROXIMITY_ID_FIRST = 10  # ArduPilot AP_Proximity sends its sectors as DISTANCE_SENSOR ids 10..17
 PROXIMITY_SECTOR_RAD = math.radians(45.0)
@@ -52,8 +53,6 @@ class Beams:
     hit: np.ndarray  # True where something was seen at distance_m; False = nothing within range
 
 
-def wrap_pi(angle_rad):
-    return (np.asarray(angle_rad) + math.pi) % (2 * math.pi) - math.pi
 
 
 class ObstacleView:

@@ -6,7 +6,7 @@ import math
 import pytest
 
 from companion.adapters import LinkNote
-from companion.adapters.px4 import (ARC_LEAD_S, ARC_MAX_RAD, Px4Link, _compass_deg, arc_heading,
+from companion.adapters.px4 import (ARC_LEAD_S, ARC_MAX_RAD, Px4Link, arc_heading,
                                     steering_of_airframe)
 from companion.avoidance import Drive
 from companion.patrol import DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
@@ -123,11 +123,6 @@ def _decode_outside_loop(lk, name, fields, t_s):
         return events
 
     return asyncio.run(run())
-
-
-@pytest.mark.parametrize("yaw_enu_deg, compass_deg", [(90, 0), (0, 90), (180, 270), (-90, 180)])
-def test_compass_heading(yaw_enu_deg, compass_deg):
-    assert _compass_deg(math.radians(yaw_enu_deg)) == pytest.approx(compass_deg)
 
 
 def test_mavsdk_heartbeat_is_an_onboard_controller_on_component_191_at_1_hz():

@@ -34,6 +34,7 @@ from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
 from geo.enu import LocalFrame
+from geo.angles import enu_yaw_from_ned, ned_yaw_from_enu
 
 GUIDED = 15
 HOLD = 4
@@ -127,7 +128,7 @@ class ArduPilotCodec:
             else:
                 return events
             speed = math.hypot(msg.vx, msg.vy) / 100.0
-            events.append(Position(now_s, float(east), float(north), _wrap(math.pi / 2 - yaw_ned), speed))
+            events.append(Position(now_s, float(east), float(north), enu_yaw_from_ned(yaw_ned), speed))
         elif kind == "ATTITUDE":
             self._yaw_ned_rad = msg.yaw
         elif kind == "GPS_RAW_INT":
@@ -287,7 +288,7 @@ class ArduPilotCodec:
             case PositionTarget():
                 lat, lon, _ = self.frame.to_geodetic(intent.east_m, intent.north_m)
                 self._target(MASK_POSITION_ONLY, time_boot_ms, round(lat * 1e7), round(lon * 1e7),
-                             vx=intent.vel_north_m_s, vy=intent.vel_east_m_s, yaw=_wrap(math.pi / 2 - intent.yaw_rad))
+                             vx=intent.vel_north_m_s, vy=intent.vel_east_m_s, yaw=ned_yaw_from_enu(intent.yaw_rad))
             case TurnOnSpot():
                 # NED yaw rate is clockwise-positive: a left turn (ENU positive) is negative here.
                 self._target(MASK_TURN_RATE_ONLY, time_boot_ms, yaw_rate=-intent.yaw_rate_rad_s)
@@ -316,5 +317,3 @@ class ArduPilotCodec:
             yaw, yaw_rate))
 
 
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi

@@ -38,6 +38,7 @@ from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position,
                               PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
 from geo.enu import GeoPoint, LocalFrame
+from geo.angles import compass_deg, enu_yaw_from_ned
 
 OFFBOARD_MAIN = 6
 MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAKEOFF", (4, 3): "HOLD",
@@ -198,7 +199,7 @@ class Px4Link:
             problem = self.guard.position_problem(now_s, float(east), float(north))
             if problem:
                 return events + self.guard.drop(now_s, problem)
-            yaw = (math.pi / 2 - self._yaw_ned_rad + math.pi) % (2 * math.pi) - math.pi
+            yaw = enu_yaw_from_ned(self._yaw_ned_rad)
             self._pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
             events.append(self._pose)
         elif name == "GPS_RAW_INT":
@@ -359,20 +360,20 @@ class Px4Link:
 
     async def _position(self, cls, east_m: float, north_m: float, yaw_enu_rad: float) -> None:
         lat, lon, _ = self.frame.to_geodetic(east_m, north_m)
-        await self._offboard.set_position_global(cls(float(lat), float(lon), 0.0, _compass_deg(yaw_enu_rad),
+        await self._offboard.set_position_global(cls(float(lat), float(lon), 0.0, compass_deg(yaw_enu_rad),
                                                      cls.AltitudeType.REL_HOME))
 
     async def _position_velocity(self, pos_cls, vel_cls, t: PositionTarget) -> None:
         """Local NED about PX4's EKF origin, with the path's velocity as feed-forward and its yaw."""
         lat, lon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
         east, north, _ = self._ekf_frame.to_enu(lat, lon)
-        yaw_deg = _compass_deg(t.yaw_rad)
+        yaw_deg = compass_deg(t.yaw_rad)
         await self._offboard.set_position_velocity_ned(pos_cls(float(north), float(east), 0.0, yaw_deg),
                                                        vel_cls(t.vel_north_m_s, t.vel_east_m_s, 0.0, yaw_deg))
 
     async def _velocity(self, cls, yaw_enu_rad: float, speed_m_s: float) -> None:
         await self._offboard.set_velocity_ned(cls(speed_m_s * math.sin(yaw_enu_rad), speed_m_s * math.cos(yaw_enu_rad),
-                                                  0.0, _compass_deg(yaw_enu_rad)))
+                                                  0.0, compass_deg(yaw_enu_rad)))
 
     def flush(self) -> None:
         """Intents are performed by the worker task as they come."""
@@ -391,5 +392,3 @@ class Px4Link:
             self._mavsdk.destroy()
 
 
-def _compass_deg(yaw_enu_rad: float) -> float:
-    return math.degrees(math.pi / 2 - yaw_enu_rad) % 360.0

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import socket
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number, speedup_factor

@@ -13,7 +13,8 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .sensors import PROXIMITY_RAYS, RangeReadings
-from .vehicle import NavParams, wrap_pi
+from .vehicle import NavParams
+from geo.angles import enu_yaw_from_ned, wrap_pi
 
 if TYPE_CHECKING:
     from .rover import MockRover
@@ -44,8 +45,6 @@ class Param:
     type: int = M.MAV_PARAM_TYPE_REAL32
 
 
-def ned_yaw_to_enu(yaw_ned_rad: float) -> float:
-    return wrap_pi(math.pi / 2 - yaw_ned_rad)
 
 
 class Personality:
@@ -267,7 +266,7 @@ class ArduPilotRover(Personality):
             if body:  # x forward, y right: clockwise of the current heading
                 yaw_enu = wrap_pi(s.yaw_rad - math.atan2(msg.vy, msg.vx))
         if not yaw_ignore:
-            yaw_enu = s.yaw_rad - msg.yaw if body else ned_yaw_to_enu(msg.yaw)
+            yaw_enu = s.yaw_rad - msg.yaw if body else enu_yaw_from_ned(msg.yaw)
         direction = -1.0 if (not vel_ignore and (not yaw_ignore or not rate_ignore) and msg.vx < 0) else 1.0
         now = rover.now_s
         if not vel_ignore and yaw_ignore and rate_ignore:
@@ -288,7 +287,7 @@ class ArduPilotRover(Personality):
         if msg.type_mask & 0x04:  # body yaw rate ignored: use the quaternion's heading
             w, x, y, z = msg.q
             yaw_ned = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-            rover.guided.set_heading_speed(ned_yaw_to_enu(yaw_ned), speed, rover.now_s)
+            rover.guided.set_heading_speed(enu_yaw_from_ned(yaw_ned), speed, rover.now_s)
         else:
             rover.guided.set_turn_rate_speed(-msg.body_yaw_rate, speed, rover.now_s)
 

@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 from .config import RoverConfig
 from .world import World
+from geo.angles import wrap_pi
 
 
-def wrap_pi(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
