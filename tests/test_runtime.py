@@ -13,7 +13,8 @@ import pytest
 from companion.config import load_mission
 from companion.patrol import Position, PositionTarget, State
 from companion.runtime.clock import ScaledClock
-from companion.runtime.transport import Endpoint, TransportError, open_transport, parse_url
+from companion.link_url import Endpoint, LinkUrlError
+from companion.runtime.transport import open_transport, parse_url
 from companion.tracklog import COLUMNS, TrackLog
 
 
@@ -29,7 +30,7 @@ def test_urls(url, endpoint):
 
 @pytest.mark.parametrize("url", ["udp:1.2.3.4:5", "udpin:14550", "tcp:host:port", "udpin:0.0.0.0:70000", "nothing"])
 def test_bad_urls(url):
-    with pytest.raises(TransportError):
+    with pytest.raises(LinkUrlError):
         parse_url(url)
 
 

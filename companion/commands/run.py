@@ -38,11 +38,12 @@ def check_url(autopilot: str, url: str, where: str) -> str | None:
         if "://" not in url:
             return f"{where}: a PX4 link is a mavsdk URL such as udpin://0.0.0.0:14540, got {url!r}"
         return None
-    from companion.runtime.transport import TransportError, parse_url
+    from companion.link_url import LinkUrlError
+    from companion.runtime.transport import parse_url
 
     try:
         parse_url(url)
-    except TransportError as exc:
+    except LinkUrlError as exc:
         return f"{where}: {exc}"
     return None
 

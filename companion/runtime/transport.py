@@ -12,38 +12,14 @@ from __future__ import annotations
 import asyncio
 import ipaddress
 import socket
-from dataclasses import dataclass
+from companion.link_url import Endpoint, parse_link_url
 
 RECONNECT_S = 1.0
-
-
-class TransportError(ValueError):
-    """A connection URL that cannot work, with the rule it breaks."""
-
-
-@dataclass(frozen=True)
-class Endpoint:
-    kind: str
-    host: str
-    port: int  # the baud rate for serial
+DAEMON_KINDS = ("udpin", "udpout", "tcp", "serial")
 
 
 def parse_url(url: str) -> Endpoint:
-    kind, sep, rest = url.partition(":")
-    if not sep:
-        raise TransportError(f"{url!r} is not KIND:ADDRESS (udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
-                             "serial:DEVICE:BAUD)")
-    if kind not in ("udpin", "udpout", "tcp", "serial"):
-        raise TransportError(f"unknown link kind {kind!r} in {url!r} (udpin, udpout, tcp or serial)")
-    host, sep, num = rest.rpartition(":")
-    if not sep or not host or not num.isdigit():
-        what = "DEVICE:BAUD" if kind == "serial" else "HOST:PORT"
-        raise TransportError(f"{url!r} needs {kind}:{what}")
-    value = int(num)
-    lowest = 0 if kind == "udpin" else 1  # udpin:HOST:0 listens on a free port
-    if kind != "serial" and not lowest <= value < 65536:
-        raise TransportError(f"port {value} in {url!r} is not in {lowest}..65535")
-    return Endpoint(kind, host, value)
+    return parse_link_url(url, DAEMON_KINDS, listening=("udpin",))
 
 
 def is_loopback_listener(endpoint: Endpoint) -> bool:

@@ -10,7 +10,7 @@ import selectors
 import socket
 import threading
 import time
-from dataclasses import dataclass
+from companion.link_url import Endpoint, parse_link_url
 
 from .rover import MockRover
 
@@ -19,26 +19,12 @@ IDLE_S = 0.002
 BUSY_S = 0.02
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    kind: str  # udpout, udpin, tcpin
-    host: str
-    port: int
+MOCK_KINDS = ("udpout", "udpin", "tcpin")
 
 
 def parse_url(url: str) -> Endpoint:
-    """udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT (also accepts udp://, tcpin:// spellings)."""
-    text = url.replace("://", ":")
-    parts = text.split(":")
-    if len(parts) != 3 or parts[0] not in ("udpout", "udpin", "tcpin"):
-        raise ValueError(f"bad URL {url!r}: expected udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT")
-    try:
-        port = int(parts[2])
-    except ValueError:
-        raise ValueError(f"bad URL {url!r}: port must be a number") from None
-    if not 0 <= port <= 65535 or (parts[0] == "udpout" and port == 0):
-        raise ValueError(f"bad URL {url!r}: port out of range")
-    return Endpoint(parts[0], parts[1] or "0.0.0.0", port)
+    """udpout:HOST:PORT, udpin:HOST:PORT or tcpin:HOST:PORT (the daemon's grammar, the mock's kinds)."""
+    return parse_link_url(url, MOCK_KINDS, listening=("udpin", "tcpin"))
 
 
 class _Udp:
