@@ -23,3 +23,13 @@ class LinkNote:
 
 
 COMPANION_COMPONENT_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+
+# The telemetry the patrol needs, asked for by SET_MESSAGE_INTERVAL: message id (common.xml; plain numbers so
+# that the PX4 adapter needs no pymavlink) -> interval in microseconds.
+GLOBAL_POSITION_INT, ATTITUDE, DISTANCE_SENSOR, GPS_RAW_INT, GPS_GLOBAL_ORIGIN = 33, 30, 132, 24, 49
+OBSTACLE_DISTANCE, HOME_POSITION = 330, 242
+STREAMS_US = {GLOBAL_POSITION_INT: 100_000, ATTITUDE: 100_000, DISTANCE_SENSOR: 100_000, GPS_RAW_INT: 500_000,
+              GPS_GLOBAL_ORIGIN: 1_000_000}
+# PX4 also sends OBSTACLE_DISTANCE (ArduPilot only takes it in), and its HOME_POSITION tells the adapter
+# that the EKF origin is set.
+PX4_STREAMS_US = STREAMS_US | {OBSTACLE_DISTANCE: 100_000, HOME_POSITION: 1_000_000}

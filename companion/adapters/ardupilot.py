@@ -26,13 +26,12 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
-from companion.adapters.boot_clock import BootClock, BootVerdict
+from companion.adapters import COMPANION_COMPONENT_ID, STREAMS_US, LinkNote
+from companion.adapters.autopilot_view import AutopilotView
 from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
-from companion.adapters.plausibility import InputGuard
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
+                              PositionTarget, RequestControl, RequestHold, SteeringReport)
 from geo.enu import LocalFrame
 from geo.angles import enu_yaw_from_ned, ned_yaw_from_enu
 
@@ -51,21 +50,14 @@ SKID_FUNCTIONS = (73, 74)  # ThrottleLeft, ThrottleRight
 STEERING_RETRY_S = 5.0  # unanswered SERVOn_FUNCTION reads are asked again this often ...
 STEERING_SETTLE_S = 15.0  # ... and this long after the first answer, the outputs heard decide
 
-# message id -> interval in microseconds
-STREAMS_US = {
-    mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000,
-    mavlink2.MAVLINK_MSG_ID_ATTITUDE: 100_000,
-    mavlink2.MAVLINK_MSG_ID_DISTANCE_SENSOR: 100_000,
-    mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: 500_000,
-    mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 1_000_000,
-}
 STREAM_CHECK_S = 3.0  # position silent this long while heartbeats arrive: ask for the streams again
 
 
-class ArduPilotCodec:
+class ArduPilotCodec(AutopilotView):
     """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
 
     def __init__(self, frame: LocalFrame, source_system: int = 1, signing: SigningSetup | None = None):
+        super().__init__()
         self.frame = frame
         self.mav = SigningMAVLink(file=None, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID,
                                   signing=signing)
@@ -73,15 +65,9 @@ class ArduPilotCodec:
         self.target_system: int | None = None
         self.target_component = 1
         self.autopilot_frames = 0  # frames decoded as the autopilot's (signed, when signing is required)
-        self.guard = InputGuard()
         self._out = bytearray()
-        self._yaw_ned_rad: float | None = None
-        self._boot_clock = BootClock()
-        self._fix_ok = False
-        self._origin_known = False
         self._last_position_s = -math.inf
         self._last_request_s = -math.inf
-        self.sent_setpoints = 0
         self._servo_functions: dict[str, int] = {}
         self._steering_asked_s = -math.inf
         self._first_servo_s: float | None = None
@@ -107,7 +93,7 @@ class ArduPilotCodec:
         if self.target_system is None or not self._from_autopilot(msg):
             return []
         self.autopilot_frames += 1
-        events, believed = self._check_boot(msg, now_s)
+        events, believed = self._check_boot(msg.get_type(), getattr(msg, "time_boot_ms", None), now_s)
         if not believed:
             return events
         problem = self._problem(kind, msg)
@@ -234,21 +220,8 @@ class ArduPilotCodec:
                                             f"turns and headings stop after GUID_TIMEOUT = "
                                             f"{msg.param_value:g} s)")]
 
-    def _check_boot(self, msg, now_s: float) -> tuple[list, bool]:
-        """(events, whether the frame belongs to the autopilot's running boot)."""
-        boot_ms = getattr(msg, "time_boot_ms", None)
-        if boot_ms is None:
-            return [], True
-        verdict = self._boot_clock.observe(msg.get_type(), boot_ms, now_s)
-        if verdict is BootVerdict.ON_CLOCK:
-            return [], True
-        if verdict is BootVerdict.OFF_CLOCK:
-            return self.guard.drop(now_s, "time_boot_ms off the autopilot's clock"), False
-        self._fix_ok = self._origin_known = False
-        self._yaw_ned_rad = None
-        self.guard.forget_fix()
+    def _request_streams_again(self, now_s: float) -> None:
         self.request_streams(now_s)
-        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")], True
 
     def input_report(self) -> dict[str, int]:
         """Input dropped so far, by rule (for the run's summary)."""
@@ -310,7 +283,6 @@ class ArduPilotCodec:
 
     def _target(self, type_mask: int, time_boot_ms: int, lat_int: int = 0, lon_int: int = 0, vx: float = 0.0,
                 vy: float = 0.0, yaw: float = 0.0, yaw_rate: float = 0.0) -> None:
-        self.sent_setpoints += 1
         self._send(self.mav.set_position_target_global_int_encode(
             time_boot_ms & 0xFFFFFFFF, self.target_system, self.target_component,
             mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, type_mask, lat_int, lon_int, 0.0, vx, vy, 0.0, 0.0, 0.0, 0.0,

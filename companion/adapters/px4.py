@@ -31,12 +31,11 @@ import asyncio
 import json
 import math
 
-from companion.adapters import COMPANION_COMPONENT_ID, LinkNote
-from companion.adapters.boot_clock import BootClock, BootVerdict
-from companion.adapters.plausibility import InputGuard
+from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote
+from companion.adapters.autopilot_view import AutopilotView
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, Rebooted, RequestControl, RequestHold, SteeringReport)
+                              PositionTarget, RequestControl, RequestHold, SteeringReport)
 from geo.enu import GeoPoint, LocalFrame
 from geo.angles import compass_deg, enu_yaw_from_ned
 
@@ -46,7 +45,6 @@ MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAK
               (7, 0): "STABILIZED"}
 MESSAGES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN",
             "DISTANCE_SENSOR", "OBSTACLE_DISTANCE", "STATUSTEXT")
-STREAMS_US = {33: 100_000, 30: 100_000, 132: 100_000, 330: 100_000, 24: 500_000, 242: 1_000_000, 49: 1_000_000}
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 AUTOPILOT_WAIT_S = 2.0
@@ -73,10 +71,11 @@ def arc_heading(yaw_rad: float, intent: Drive) -> float:
     return yaw_rad + max(-ARC_MAX_RAD, min(ARC_MAX_RAD, intent.yaw_rate_rad_s * ARC_LEAD_S))
 
 
-class Px4Link:
+class Px4Link(AutopilotView):
     """The mavsdk side of the daemon; offers what the asyncio shell drives (next_events, flush, heartbeat)."""
 
     def __init__(self, url: str, frame: LocalFrame, clock):
+        super().__init__()
         self.url = url
         self.frame = frame
         self.clock = clock
@@ -87,13 +86,9 @@ class Px4Link:
         self._system = None
         self._offboard = self._action = self._direct = None
         self._target_system: int | None = None
-        self._yaw_ned_rad: float | None = None
         self._pose: Position | None = None
         self._stop_at: Position | None = None
         self._ekf_frame: LocalFrame | None = None  # PX4's local NED origin, once GPS_GLOBAL_ORIGIN is heard
-        self._fix_ok = self._origin_known = False
-        self._boot_clock = BootClock()
-        self.guard = InputGuard()
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -180,7 +175,7 @@ class Px4Link:
                 self._events.put_nowait(events)
 
     def _decode(self, name: str, f: dict, now_s: float) -> list:
-        events, believed = self._check_boot(name, f, now_s)
+        events, believed = self._check_boot(name, f.get("time_boot_ms"), now_s)
         if not believed:
             return events
         problem = self._problem(name, f)
@@ -247,21 +242,8 @@ class Px4Link:
                                                int(f.get("frame", 0)))
         return None
 
-    def _check_boot(self, name: str, f: dict, now_s: float) -> tuple[list, bool]:
-        """(events, whether the frame belongs to the autopilot's running boot)."""
-        boot_ms = f.get("time_boot_ms")
-        if boot_ms is None:
-            return [], True
-        verdict = self._boot_clock.observe(name, int(boot_ms), now_s)
-        if verdict is BootVerdict.ON_CLOCK:
-            return [], True
-        if verdict is BootVerdict.OFF_CLOCK:
-            return self.guard.drop(now_s, "time_boot_ms off the autopilot's clock"), False
-        self._fix_ok = self._origin_known = False
-        self._yaw_ned_rad = None
-        self.guard.forget_fix()
+    def _request_streams_again(self, now_s: float) -> None:
         self._spawn(self._request_streams(), "requesting streams", forever=False)
-        return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")], True
 
     async def _read_failsafe_params(self) -> None:
         """Log what PX4 does if this daemon stops: leave Offboard after COM_OF_LOSS_T, then its actions."""
@@ -286,7 +268,7 @@ class Px4Link:
     async def _request_streams(self) -> None:
         from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
 
-        for msg_id, interval_us in STREAMS_US.items():
+        for msg_id, interval_us in PX4_STREAMS_US.items():
             fields = {"target_system": self._target_system, "target_component": 1, "command": 511,
                       "confirmation": 0, "param1": msg_id, "param2": interval_us, "param3": 0, "param4": 0,
                       "param5": 0, "param6": 0, "param7": 0}
