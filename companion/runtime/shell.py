@@ -47,65 +47,75 @@ class MavlinkLink:
             self._on_close()
 
 
-async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration_s: float | None = None) -> int:
-    """Run until the patrol exits; returns its exit code. duration_s: ask for a clean stop after that long."""
-    done = asyncio.Event()
-    loop = asyncio.get_running_loop()
+class _Loops:
+    """The shell's concurrent loops round one daemon and link, and the one way they all stop."""
 
-    def settle() -> None:
-        link.flush()
-        if daemon.exit_code is not None:
-            done.set()
+    def __init__(self, daemon: Daemon, link, clock):
+        self.daemon, self.link, self.clock = daemon, link, clock
+        self.done = asyncio.Event()
 
-    def stop() -> None:
-        daemon.shutdown(clock.now_s())
-        settle()
+    def settle(self) -> None:
+        self.link.flush()
+        if self.daemon.exit_code is not None:
+            self.done.set()
 
-    async def reader() -> None:
+    def stop(self) -> None:
+        self.daemon.shutdown(self.clock.now_s())
+        self.settle()
+
+    async def reader(self) -> None:
         while True:
-            events = await link.next_events(clock.now_s)
-            daemon.on_events(events, clock.now_s())
-            settle()
+            events = await self.link.next_events(self.clock.now_s)
+            self.daemon.on_events(events, self.clock.now_s())
+            self.settle()
 
-    async def ticker() -> None:
-        period = 1.0 / daemon.mission.vehicle.setpoint_rate_hz
+    async def ticker(self) -> None:
+        clock = self.clock
+        period = 1.0 / self.daemon.mission.vehicle.setpoint_rate_hz
         next_s = clock.now_s()
-        while daemon.exit_code is None:  # once the patrol has exited, the log's last row is its last word
-            now = clock.now_s()
-            daemon.on_tick(now)
-            settle()
+        while self.daemon.exit_code is None:  # once the patrol has exited, the log's last row is its last word
+            self.daemon.on_tick(clock.now_s())
+            self.settle()
             next_s += period
             if next_s < clock.now_s() - period:
                 next_s = clock.now_s()  # fell behind (a stall): do not burst to catch up
             await clock.sleep(next_s - clock.now_s())
 
-    async def heartbeats() -> None:
+    async def heartbeats(self) -> None:
         while True:
-            link.heartbeat()
-            await clock.sleep(HEARTBEAT_PERIOD_S)
+            self.link.heartbeat()
+            await self.clock.sleep(HEARTBEAT_PERIOD_S)
 
-    async def stop_after(seconds: float) -> None:
-        await clock.sleep(seconds)
-        stop()
+    async def stop_after(self, seconds: float) -> None:
+        await self.clock.sleep(seconds)
+        self.stop()
         await asyncio.Event().wait()  # the patrol decides when it has stopped
 
+    def fail_safe(self) -> None:
+        """A bug or a broken link inside the daemon: leave the rover braked and in HOLD if we still can."""
+        self.daemon.emergency_hold(self.clock.now_s())
+        try:
+            self.link.flush()
+        except Exception:  # noqa: BLE001 - the original error is the one to report
+            pass
+
+
+async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration_s: float | None = None) -> int:
+    """Run until the patrol exits; returns its exit code. duration_s: ask for a clean stop after that long."""
+    loops = _Loops(daemon, link, clock)
+    loop = asyncio.get_running_loop()
     if handle_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop)
-    tasks = [asyncio.create_task(c) for c in (reader(), ticker(), heartbeats())]
+            loop.add_signal_handler(sig, loops.stop)
+    tasks = [asyncio.create_task(c) for c in (loops.reader(), loops.ticker(), loops.heartbeats())]
     if duration_s is not None:
-        tasks.append(asyncio.create_task(stop_after(duration_s)))
-    waiter = asyncio.create_task(done.wait())
+        tasks.append(asyncio.create_task(loops.stop_after(duration_s)))
+    waiter = asyncio.create_task(loops.done.wait())
     try:
         finished, _ = await asyncio.wait(tasks + [waiter], return_when=asyncio.FIRST_COMPLETED)
         for task in finished:
             if task is not waiter and task.exception() is not None:
-                # A bug or a broken link inside the daemon: leave the rover braked and in HOLD if we still can.
-                daemon.emergency_hold(clock.now_s())
-                try:
-                    link.flush()
-                except Exception:  # noqa: BLE001 - the original error is the one to report
-                    pass
+                loops.fail_safe()
                 raise task.exception()
     finally:
         waiter.cancel()

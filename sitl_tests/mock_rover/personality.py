@@ -235,32 +235,42 @@ class ArduPilotRover(Personality):
         if mask & ACC_IGNORE != ACC_IGNORE:
             rover.statustext(M.MAV_SEVERITY_WARNING, "Guided: acceleration targets not supported, ignored")
             return
-        pos_ignore, vel_ignore = bool(mask & POS_IGNORE), bool(mask & VEL_IGNORE)
-        yaw_ignore, rate_ignore = bool(mask & YAW_IGNORE), bool(mask & YAW_RATE_IGNORE)
-        s = rover.state
         body = kind == "SET_POSITION_TARGET_LOCAL_NED" and msg.coordinate_frame in (
             M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED)
-        if not pos_ignore:
-            if kind == "SET_POSITION_TARGET_GLOBAL_INT":
-                if (msg.lat_int == 0 and msg.lon_int == 0) or abs(msg.lat_int) > 900_000_000 \
-                        or abs(msg.lon_int) > 1_800_000_000:
-                    return  # Rover's check_latlng
-                e, n, _ = rover.frame.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
-            elif msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
-                e, n = msg.y, msg.x  # offset from the EKF origin, which is home here
-            elif body:
-                # Body frame: x forward, y right, rotated by the current heading into north/east.
-                yaw_ned = math.pi / 2 - s.yaw_rad
-                n = s.north_m + msg.x * math.cos(yaw_ned) - msg.y * math.sin(yaw_ned)
-                e = s.east_m + msg.x * math.sin(yaw_ned) + msg.y * math.cos(yaw_ned)
-            else:
-                e, n = s.east_m + msg.y, s.north_m + msg.x
-            rover.guided.set_position(float(e), float(n), rover.now_s)
-            return
-        speed_max = self.speed_max(rover)
+        if not mask & POS_IGNORE:
+            self._position_target(rover, msg, body)
+        else:
+            self._velocity_yaw_target(rover, msg, body)
+
+    @staticmethod
+    def _position_target(rover: "MockRover", msg, body: bool) -> None:
+        """A position (with or without the rest): Rover drives to it and ignores the velocity."""
+        s = rover.state
+        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+            if (msg.lat_int == 0 and msg.lon_int == 0) or abs(msg.lat_int) > 900_000_000 \
+                    or abs(msg.lon_int) > 1_800_000_000:
+                return  # Rover's check_latlng
+            e, n, _ = rover.frame.to_enu(msg.lat_int * 1e-7, msg.lon_int * 1e-7)
+        elif msg.coordinate_frame == M.MAV_FRAME_LOCAL_NED:
+            e, n = msg.y, msg.x  # offset from the EKF origin, which is home here
+        elif body:
+            # Body frame: x forward, y right, rotated by the current heading into north/east.
+            yaw_ned = math.pi / 2 - s.yaw_rad
+            n = s.north_m + msg.x * math.cos(yaw_ned) - msg.y * math.sin(yaw_ned)
+            e = s.east_m + msg.x * math.sin(yaw_ned) + msg.y * math.cos(yaw_ned)
+        else:
+            e, n = s.east_m + msg.y, s.north_m + msg.x
+        rover.guided.set_position(float(e), float(n), rover.now_s)
+
+    def _velocity_yaw_target(self, rover: "MockRover", msg, body: bool) -> None:
+        """Velocity, yaw and yaw rate without a position, in the combinations Rover's GUIDED takes."""
+        mask = msg.type_mask
+        vel_ignore = bool(mask & VEL_IGNORE)
+        yaw_ignore, rate_ignore = bool(mask & YAW_IGNORE), bool(mask & YAW_RATE_IGNORE)
+        s = rover.state
         speed = yaw_enu = 0.0
         if not vel_ignore:
-            speed = min(math.hypot(msg.vx, msg.vy), speed_max)
+            speed = min(math.hypot(msg.vx, msg.vy), self.speed_max(rover))
             # NED (vx north, vy east) -> ENU angle; a zero vector is atan2(0, 0) = heading north, as in Rover
             yaw_enu = math.atan2(msg.vx, msg.vy) if (msg.vx or msg.vy) else math.pi / 2
             if body:  # x forward, y right: clockwise of the current heading

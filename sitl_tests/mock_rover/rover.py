@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -109,6 +110,18 @@ class Guided:
             ff = self._ff if now_s - self.set_s <= self.FF_STALE_S else (0.0, 0.0)
             return PositionTarget(self.target.east_m, self.target.north_m, *ff)
         return self.target
+
+
+class _Motion(NamedTuple):
+    """The state as the telemetry reports it: estimated position, NED velocity and heading, altitude."""
+
+    est_e: float
+    est_n: float
+    v_n: float
+    v_e: float
+    yaw_ned: float
+    hdg_deg: float
+    alt_mm: int
 
 
 class MockRover:
@@ -347,116 +360,134 @@ class MockRover:
 
     def _build(self, name: str):
         """One telemetry message from the current state, or None when the autopilot would not send it."""
-        s, c = self.state, self.config
+        builder = _BUILDERS.get(name)
+        return None if builder is None else builder(self)
+
+    def _motion(self) -> _Motion:
+        s = self.state
         est_e, est_n = self.estimated_enu()
-        have_pos = self.ekf_position_ok
-        alt_mm = int(round(c.home.alt_m * 1000))
-        v_n, v_e = s.speed_m_s * math.sin(s.yaw_rad), s.speed_m_s * math.cos(s.yaw_rad)
         yaw_ned = (math.pi / 2 - s.yaw_rad) % (2 * math.pi)
-        hdg_deg = math.degrees(yaw_ned) % 360
-        if name == "HEARTBEAT":
-            base, custom, status = self.personality.heartbeat(self)
-            return M.MAVLink_heartbeat_message(self.personality.mav_type, self.personality.autopilot,
-                                               base, custom, status, 3)
-        if name == "GLOBAL_POSITION_INT":
-            lat_i = lon_i = 0
-            if have_pos:
-                lat, lon, _ = self.frame.to_geodetic(est_e, est_n)
-                lat_i, lon_i = int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
-            elif isinstance(self.personality, PX4Rover):
-                return None
-            return M.MAVLink_global_position_int_message(
-                self.time_boot_ms, lat_i, lon_i, alt_mm, 0, int(round(v_n * 100)), int(round(v_e * 100)), 0,
-                int(round(hdg_deg * 100)) % 36000)
-        if name == "LOCAL_POSITION_NED":
-            if not self.ekf_origin_set:
-                return None
-            return M.MAVLink_local_position_ned_message(self.time_boot_ms, est_n, est_e, 0.0, v_n, v_e, 0.0)
-        if name == "GPS_RAW_INT":
-            fix = self.gps_fix
-            raw_lat, raw_lon, _ = self.frame.to_geodetic(est_e + self.gps.raw_noise_e_m, est_n + self.gps.raw_noise_n_m)
-            course = int(round(hdg_deg * 100)) % 36000 if abs(s.speed_m_s) > 0.1 else 0
-            return M.MAVLink_gps_raw_int_message(
-                self.time_usec, M.GPS_FIX_TYPE_3D_FIX if fix else M.GPS_FIX_TYPE_NO_FIX,
-                int(round(float(raw_lat) * 1e7)) if fix else 0, int(round(float(raw_lon) * 1e7)) if fix else 0,
-                alt_mm if fix else 0, 121 if fix else 9999, 200 if fix else 9999,
-                int(round(abs(s.speed_m_s) * 100)), course, 10 if fix else 0,
-                alt_mm, 300 if fix else 0, 500 if fix else 0, 30, 0, 0)
-        if name == "ATTITUDE":
-            return M.MAVLink_attitude_message(self.time_boot_ms, 0.0, 0.0,
-                                              math.atan2(math.sin(yaw_ned), math.cos(yaw_ned)),
-                                              0.0, 0.0, -s.yaw_rate_rad_s)
-        if name == "VFR_HUD":
-            throttle = int(min(100, abs(s.speed_m_s) / c.speed_max_m_s * 100)) if self.armed else 0
-            return M.MAVLink_vfr_hud_message(abs(s.speed_m_s), abs(s.speed_m_s), int(hdg_deg) % 360, throttle,
-                                             c.home.alt_m, 0.0)
-        if name == "SYS_STATUS":
-            present = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                       | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_GPS
-                       | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-                       | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-                       | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
-                       | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_PROXIMITY
-                       | M.MAV_SYS_STATUS_PREARM_CHECK)
-            health = present
-            if self.personality.name == "ardupilot":
-                # GCS_Common sets the geofence health bit whenever the fence has not failed, present or not;
-                # a ground station reads a clear bit as a breach (MAVProxy says "fence breach").
-                health |= M.MAV_SYS_STATUS_GEOFENCE
-            if self.mode == "INITIALISING" or self.personality.can_arm(self) is not None:
-                health &= ~M.MAV_SYS_STATUS_PREARM_CHECK  # what MAVSDK reads as is_armable
-            if not self.gps_fix:
-                health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
-            if not self.ekf_position_ok:
-                health &= ~M.MAV_SYS_STATUS_AHRS
-            if self.range_sensors.dead["rangefinder"]:
-                health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
-            if self.range_sensors.dead["proximity"]:
-                health &= ~M.MAV_SYS_STATUS_SENSOR_PROXIMITY
-            enabled = present if self.armed else present & ~M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            volts, remaining = self._battery()
-            return M.MAVLink_sys_status_message(present, enabled, health, 200, int(volts * 1000),
-                                                150 if self.armed else 20, remaining, 0, 0, 0, 0, 0, 0)
-        if name == "BATTERY_STATUS":
-            volts, remaining = self._battery()
-            cells = [int(volts * 1000)] + [65535] * 9
-            return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO,
-                                                    32767, cells, 150 if self.armed else 20,
-                                                    int(self.now_s / 3600 * 1500), -1, remaining)
-        if name == "HOME_POSITION":
-            if self.home_geo is None:
-                return None
-            h = self.home_geo
-            return M.MAVLink_home_position_message(
-                int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), alt_mm,
-                self.home_enu[1], self.home_enu[0], 0.0, [1, 0, 0, 0], 0.0, 0.0, 0.0, self.time_usec)
-        if name == "GPS_GLOBAL_ORIGIN":
-            if not self.ekf_origin_set:
-                return None
-            o = c.home
-            return M.MAVLink_gps_global_origin_message(int(round(o.lat_deg * 1e7)), int(round(o.lon_deg * 1e7)),
-                                                       alt_mm, self.time_usec)
-        if name == "POSITION_TARGET_GLOBAL_INT":
-            if self.guided.kind != "position" or self.mode not in ("GUIDED", "RTL", "SMART_RTL", "LOITER",
-                                                                    "OFFBOARD", "HOLD"):
-                return None
-            t = self.guided.target
-            tlat, tlon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
-            return M.MAVLink_position_target_global_int_message(
-                self.time_boot_ms, M.MAV_FRAME_GLOBAL, 0xFFF8, int(round(float(tlat) * 1e7)),
-                int(round(float(tlon) * 1e7)), c.home.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
-        if name == "SYSTEM_TIME":
-            return M.MAVLink_system_time_message(int((EPOCH_UNIX_S + self.now_s) * 1e6), self.time_boot_ms)
-        if name == "EXTENDED_SYS_STATE":
-            return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND)
-        if name == "AUTOPILOT_VERSION":
-            p = self.personality
-            return M.MAVLink_autopilot_version_message(
-                p.capabilities, p.flight_sw_version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5740,
-                0x4D4F434B00000000 | c.system_id, [0] * 18)
-        if name == "PROTOCOL_VERSION":
-            return M.MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8)
-        return None
+        return _Motion(est_e, est_n, s.speed_m_s * math.sin(s.yaw_rad), s.speed_m_s * math.cos(s.yaw_rad), yaw_ned,
+                       math.degrees(yaw_ned) % 360, int(round(self.config.home.alt_m * 1000)))
+
+    def _heartbeat_msg(self):
+        base, custom, status = self.personality.heartbeat(self)
+        return M.MAVLink_heartbeat_message(self.personality.mav_type, self.personality.autopilot, base, custom, status, 3)
+
+    def _global_position_msg(self):
+        m = self._motion()
+        lat_i = lon_i = 0
+        if self.ekf_position_ok:
+            lat, lon, _ = self.frame.to_geodetic(m.est_e, m.est_n)
+            lat_i, lon_i = int(round(float(lat) * 1e7)), int(round(float(lon) * 1e7))
+        elif isinstance(self.personality, PX4Rover):
+            return None
+        return M.MAVLink_global_position_int_message(
+            self.time_boot_ms, lat_i, lon_i, m.alt_mm, 0, int(round(m.v_n * 100)), int(round(m.v_e * 100)), 0,
+            int(round(m.hdg_deg * 100)) % 36000)
+
+    def _local_position_msg(self):
+        if not self.ekf_origin_set:
+            return None
+        m = self._motion()
+        return M.MAVLink_local_position_ned_message(self.time_boot_ms, m.est_n, m.est_e, 0.0, m.v_n, m.v_e, 0.0)
+
+    def _gps_raw_msg(self):
+        s, m, fix = self.state, self._motion(), self.gps_fix
+        raw_lat, raw_lon, _ = self.frame.to_geodetic(m.est_e + self.gps.raw_noise_e_m, m.est_n + self.gps.raw_noise_n_m)
+        course = int(round(m.hdg_deg * 100)) % 36000 if abs(s.speed_m_s) > 0.1 else 0
+        return M.MAVLink_gps_raw_int_message(
+            self.time_usec, M.GPS_FIX_TYPE_3D_FIX if fix else M.GPS_FIX_TYPE_NO_FIX,
+            int(round(float(raw_lat) * 1e7)) if fix else 0, int(round(float(raw_lon) * 1e7)) if fix else 0,
+            m.alt_mm if fix else 0, 121 if fix else 9999, 200 if fix else 9999,
+            int(round(abs(s.speed_m_s) * 100)), course, 10 if fix else 0,
+            m.alt_mm, 300 if fix else 0, 500 if fix else 0, 30, 0, 0)
+
+    def _attitude_msg(self):
+        m = self._motion()
+        return M.MAVLink_attitude_message(self.time_boot_ms, 0.0, 0.0, math.atan2(math.sin(m.yaw_ned), math.cos(m.yaw_ned)),
+                                          0.0, 0.0, -self.state.yaw_rate_rad_s)
+
+    def _vfr_hud_msg(self):
+        s, c = self.state, self.config
+        throttle = int(min(100, abs(s.speed_m_s) / c.speed_max_m_s * 100)) if self.armed else 0
+        return M.MAVLink_vfr_hud_message(abs(s.speed_m_s), abs(s.speed_m_s), int(self._motion().hdg_deg) % 360,
+                                         throttle, c.home.alt_m, 0.0)
+
+    def _sys_status_msg(self):
+        present = (M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                   | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_GPS
+                   | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+                   | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                   | M.MAV_SYS_STATUS_AHRS | M.MAV_SYS_STATUS_SENSOR_BATTERY
+                   | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_PROXIMITY
+                   | M.MAV_SYS_STATUS_PREARM_CHECK)
+        health = present
+        if self.personality.name == "ardupilot":
+            # GCS_Common sets the geofence health bit whenever the fence has not failed, present or not;
+            # a ground station reads a clear bit as a breach (MAVProxy says "fence breach").
+            health |= M.MAV_SYS_STATUS_GEOFENCE
+        if self.mode == "INITIALISING" or self.personality.can_arm(self) is not None:
+            health &= ~M.MAV_SYS_STATUS_PREARM_CHECK  # what MAVSDK reads as is_armable
+        if not self.gps_fix:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
+        if not self.ekf_position_ok:
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if self.range_sensors.dead["rangefinder"]:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        if self.range_sensors.dead["proximity"]:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_PROXIMITY
+        enabled = present if self.armed else present & ~M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        volts, remaining = self._battery()
+        return M.MAVLink_sys_status_message(present, enabled, health, 200, int(volts * 1000),
+                                            150 if self.armed else 20, remaining, 0, 0, 0, 0, 0, 0)
+
+    def _battery_status_msg(self):
+        volts, remaining = self._battery()
+        cells = [int(volts * 1000)] + [65535] * 9
+        return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO,
+                                                32767, cells, 150 if self.armed else 20,
+                                                int(self.now_s / 3600 * 1500), -1, remaining)
+
+    def _home_position_msg(self):
+        if self.home_geo is None:
+            return None
+        h = self.home_geo
+        return M.MAVLink_home_position_message(
+            int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), int(round(self.config.home.alt_m * 1000)),
+            self.home_enu[1], self.home_enu[0], 0.0, [1, 0, 0, 0], 0.0, 0.0, 0.0, self.time_usec)
+
+    def _gps_global_origin_msg(self):
+        if not self.ekf_origin_set:
+            return None
+        o = self.config.home
+        return M.MAVLink_gps_global_origin_message(int(round(o.lat_deg * 1e7)), int(round(o.lon_deg * 1e7)),
+                                                   int(round(o.alt_m * 1000)), self.time_usec)
+
+    def _position_target_msg(self):
+        if self.guided.kind != "position" or self.mode not in ("GUIDED", "RTL", "SMART_RTL", "LOITER",
+                                                                "OFFBOARD", "HOLD"):
+            return None
+        t = self.guided.target
+        tlat, tlon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
+        return M.MAVLink_position_target_global_int_message(
+            self.time_boot_ms, M.MAV_FRAME_GLOBAL, 0xFFF8, int(round(float(tlat) * 1e7)),
+            int(round(float(tlon) * 1e7)), self.config.home.alt_m, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def _system_time_msg(self):
+        return M.MAVLink_system_time_message(int((EPOCH_UNIX_S + self.now_s) * 1e6), self.time_boot_ms)
+
+    def _extended_sys_state_msg(self):
+        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, M.MAV_LANDED_STATE_ON_GROUND)
+
+    def _autopilot_version_msg(self):
+        p = self.personality
+        return M.MAVLink_autopilot_version_message(
+            p.capabilities, p.flight_sw_version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x1209, 0x5740,
+            0x4D4F434B00000000 | self.config.system_id, [0] * 18)
+
+    def _protocol_version_msg(self):
+        return M.MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8)
 
     def _battery(self) -> tuple[float, int]:
         c = self.config
@@ -641,3 +672,23 @@ def _param_id(raw) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode(errors="replace")
     return raw.rstrip("\x00")
+
+
+# Telemetry by message name: what _build sends on a stream or a REQUEST_MESSAGE.
+_BUILDERS = {
+    "HEARTBEAT": MockRover._heartbeat_msg,
+    "GLOBAL_POSITION_INT": MockRover._global_position_msg,
+    "LOCAL_POSITION_NED": MockRover._local_position_msg,
+    "GPS_RAW_INT": MockRover._gps_raw_msg,
+    "ATTITUDE": MockRover._attitude_msg,
+    "VFR_HUD": MockRover._vfr_hud_msg,
+    "SYS_STATUS": MockRover._sys_status_msg,
+    "BATTERY_STATUS": MockRover._battery_status_msg,
+    "HOME_POSITION": MockRover._home_position_msg,
+    "GPS_GLOBAL_ORIGIN": MockRover._gps_global_origin_msg,
+    "POSITION_TARGET_GLOBAL_INT": MockRover._position_target_msg,
+    "SYSTEM_TIME": MockRover._system_time_msg,
+    "EXTENDED_SYS_STATE": MockRover._extended_sys_state_msg,
+    "AUTOPILOT_VERSION": MockRover._autopilot_version_msg,
+    "PROTOCOL_VERSION": MockRover._protocol_version_msg,
+}
