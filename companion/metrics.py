@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+from geo.angles import wrap_pi
 
 EXIT_FACTOR = 2.0
 VISIT_RULE = (f"a visit is an entry within visit_radius_m of a POI; the next one counts only after the rover has "
@@ -227,7 +228,7 @@ class SharpestTurn:
         if pt.size >= 3:
             de, dn = np.diff(pe), np.diff(pn)
             heading = np.arctan2(dn, de)
-            turn = np.abs(_remainder_2pi(heading[1:] - heading[:-1]))
+            turn = np.abs(wrap_pi(heading[1:] - heading[:-1]))
             seg = np.hypot(de, dn)
             rate = np.degrees(turn) / (0.5 * (seg[:-1] + seg[1:]))
             best = int(np.argmax(rate))  # the first of equal maxima, as point by point
@@ -254,8 +255,3 @@ class SharpestTurn:
                     return chain
             chain.append(j)
             i = j
-
-
-def _remainder_2pi(a: np.ndarray) -> np.ndarray:
-    """math.remainder(a, 2 pi) for angle differences in (-2 pi, 2 pi): the turn between two headings."""
-    return a - 2 * math.pi * np.rint(a / (2 * math.pi))

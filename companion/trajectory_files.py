@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.config import Mission, Poi
+from companion.cells import Poi
+from companion.config import Mission
 from companion.decimal_text import fixed_point, formattable
 from geo.enu import LocalFrame
 
