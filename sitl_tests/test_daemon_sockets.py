@@ -160,7 +160,8 @@ def test_sim_realtime_serves_the_mock_on_sockets(tmp_path):
     assert main(["sim", FIG12, "--duration", "30", "--realtime", "--speedup", "4", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["speedup"] == 4 and summary["exit_code"] == 0
-    assert summary["time_in_state_s"].get("patrolling", 0) > 10.0 and summary["setpoints_sent"] > 100
+    driving = summary["time_in_state_s"].get("patrolling", 0) + summary["time_in_state_s"].get("avoiding", 0)
+    assert driving > 10.0 and summary["setpoints_sent"] > 100  # Figure 12's box is met within the first 30 s
 
 
 @pytest.mark.parametrize("argv, needle", [
