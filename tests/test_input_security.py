@@ -187,8 +187,8 @@ def test_impossible_obstacle_distance_is_dropped_on_both_adapters(change):
     good = {"time_usec": 9, "distances": [500] * 72, "increment": 5, "increment_f": 0.0, "angle_offset": 0.0,
             "min_distance": 20, "max_distance": 1000, "frame": 12}
     px4 = Px4Link("udpin://0.0.0.0:14540", FRAME, None)
-    assert of(px4._decode("OBSTACLE_DISTANCE", good, 1.0), ObstacleDistance)
-    assert of(px4._decode("OBSTACLE_DISTANCE", dict(good, **change), 1.1), ObstacleDistance) == []
+    assert of(px4.decoder.decode("OBSTACLE_DISTANCE", good, 1.0), ObstacleDistance)
+    assert of(px4.decoder.decode("OBSTACLE_DISTANCE", dict(good, **change), 1.1), ObstacleDistance) == []
     assert sum(px4.input_report().values()) == 1
     if change != {"distances": [-5] * 72}:  # uint16 on the wire: no negative distance to pack
         codec, ap = attached()
@@ -201,15 +201,15 @@ def test_impossible_obstacle_distance_is_dropped_on_both_adapters(change):
 
 def test_px4_nan_yaw_negative_range_and_wrong_heartbeat_are_dropped():
     px4 = Px4Link("udpin://0.0.0.0:14540", FRAME, None)
-    assert px4._decode("ATTITUDE", {"time_boot_ms": 10, "yaw": math.nan}, 1.0) == [
+    assert px4.decoder.decode("ATTITUDE", {"time_boot_ms": 10, "yaw": math.nan}, 1.0) == [
         LinkNote(1.0, "dropped", "yaw not finite or beyond a full turn (1 so far)")]
-    assert px4._yaw_ned_rad is None
+    assert px4.decoder._yaw_ned_rad is None
     ds = {"time_boot_ms": 20, "id": 0, "orientation": 0, "current_distance": -3, "min_distance": 20,
           "max_distance": 1200}
-    assert of(px4._decode("DISTANCE_SENSOR", ds, 1.1), DistanceSensor) == []
+    assert of(px4.decoder.decode("DISTANCE_SENSOR", ds, 1.1), DistanceSensor) == []
     hb = {"custom_mode": 6 << 16, "base_mode": 129, "type": 2, "autopilot": 12}
-    assert of(px4._decode("HEARTBEAT", hb, 1.2), Heartbeat) == []
-    assert of(px4._decode("HEARTBEAT", dict(hb, type=10), 1.3), Heartbeat)
+    assert of(px4.decoder.decode("HEARTBEAT", hb, 1.2), Heartbeat) == []
+    assert of(px4.decoder.decode("HEARTBEAT", dict(hb, type=10), 1.3), Heartbeat)
 
 
 # -- signing --------------------------------------------------------------------------------------------

@@ -374,7 +374,7 @@ class Px4Safety(SafetyMachine):
 
     def feed(self, name, fields):
         if self.v.link_up:
-            self.daemon.on_events(self.px4._decode(name, fields, self.v.t_s), self.v.t_s)
+            self.daemon.on_events(self.px4.decoder.decode(name, fields, self.v.t_s), self.v.t_s)
 
     def send_heartbeat(self):
         v = self.v

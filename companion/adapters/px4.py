@@ -32,24 +32,15 @@ import json
 import math
 
 from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote
-from companion.adapters.autopilot_view import AutopilotView
+from companion.adapters.px4_decode import MESSAGES, Px4Decoder
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
-from companion.patrol import (Arm, DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, RequestControl, RequestHold, SteeringReport)
-from geo.enu import GeoPoint, LocalFrame
-from geo.angles import compass_deg, enu_yaw_from_ned
+from companion.patrol import Arm, Fault, Position, PositionTarget, RequestControl, RequestHold, SteeringReport
+from geo.angles import compass_deg
+from geo.enu import LocalFrame
 
-OFFBOARD_MAIN = 6
-MODE_NAMES = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (4, 2): "TAKEOFF", (4, 3): "HOLD",
-              (4, 4): "MISSION", (4, 5): "RTL", (4, 6): "LAND", (5, 0): "ACRO", (6, 0): "OFFBOARD",
-              (7, 0): "STABILIZED"}
-MESSAGES = ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN",
-            "DISTANCE_SENSOR", "OBSTACLE_DISTANCE", "STATUSTEXT")
 TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
 TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 AUTOPILOT_WAIT_S = 2.0
-MAV_TYPE_GROUND_ROVER = 10
-MAV_AUTOPILOT_PX4 = 12
 # What PX4 does on Offboard loss (COM_OBL_RC_ACT) and, with no RC, on RC loss (NAV_RCL_ACT).
 PX4_ACTIONS = {
     "COM_OBL_RC_ACT": {0: "Position, or its RC-loss action without RC", 1: "Altitude", 2: "Manual", 3: "Return",
@@ -71,11 +62,11 @@ def arc_heading(yaw_rad: float, intent: Drive) -> float:
     return yaw_rad + max(-ARC_MAX_RAD, min(ARC_MAX_RAD, intent.yaw_rate_rad_s * ARC_LEAD_S))
 
 
-class Px4Link(AutopilotView):
+class Px4Link:
     """The mavsdk side of the daemon; offers what the asyncio shell drives (next_events, flush, heartbeat)."""
 
     def __init__(self, url: str, frame: LocalFrame, clock):
-        super().__init__()
+        self.decoder = Px4Decoder(frame)
         self.url = url
         self.frame = frame
         self.clock = clock
@@ -86,9 +77,7 @@ class Px4Link(AutopilotView):
         self._system = None
         self._offboard = self._action = self._direct = None
         self._target_system: int | None = None
-        self._pose: Position | None = None
         self._stop_at: Position | None = None
-        self._ekf_frame: LocalFrame | None = None  # PX4's local NED origin, once GPS_GLOBAL_ORIGIN is heard
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -166,84 +155,11 @@ class Px4Link(AutopilotView):
         async for message in self._direct.subscribe_message(name):
             if message.system_id != self._target_system or message.component_id != 1:
                 continue
-            try:
-                fields = json.loads(message.fields_json)
-                events = self._decode(name, fields, self.clock.now_s())
-            except (ValueError, TypeError, KeyError, OverflowError) as exc:
-                events = self.guard.drop(self.clock.now_s(), f"{name} fields unreadable ({type(exc).__name__})")
+            events = self.decoder.decode_json(name, message.fields_json, self.clock.now_s())
+            if self.decoder.take_streams_wanted():
+                self._spawn(self._request_streams(), "requesting streams", forever=False)
             if events:
                 self._events.put_nowait(events)
-
-    def _decode(self, name: str, f: dict, now_s: float) -> list:
-        events, believed = self._check_boot(name, f.get("time_boot_ms"), now_s)
-        if not believed:
-            return events
-        problem = self._problem(name, f)
-        if problem:
-            return events + self.guard.drop(now_s, problem)
-        if name == "HEARTBEAT":
-            mode = int(f["custom_mode"])
-            main, sub = (mode >> 16) & 0xFF, (mode >> 24) & 0xFF
-            armed = bool(int(f["base_mode"]) & 128)
-            events.append(Heartbeat(now_s, main == OFFBOARD_MAIN, MODE_NAMES.get((main, sub if main == 4 else 0),
-                                                                                   f"{main}.{sub}"), armed))
-        elif name == "ATTITUDE":
-            self._yaw_ned_rad = float(f["yaw"])
-        elif name == "GLOBAL_POSITION_INT" and (f["lat"] or f["lon"]) and self._yaw_ned_rad is not None:
-            east, north, _ = self.frame.to_enu(f["lat"] * 1e-7, f["lon"] * 1e-7)
-            problem = self.guard.position_problem(now_s, float(east), float(north))
-            if problem:
-                return events + self.guard.drop(now_s, problem)
-            yaw = enu_yaw_from_ned(self._yaw_ned_rad)
-            self._pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
-            events.append(self._pose)
-        elif name == "GPS_RAW_INT":
-            self._fix_ok = int(f["fix_type"]) >= 3
-            events.append(NavStatus(now_s, self._fix_ok, self._origin_known))
-        elif name in ("HOME_POSITION", "GPS_GLOBAL_ORIGIN"):
-            if name == "GPS_GLOBAL_ORIGIN":
-                self._ekf_frame = LocalFrame(GeoPoint(f["latitude"] * 1e-7, f["longitude"] * 1e-7,
-                                                      f.get("altitude", 0) * 1e-3))
-            if not self._origin_known:
-                self._origin_known = True
-                events.append(NavStatus(now_s, self._fix_ok, True))
-        elif name == "DISTANCE_SENSOR":
-            events.append(DistanceSensor(now_s, int(f["id"]), int(f["orientation"]), int(f["current_distance"]),
-                                         int(f["min_distance"]), int(f["max_distance"]),
-                                         float(f.get("horizontal_fov", 0.0))))
-        elif name == "OBSTACLE_DISTANCE":
-            events.append(ObstacleDistance(now_s, tuple(int(d) for d in f["distances"]), float(f["increment"]),
-                                           float(f.get("increment_f", 0.0)), float(f.get("angle_offset", 0.0)),
-                                           int(f["min_distance"]), int(f["max_distance"]), int(f.get("frame", 0))))
-        elif name == "STATUSTEXT":
-            events.append(LinkNote(now_s, "autopilot", str(f.get("text", ""))))
-        return events
-
-    def _problem(self, name: str, f: dict) -> str | None:
-        g = self.guard
-        if name == "HEARTBEAT":
-            if int(f.get("type", MAV_TYPE_GROUND_ROVER)) != MAV_TYPE_GROUND_ROVER or \
-                    int(f.get("autopilot", MAV_AUTOPILOT_PX4)) != MAV_AUTOPILOT_PX4:
-                return f"HEARTBEAT from the autopilot's ids as type {f.get('type')} autopilot {f.get('autopilot')}"
-            return None
-        if name == "GLOBAL_POSITION_INT":
-            return g.latlon_problem(f["lat"] * 1e-7, f["lon"] * 1e-7) or g.speed_problem(f["vx"], f["vy"])
-        if name == "ATTITUDE":
-            return g.yaw_problem(float(f["yaw"]))
-        if name == "GPS_GLOBAL_ORIGIN":
-            return g.latlon_problem(f["latitude"] * 1e-7, f["longitude"] * 1e-7)
-        if name == "DISTANCE_SENSOR":
-            return g.distance_sensor_problem(float(f["current_distance"]), float(f["min_distance"]),
-                                             float(f["max_distance"]), float(f.get("horizontal_fov", 0.0)))
-        if name == "OBSTACLE_DISTANCE":
-            return g.obstacle_distance_problem([float(d) for d in f["distances"]], float(f["increment"]),
-                                               float(f.get("increment_f", 0.0)), float(f.get("angle_offset", 0.0)),
-                                               float(f["min_distance"]), float(f["max_distance"]),
-                                               int(f.get("frame", 0)))
-        return None
-
-    def _request_streams_again(self, now_s: float) -> None:
-        self._spawn(self._request_streams(), "requesting streams", forever=False)
 
     async def _read_failsafe_params(self) -> None:
         """Log what PX4 does if this daemon stops: leave Offboard after COM_OF_LOSS_T, then its actions."""
@@ -283,7 +199,7 @@ class Px4Link(AutopilotView):
 
     def input_report(self) -> dict[str, int]:
         """Input dropped so far, by rule (for the run's summary)."""
-        return dict(self.guard.dropped)
+        return self.decoder.input_report()
 
     # -- outbound -----------------------------------------------------------------------------------
 
@@ -306,23 +222,23 @@ class Px4Link(AutopilotView):
                 self._stop_at = None
             try:
                 match intent:
-                    case PositionTarget() if self._ekf_frame is not None:
+                    case PositionTarget() if self.decoder.ekf_frame is not None:
                         await self._position_velocity(PositionNedYaw, VelocityNedYaw, intent)
                     case PositionTarget():
                         await self._position(PositionGlobalYaw, intent.east_m, intent.north_m, intent.yaw_rad)
-                    case TurnOnSpot() if intent.yaw_rate_rad_s == 0.0 and self._pose is not None:
+                    case TurnOnSpot() if intent.yaw_rate_rad_s == 0.0 and self.decoder.pose is not None:
                         # Latch the stop point: a hold target following the rover would drag it along.
                         if self._stop_at is None:
-                            self._stop_at = self._pose
+                            self._stop_at = self.decoder.pose
                         await self._position(PositionGlobalYaw, self._stop_at.east_m, self._stop_at.north_m,
                                              self._stop_at.yaw_rad)
-                    case TurnOnSpot() if self._pose is not None:
-                        side = self._pose.yaw_rad + math.copysign(TURN_ANGLE_RAD, intent.yaw_rate_rad_s)
+                    case TurnOnSpot() if self.decoder.pose is not None:
+                        side = self.decoder.pose.yaw_rad + math.copysign(TURN_ANGLE_RAD, intent.yaw_rate_rad_s)
                         await self._velocity(VelocityNedYaw, side, TURN_SPEED_M_S)
                     case Heading():
                         await self._velocity(VelocityNedYaw, intent.yaw_rad, intent.speed_m_s)
-                    case Drive() if intent.speed_m_s > 0 and self._pose is not None:
-                        await self._velocity(VelocityNedYaw, arc_heading(self._pose.yaw_rad, intent), intent.speed_m_s)
+                    case Drive() if intent.speed_m_s > 0 and self.decoder.pose is not None:
+                        await self._velocity(VelocityNedYaw, arc_heading(self.decoder.pose.yaw_rad, intent), intent.speed_m_s)
                     case StatusText():
                         await self._statustext(intent)
                     case RequestControl():
@@ -348,7 +264,7 @@ class Px4Link(AutopilotView):
     async def _position_velocity(self, pos_cls, vel_cls, t: PositionTarget) -> None:
         """Local NED about PX4's EKF origin, with the path's velocity as feed-forward and its yaw."""
         lat, lon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
-        east, north, _ = self._ekf_frame.to_enu(lat, lon)
+        east, north, _ = self.decoder.ekf_frame.to_enu(lat, lon)
         yaw_deg = compass_deg(t.yaw_rad)
         await self._offboard.set_position_velocity_ned(pos_cls(float(north), float(east), 0.0, yaw_deg),
                                                        vel_cls(t.vel_north_m_s, t.vel_east_m_s, 0.0, yaw_deg))
