@@ -71,6 +71,12 @@ class ObstacleMemory:
     def _erase(self, east_m, north_m, bearing, half, distance) -> None:
         de, dn = self._xy[:, 0] - east_m, self._xy[:, 1] - north_m
         rng = np.hypot(de, dn)
+        if len(bearing) == 1:  # one rangefinder or proximity sector: most range messages
+            off = np.abs(wrap_pi(np.arctan2(dn, de) - bearing[0]))
+            seen_through = (off <= half[0]) & (rng < distance[0] - ERASE_MARGIN_M)
+            if seen_through.any():
+                self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
+            return
         # Each point is checked against the two beams whose centres bracket its bearing (a 72-sector scan
         # against hundreds of points would otherwise be a large all-pairs table at 10 Hz).
         base = bearing[0]
