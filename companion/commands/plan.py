@@ -47,7 +47,6 @@ def run(args: argparse.Namespace) -> int:
 
     from companion.config import load_mission
     from companion.console import Progress
-    from companion.metrics import SharpestTurn, VisitCounter
     from companion.seeding import make_rng
     from companion.trajectory_files import PathPieces, TrajectoryCsv, write_geojson
 
@@ -57,14 +56,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
     planner = make_planner(mission, args.strategy, rng)
-    frame = mission.frame
     pieces = PathPieces()
-    visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
-    turn = SharpestTurn()
-    extra: dict[tuple, object] = {}
-    events: Counter[str] = Counter()
-    path_m = 0.0
-    last = None
+    tally = _Tally(mission)
     n_times = int(np.floor(args.duration * SETPOINT_RATE_HZ + 1e-6)) + 1  # 10 Hz, both ends
     per_chunk = int(round(CHUNK_S * SETPOINT_RATE_HZ))
     with TrajectoryCsv(out / "trajectory.csv") as csv, Progress(args.duration, "planning") as progress:
@@ -73,32 +66,56 @@ def run(args: argparse.Namespace) -> int:
             rows = planner.sample(chunk)
             cells = {int(c): planner.cell_by_index(int(c)) for c in np.unique(rows["cell"])}
             names = {index: (cell.a.name, cell.b.name) for index, cell in cells.items()}
-            for cell in cells.values():
-                for poi in (cell.a, cell.b):
-                    if poi.synthetic and poi not in mission.pois:
-                        extra[(poi.name, round(poi.east_m, 2), round(poi.north_m, 2))] = poi
-            lat, lon, _ = frame.to_geodetic(rows["east_m"], rows["north_m"])
+            lat, lon, _ = mission.frame.to_geodetic(rows["east_m"], rows["north_m"])
             csv.write(rows, lat, lon, names)
             pieces.add(rows, names)
-            visits.feed(rows["t_s"], rows["east_m"], rows["north_m"])
-            turn.feed(rows["t_s"], rows["east_m"], rows["north_m"])
-            e, n = rows["east_m"], rows["north_m"]
-            if last is not None:
-                path_m += float(np.hypot(e[0] - last[0], n[0] - last[1]))
-            path_m += float(np.sum(np.hypot(np.diff(e), np.diff(n))))
-            last = (e[-1], n[-1])
-            events.update(ev.kind for ev in planner.drain_events())
+            tally.feed(rows, cells.values(), planner.drain_events())
             planner.forget_before(float(chunk[-1]))
             progress.advance_to(float(chunk[-1]))
 
     from companion.plot import plot_plan
 
-    extra_pois = list(extra.values())
+    extra_pois = tally.synthetic_pois()
     write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
     plot_plan(out / "plan.png", mission, pieces.pieces, extra_pois,
               f"{mission.name}: {args.duration:g} s planned, seed {seed}")
-    _print_summary(mission, visits, events, path_m, turn, args.duration, out)
+    _print_summary(mission, tally.visits, tally.events, tally.path_m, tally.turn, args.duration, out)
     return 0
+
+
+class _Tally:
+    """What `plan` reports of the path, fed chunk by chunk: visits, the sharpest turn, length, planner
+    events, and the synthetic POIs placed on the way."""
+
+    def __init__(self, mission):
+        from companion.metrics import SharpestTurn, VisitCounter
+
+        self._mission = mission
+        self.visits = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        self.turn = SharpestTurn()
+        self.events: Counter[str] = Counter()
+        self.path_m = 0.0
+        self._last: tuple[float, float] | None = None
+        self._synthetic: dict[tuple, object] = {}
+
+    def feed(self, rows: dict, cells, events) -> None:
+        import numpy as np
+
+        for cell in cells:
+            for poi in (cell.a, cell.b):
+                if poi.synthetic and poi not in self._mission.pois:
+                    self._synthetic[(poi.name, round(poi.east_m, 2), round(poi.north_m, 2))] = poi
+        t, e, n = rows["t_s"], rows["east_m"], rows["north_m"]
+        self.visits.feed(t, e, n)
+        self.turn.feed(t, e, n)
+        if self._last is not None:
+            self.path_m += float(np.hypot(e[0] - self._last[0], n[0] - self._last[1]))
+        self.path_m += float(np.sum(np.hypot(np.diff(e), np.diff(n))))
+        self._last = (e[-1], n[-1])
+        self.events.update(ev.kind for ev in events)
+
+    def synthetic_pois(self) -> list:
+        return list(self._synthetic.values())
 
 
 def _radius_m(deg_per_m: float) -> str:
