@@ -704,7 +704,12 @@ class Patrol:
         self._path.append((sp.t_s, sp.east_m, sp.north_m))
         target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate, sp.yaw_rad)
         if self.steering is Steering.ACKERMANN:
-            target = within_turn_radius(pose, target, self.mission.vehicle.turn_radius_m)
+            swung = within_turn_radius(pose, target, self.mission.vehicle.turn_radius_m)
+            # Never swing a target out of the fence: the gate would stop the rover there, and the same turn
+            # would come round again after every re-seed. The path's own point is inside.
+            fence = self.mission.fence
+            if fence is None or fence.contains(swung.east_m, swung.north_m):
+                target = swung
         self.target = target
         self._emit(self.target)
 

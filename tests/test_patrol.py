@@ -386,3 +386,16 @@ def test_a_car_is_never_asked_for_a_turn_tighter_than_its_turn_radius(steering, 
             worst = max(worst, abs(asked_curvature(pose, target.east_m, target.north_m)))
     max_curvature = 1.0 / MISSION.vehicle.turn_radius_m
     assert (worst <= max_curvature + 1e-9) is limited, f"worst asked curvature {worst:.2f} 1/m"
+
+
+def test_a_car_near_the_fence_is_never_sent_out_of_it_to_keep_its_turn_radius():
+    # Facing the fence 1.5 m inside its shrunk edge while the path bends away: swinging the target towards
+    # the nose would put it outside, the gate would stop the rover, and every re-seed would do it again.
+    r = Rover(make(steering="ackermann"))
+    r.e, r.n, r.yaw = 0.0, 12.5, math.pi / 2  # the shrunk fence of Figure 12 ends at north 14
+    r.mode, r.armed = "GUIDED", True
+    targets = []
+    for step in range(200):
+        r.yaw = math.pi / 2 + 0.3 * math.sin(step / 7)
+        targets += of(r.tick(), PositionTarget)
+    assert targets and all(MISSION.fence.contains(t.east_m, t.north_m) for t in targets)
