@@ -36,6 +36,7 @@ import bisect
 import functools
 import math
 from array import array
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,9 @@ RESEED_WINDOW_S = 900.0
 DWELL_RADIUS_FRACTION = 0.25  # of mu
 HISTORY_S = 60.0  # knots kept behind the newest query, for look-back queries and re-seeding
 STEER_CANDIDATES = 24
+# A cell whose path the fence turns back more than this often within this much plan time is cramped.
+FENCE_CRAMPED_STEERS = 60
+FENCE_CRAMPED_S = 30.0
 STEER_MIN_COS = 0.5  # a re-drawn zhat must turn the velocity within 60 degrees of the inward normal
 # At a system or cell switch the new segment starts heading within 45 degrees of the old one, so the rover is
 # never asked for a turn sharper than it can steer; a due system switch may wait this long for such a point.
@@ -129,6 +133,7 @@ class Planner:
         self._arc_m = 0.0
         self._reseeds: list[tuple[float, float, float, float]] = []  # (t_s, east_m, north_m, arc_m)
         self._steer_failures = 0
+        self._fence_steers: deque[float] = deque()  # plan times of this cell's recent fence steers
         self._dwell_since_s = None
         self._upcoming_cell: Cell | None = None  # drawn at a due cell switch that waits for its heading
         self._least_turn_zhat = 0.0
@@ -412,6 +417,7 @@ class Planner:
         self._cell_end_s = self._t_s + cell.time_s
         self._periodic_hits = 0
         self._reseeds.clear()
+        self._fence_steers.clear()
         self._use_system(self._order[self._order_index])
         if self._watch is not None:
             self._cell_visits_from = [self._visits_before(p.name) for p in (cell.a, cell.b)]
@@ -656,6 +662,16 @@ class Planner:
         self._segment_end_s = min(self._segment_end_s, self._t_s)  # switch system, at a heading it can
 
     def _steer_into_fence(self, east_out: float, north_out: float) -> None:
+        steers = self._fence_steers
+        steers.append(self._t_s)
+        while steers and steers[0] < self._t_s - FENCE_CRAMPED_S:
+            steers.popleft()
+        if len(steers) > FENCE_CRAMPED_STEERS and self._cell_end_s > self._t_s:
+            # The cell's attractor does not fit inside the fence here: nearly every step would be turned
+            # back, and the rover would crawl along the fence. The schedule's next cell takes over.
+            steers.clear()
+            self._cell_end_s = self._t_s
+            self._event("fence_steer", f"cell {self.cell.label} cramped by the fence: ending it")
         x, y, _ = self._state
         n_e, n_n = self._fence.inward_normal(east_out, north_out)
         nx, ny = self.cell.frame.rotate_to_local(n_e, n_n)

@@ -44,6 +44,15 @@ def test_world_seeds(tmp_path, world, frame, sensors, seed):
     check(run_world(world, frame, sensors, seed, duration_s=600.0, out=tmp_path))
 
 
+@pytest.mark.slow
+def test_a_detour_cell_the_fence_cramps_does_not_hold_the_rover_in_a_corner(tmp_path):
+    # Seed 5 of the wall world: a periodic-orbit detour pairs two synthetic POIs whose attractor does not fit
+    # inside the fence; the path was turned back at nearly every step in a corner, the rover stood there for
+    # the rest of the run, and the simulation crawled. The cramped cell now gives way to the next.
+    r = run_world("wall", "skid", "rangefinders", 5, duration_s=1800.0, out=tmp_path)
+    check(r)
+
+
 @pytest.mark.parametrize("layout, expected", [
     ("rangefinder", [("DISTANCE_SENSOR", 0, 0)]),
     ("rangefinders", [("DISTANCE_SENSOR", 0, 0), ("DISTANCE_SENSOR", 1, 1), ("DISTANCE_SENSOR", 2, 7),

@@ -274,3 +274,4 @@ def test_a_start_on_a_poi_leaves_it_at_once_whatever_the_first_zhat():
         p = Planner(m, np.random.default_rng(seed), -5.0, 0.0)
         rows = run(p, 5.0)
         assert np.max(np.hypot(rows["east_m"] + 5.0, rows["north_m"])) > 1.0, f"seed {seed}"
+
