@@ -74,21 +74,8 @@ class ObstacleMemory:
         if len(bearing) == 1:  # one rangefinder or proximity sector: most range messages
             off = np.abs(wrap_pi(np.arctan2(dn, de) - bearing[0]))
             seen_through = (off <= half[0]) & (rng < distance[0] - ERASE_MARGIN_M)
-            if seen_through.any():
-                self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
-            return
-        # Each point is checked against the two beams whose centres bracket its bearing (a 72-sector scan
-        # against hundreds of points would otherwise be a large all-pairs table at 10 Hz).
-        base = bearing[0]
-        rel = (bearing - base) % (2 * math.pi)
-        order = np.argsort(rel)
-        rel_sorted = rel[order]
-        point_rel = (np.arctan2(dn, de) - base) % (2 * math.pi)
-        after = np.searchsorted(rel_sorted, point_rel) % len(order)
-        seen_through = np.zeros(len(rng), dtype=bool)
-        for beam in (order[after], order[after - 1]):
-            off = np.abs(wrap_pi(point_rel - rel[beam]))
-            seen_through |= (off <= half[beam]) & (rng < distance[beam] - ERASE_MARGIN_M)
+        else:
+            seen_through = _seen_through_scan(de, dn, rng, bearing, half, distance)
         if seen_through.any():
             self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
 
@@ -157,3 +144,20 @@ def arc_path(east_m: float, north_m: float, yaw_rad: float, radius_m: float, spe
     start = math.atan2(north_m - cn, east_m - ce)
     a = start + turn_sign * np.linspace(0.0, sweep_rad, max(2, int(radius_m * sweep_rad / PATH_STEP_M) + 1))
     return np.column_stack([ce + radius_m * np.cos(a), cn + radius_m * np.sin(a)])
+
+
+def _seen_through_scan(de, dn, rng, bearing, half, distance) -> np.ndarray:
+    """Which points (offsets de, dn at range rng from the pose) a scan of many beams sees clearly beyond."""
+    # Each point is checked against the two beams whose centres bracket its bearing (a 72-sector scan
+    # against hundreds of points would otherwise be a large all-pairs table at 10 Hz).
+    base = bearing[0]
+    rel = (bearing - base) % (2 * math.pi)
+    order = np.argsort(rel)
+    rel_sorted = rel[order]
+    point_rel = (np.arctan2(dn, de) - base) % (2 * math.pi)
+    after = np.searchsorted(rel_sorted, point_rel) % len(order)
+    seen_through = np.zeros(len(rng), dtype=bool)
+    for beam in (order[after], order[after - 1]):
+        off = np.abs(wrap_pi(point_rel - rel[beam]))
+        seen_through |= (off <= half[beam]) & (rng < distance[beam] - ERASE_MARGIN_M)
+    return seen_through

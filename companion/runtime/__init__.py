@@ -14,7 +14,8 @@ from companion.config import Mission
 from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
 from companion.runtime.shell import MavlinkLink, run
-from companion.runtime.transport import Endpoint, Transport, is_loopback_listener, parse_url
+from companion.link_url import LinkUrlError, parse_link_url
+from companion.runtime.transport import Transport, is_loopback_listener, parse_url
 from companion.signing import TIMESTAMPS_FILE, SigningTimestamps, wall_timestamp
 from companion.signing_key import PX4_CANNOT_SIGN
 from companion.tracklog import TrackLog
@@ -62,7 +63,10 @@ def open_port_warning(autopilot: str, url: str, signed: bool) -> str | None:
     if autopilot == "px4":
         if not url.startswith("udpin://"):
             return None
-        endpoint = Endpoint("udpin", url.removeprefix("udpin://").rpartition(":")[0], 0)
+        try:
+            endpoint = parse_link_url(url, ("udpin",), listening=("udpin",))
+        except LinkUrlError:
+            return None  # mavsdk says what is wrong with it when it connects
         hint = "PX4 links cannot be signed here: keep the port on loopback behind a router"
     else:
         endpoint = parse_url(url)
