@@ -72,6 +72,13 @@ class ObstacleView:
         """True once any horizontal range source has reported; before that the rover runs without avoidance."""
         return bool(self._sources)
 
+    @property
+    def sees_ahead_only(self) -> bool:
+        """True when every source reported so far looks within the sector ahead (a forward rangefinder or
+        two): nothing shows what is beside the rover."""
+        return self.has_sensors and all(
+            (np.abs(b.centre_rad) + b.half_width_rad <= self.half_sector_rad).all() for b in self._sources.values())
+
     def distance_sensor(self, now_s: float, sensor_id: int, orientation: int, current_cm: int, min_cm: int,
                         max_cm: int, horizontal_fov_rad: float = 0.0, component: int = 1) -> "Beams | None":
         """One DISTANCE_SENSOR; returns the beam it became (None when it is not a horizontal range)."""

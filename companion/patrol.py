@@ -26,8 +26,8 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
-                                  Steering, Surroundings, TurnOnSpot)
+from companion.avoidance import (STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading,
+                                  StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.carrot import within_turn_radius
 from companion.config import Mission
 from companion.lookahead import clear_zhat
@@ -35,6 +35,8 @@ from companion.obstacle_memory import ObstacleMemory, straight_path
 from companion.obstacles import ObstacleView, Sector
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.planner import Planner
+from companion.seen_ground import SeenGround
+from geo.angles import wrap_pi
 
 
 HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
@@ -184,6 +186,9 @@ Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | Reques
 MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
+SEEN_MARGIN_M = 0.1  # rangefinders only: the body's disc plus this must lie on ground seen free ...
+LOOK_S = 3.0  # ... else a skid-steer turns to look, for this long at most
+LOOK_ALIGNED_RAD = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -246,6 +251,9 @@ class Patrol:
         self.view = ObstacleView.from_spec(mission.obstacles)
         self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
                                      mission.obstacles.clearance_m)
+        self.seen = SeenGround(mission.obstacles.memory_s)
+        self._look: tuple[float, np.ndarray, float] | None = None  # (yaw to look along, spot, since t_s)
+        self._looked_at: np.ndarray | None = None  # the spot the last look was for
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -303,6 +311,8 @@ class Patrol:
                 v.fix_ok, v.origin_known = event.fix_ok, event.origin_known
             case Position():
                 v.pose = event
+                if self._looks_before_driving:
+                    self.seen.occupy(event.t_s, event.east_m, event.north_m, self.mission.vehicle.width_m / 2)
             case DistanceSensor():
                 self._remember(self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation,
                                                          event.current_cm, event.min_cm, event.max_cm,
@@ -327,6 +337,16 @@ class Patrol:
         pose = self._v.pose
         if beams is not None and pose is not None:
             self.memory.record(beams, pose.east_m, pose.north_m, pose.yaw_rad)
+            if self._looks_before_driving:
+                self.seen.paint(beams, pose.east_m, pose.north_m, pose.yaw_rad)
+
+    @property
+    def _looks_before_driving(self) -> bool:
+        """A skid-steer that sees only straight ahead keeps to ground it has looked across, turning on the spot
+        to look where it has not: its beam is narrower than its body, and an obstacle beside the path is
+        never in it. (A car cannot look without driving there; side rangefinders or a view all round see
+        the flanks.)"""
+        return self.steering is Steering.SKID and self.view.sees_ahead_only
 
     @property
     def steering(self) -> Steering:
@@ -470,6 +490,8 @@ class Patrol:
         if why:
             self._start_avoidance(t, why)
             return
+        if self._looks_before_driving and self._looking(t, pose):
+            return
         self._advance_plan(t, dt, pose)
 
     def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
@@ -495,12 +517,48 @@ class Patrol:
         if self.memory.path_blocked(t_s, straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)):
             return f"remembered obstacle within {trigger:g} m ahead"
         # The path sent and not yet passed, and the next seconds of the plan beyond it.
-        ahead_s = self.plan_t_s + self.config.lead_s + np.arange(0.5, PATH_CHECK_S + 0.01, 0.5)
-        planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
-        path = np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
-        if self.memory.path_blocked(t_s, path):
+        if self.memory.path_blocked(t_s, self._path_ahead(pose)):
             return "remembered obstacle on the path"
         return ""
+
+    def _path_ahead(self, pose: Position) -> np.ndarray:
+        """Body centres from the rover along the path sent and not yet passed, and the next seconds of the
+        plan beyond it."""
+        ahead_s = self.plan_t_s + self.config.lead_s + np.arange(0.5, PATH_CHECK_S + 0.01, 0.5)
+        planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
+        return np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
+
+    # -- a skid-steer with rangefinders only: looking before driving ----------------------------------
+
+    def _unseen(self, t_s: float, path: np.ndarray):
+        """The nearest spot of ground not seen free that the body would cover along the first
+        trigger_distance_m of path, or None."""
+        found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
+                                       self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M)
+        return None if found is None else found[1]
+
+    def _looking(self, t_s: float, pose: Position) -> bool:
+        """A skid-steer about to drive onto ground no beam has looked across turns on the spot to look at it
+        first, the plan clock held; True while it does. Ground a look did not show is an obstacle's."""
+        if self._look is not None:
+            yaw, spot, since = self._look
+            off = wrap_pi(yaw - pose.yaw_rad)
+            if abs(off) > LOOK_ALIGNED_RAD and t_s - since < LOOK_S:
+                self._emit(TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off)))
+                return True
+            self._look, self._looked_at = None, spot
+        spot = self._unseen(t_s, self._path_ahead(pose))
+        if spot is None:
+            self._looked_at = None
+            return False
+        if self._looked_at is not None and math.dist(spot, self._looked_at) < 2 * SEEN_MARGIN_M:
+            self._looked_at = None
+            self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen free after a look")
+            return True
+        yaw = math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m)
+        self._look = (yaw, spot, t_s)
+        self._note(t_s, "look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look")
+        return self._looking(t_s, pose)
 
     def _avoidance_config(self) -> AvoidanceConfig:
         o, v = self.mission.obstacles, self.mission.vehicle
@@ -510,6 +568,7 @@ class Patrol:
 
     def _start_avoidance(self, t_s: float, why: str) -> None:
         pose = self._v.pose
+        self._look = None
         self.avoidance = Avoidance(t_s, self._avoidance_config())
         self._go(State.AVOIDING, t_s, why)
         self._note(t_s, "avoid_start", f"{why} at ({pose.east_m:.2f}, {pose.north_m:.2f}), "
@@ -742,3 +801,11 @@ TRANSITIONS: dict[tuple[State, type], Callable[[Patrol, Event], None]] = {
     **_any(_LIVE, ShutdownRequested, Patrol._shutdown),
     **_any(_LIVE, Fault, Patrol._fault),
 }
+
+
+def _resampled(path: np.ndarray, length_m: float, step_m: float = 0.1) -> np.ndarray:
+    """Points every step_m along the polyline path, for its first length_m."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    along = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.arange(0.0, min(length_m, along[-1]) + 1e-9, step_m)
+    return np.column_stack([np.interp(s, along, path[:, 0]), np.interp(s, along, path[:, 1])])

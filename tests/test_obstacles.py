@@ -149,3 +149,16 @@ def test_behind_and_longest_range():
     bearing, distance = v.longest_range(0.1)
     assert bearing == pytest.approx(-math.pi) or bearing == pytest.approx(math.pi)
     assert distance == 9.0
+
+
+def test_a_view_through_forward_rangefinders_only_sees_ahead_only():
+    v = view()
+    assert not v.sees_ahead_only  # nothing reported: no view at all
+    v.distance_sensor(0.0, 0, 0, 500, 20, 1200)
+    assert v.sees_ahead_only
+    v.distance_sensor(0.0, 1, 1, 500, 20, 1200)  # a second rangefinder 45 degrees right sees beside the rover
+    assert not v.sees_ahead_only
+    sectors = view()
+    for orientation in range(8):
+        sectors.distance_sensor(0.0, 10 + orientation, orientation, 500, 20, 1000)
+    assert not sectors.sees_ahead_only

@@ -6,7 +6,7 @@ import pytest
 
 from companion.avoidance import Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
-from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
+from companion.patrol import (LOOK_S, TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
                               PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
                               ShutdownRequested, State, SteeringReport, Tick)
 
@@ -34,6 +34,7 @@ class Rover:
         self.yaw = 0.0
         self.speed = 0.0
         self.range_cm = 1201  # nothing within the rangefinder's 12 m
+        self.all_round = False  # True: proximity sectors all round instead of one forward rangefinder
 
     def tick(self, dt=0.1, heartbeat=True, follow=False):
         self.t += dt
@@ -42,7 +43,11 @@ class Rover:
             out += self.p.handle(Heartbeat(self.t, self.mode == "GUIDED", self.mode, self.armed))
         out += self.p.handle(NavStatus(self.t, True, True))
         out += self.p.handle(Position(self.t, self.e, self.n, self.yaw, self.speed))
-        out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
+        if self.all_round:
+            for sector in range(8):
+                out += self.p.handle(DistanceSensor(self.t, 10 + sector, sector, min(self.range_cm, 1001), 20, 1000))
+        else:
+            out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
         out += self.p.handle(Tick(self.t))
         if follow:
             for i in of(out, PositionTarget):  # drives onto it, facing the way it went
@@ -58,8 +63,9 @@ class Rover:
         return out
 
 
-def engaged(engage="switch", arm=True, prestream=False, steering="auto"):
+def engaged(engage="switch", arm=True, prestream=False, steering="auto", all_round=False):
     r = Rover(make(engage, arm, prestream, steering))
+    r.all_round = all_round
     r.mode, r.armed = "GUIDED", True
     r.run(0.3)
     assert r.p.state is State.PATROLLING
@@ -376,7 +382,7 @@ def test_arm_true_arms_at_the_start_only_never_after_a_pilot_disarm():
 @pytest.mark.parametrize("steering, limited", [("ackermann", True), ("skid", False)])
 def test_a_car_is_never_asked_for_a_turn_tighter_than_its_turn_radius(steering, limited):
     from companion.carrot import asked_curvature
-    r = engaged(steering=steering)
+    r = engaged(steering=steering, all_round=True)  # a skid-steer seeing all round drives the plan as it is
     worst = 0.0
     for step in range(300):
         # The rover's nose swings round regardless of the path, so that many targets lie well off it.
@@ -399,3 +405,32 @@ def test_a_car_near_the_fence_is_never_sent_out_of_it_to_keep_its_turn_radius():
         r.yaw = math.pi / 2 + 0.3 * math.sin(step / 7)
         targets += of(r.tick(), PositionTarget)
     assert targets and all(MISSION.fence.contains(t.east_m, t.north_m) for t in targets)
+
+
+def looks(intents):
+    return [i for i in intents if isinstance(i, Note) and i.kind == "look"]
+
+
+def test_a_skid_steer_with_a_rangefinder_only_turns_to_look_before_driving_onto_ground_not_seen():
+    r = Rover(make(steering="skid"))  # standing, its one beam looking east: its flanks and the path's bend unseen
+    r.mode, r.armed = "GUIDED", True
+    out = r.run(0.5)
+    assert r.p.state is State.PATROLLING and looks(out)
+    out = r.run(0.5)
+    assert of(out, TurnOnSpot) and not of(out, PositionTarget)
+    plan_t_s = r.p.plan_t_s
+    r.run(1.0)
+    assert r.p.plan_t_s == plan_t_s  # the plan waits while it looks
+
+
+def test_a_look_that_shows_nothing_makes_the_unseen_ground_an_obstacle():
+    r = engaged(steering="skid")
+    out = r.run(LOOK_S + 1.0)  # this rover never turns: the look shows nothing new
+    assert r.p.state is State.AVOIDING
+    assert [i for i in out if isinstance(i, Note) and i.kind == "avoid_start" and "not seen free after a look" in i.detail]
+
+
+def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
+    for r in (engaged(steering="skid", all_round=True), engaged(steering="ackermann")):
+        out = r.run(2.0, follow=True)
+        assert not looks(out) and of(out, PositionTarget)
