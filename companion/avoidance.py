@@ -10,7 +10,9 @@ turns left depends on its steering:
   swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
   sensor sees free space behind it. Without reverse (PX4) it has forward arcs only.
 Every motion is checked against the obstacle memory with the whole body: no motion that brings the body
-closer than half its width plus the clearance to a remembered return is started or continued.
+closer than half its width plus the clearance to a remembered return is started or continued; nor one that
+leaves the fence (shrunk by its margin), which the safety gate would replace by a stop, so that near the
+fence the rover turns towards the inside instead of pushing against the gate until the ladder runs out.
 
 Nothing lasts for ever (an escalation ladder, `boxed_in_s` in all): the manoeuvre; then backing up further;
 then heading for the sector with the longest range, turning either way; then HOLD - stand still, tell the
@@ -26,9 +28,12 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+import numpy as np
+
 from companion.obstacle_memory import ObstacleMemory, arc_path, straight_path
 from companion.obstacles import Sector, SectorView
 from geo.angles import wrap_pi
+from geo.fence import Fence
 
 STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
@@ -127,6 +132,17 @@ class Surroundings:
     behind: SectorView
     longest: tuple[float, float] | None  # (body bearing clockwise from the nose, distance) seen furthest
     memory: ObstacleMemory
+    fence: Fence | None = None
+
+    def blocked(self, path: np.ndarray) -> bool:
+        """The body moving along path (from where it is) comes too close to a remembered return, or ends up
+        further outside the fence than it starts (outside it only a way back in is open)."""
+        if self.memory.path_blocked(self.t_s, path):
+            return True
+        if self.fence is None:
+            return False
+        outside = self.fence.distances_m(path)
+        return bool((outside[1:] > outside[0] + 1e-6).any())
 
 
 
@@ -211,12 +227,12 @@ class Avoidance:
         else:
             live_ok = s.ahead.state is Sector.CLEAR
         length = c.clear_distance_m if not loose else max(c.move_on_m, c.trigger_distance_m)
-        return live_ok and not s.memory.path_blocked(s.t_s, straight_path(pose.east_m, pose.north_m, yaw_rad, length))
+        return live_ok and not s.blocked(straight_path(pose.east_m, pose.north_m, yaw_rad, length))
 
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
                         sweep_rad)
-        return not s.memory.path_blocked(s.t_s, path)
+        return not s.blocked(path)
 
     def _reverse_allowance(self, s: Surroundings, wanted_m: float) -> tuple[float, float]:
         """(distance, speed) the rover may back up: short and slow unless a rear sensor sees free space."""
@@ -341,7 +357,7 @@ class Avoidance:
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
         if stuck:
             s.memory.bump(s.t_s, pose.east_m, pose.north_m, pose.yaw_rad + math.pi)
-        if done >= self._reverse_m or blocked or stuck or s.memory.path_blocked(s.t_s, path):
+        if done >= self._reverse_m or blocked or stuck or s.blocked(path):
             return self._after_reverse(s, pose)
         return Drive(-speed, yaw_rate)
 
@@ -366,9 +382,8 @@ class Avoidance:
         if left_m <= 0:
             self.phase = Phase.DONE
             return None
-        blocked = s.ahead.state is Sector.BLOCKED or s.memory.path_blocked(
-            s.t_s, straight_path(pose.east_m, pose.north_m, self._heading_rad, min(left_m + c.trigger_distance_m,
-                                                                                    c.clear_distance_m)))
+        blocked = s.ahead.state is Sector.BLOCKED or s.blocked(straight_path(
+            pose.east_m, pose.north_m, self._heading_rad, min(left_m + c.trigger_distance_m, c.clear_distance_m)))
         if blocked:
             return self._stop_then(s, pose)
         if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:

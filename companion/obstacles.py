@@ -126,18 +126,23 @@ class ObstacleView:
         """The sector behind the tail, `sector_deg` wide: what a rover backing up drives into."""
         return self.sector(now_s, math.pi)
 
+    def fresh_beams(self, now_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every fresh beam that says something: (body bearings, half-widths, distances)."""
+        fresh = [b for b in self._sources.values() if now_s - b.t_s <= self.stale_s]
+        if not fresh:
+            return np.zeros(0), np.zeros(0), np.zeros(0)
+        centre, half, distance = (np.concatenate([getattr(b, f) for b in fresh])
+                                  for f in ("centre_rad", "half_width_rad", "distance_m"))
+        known = ~np.isnan(distance)
+        return centre[known], half[known], distance[known]
+
     def longest_range(self, now_s: float) -> tuple[float, float] | None:
         """(body bearing, distance) of the fresh beam that sees furthest; None without fresh data."""
-        best: tuple[float, float] | None = None
-        for beams in self._sources.values():
-            if now_s - beams.t_s > self.stale_s:
-                continue
-            known = ~np.isnan(beams.distance_m)
-            if known.any():
-                i = int(np.flatnonzero(known)[np.argmax(beams.distance_m[known])])
-                if best is None or beams.distance_m[i] > best[1]:
-                    best = (float(beams.centre_rad[i]), float(beams.distance_m[i]))
-        return best
+        centre, _, distance = self.fresh_beams(now_s)
+        if not len(distance):
+            return None
+        i = int(np.argmax(distance))
+        return float(centre[i]), float(distance[i])
 
     def sector(self, now_s: float, centre_rad: float) -> SectorView:
         """The sector `sector_deg` wide about body bearing centre_rad (clockwise from the nose)."""

@@ -523,7 +523,8 @@ class Patrol:
         self._tick_dt(t)
         pose = self._v.pose
         a = self.avoidance
-        seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory)
+        seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
+                            self.mission.fence)
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import shapely
 
 
@@ -45,6 +46,10 @@ class Fence:
     def distance_m(self, east_m: float, north_m: float) -> float:
         """How far (east, north) lies outside the shrunk fence; 0 inside."""
         return float(self.inner.distance(shapely.Point(east_m, north_m)))
+
+    def distances_m(self, points_enu: np.ndarray) -> np.ndarray:
+        """distance_m of each point (N x 2, east and north) at once."""
+        return shapely.distance(self.inner, shapely.points(points_enu))
 
     def inward_normal(self, east_m: float, north_m: float) -> tuple[float, float]:
         """Unit vector from (east, north) toward the nearest point of the shrunk fence's boundary, pointing

@@ -7,6 +7,7 @@ from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_
                                  StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.obstacle_memory import ObstacleMemory
 from companion.obstacles import Beams, Sector, SectorView
+from geo.fence import Fence
 
 BLOCKED = SectorView(Sector.BLOCKED, 1.5)
 NEAR = SectorView(Sector.NEAR, 3.0)
@@ -108,3 +109,25 @@ def test_escalation_ladder_then_boxed_in_hold_with_status_text_then_resume_when_
 def test_stale_range_data_stops_the_rover_in_any_phase():
     a = Avoidance(0.0, config())
     assert a.step(seen(0.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5)), 0.0, 0.0, 0.0, 0.0) == STOP
+
+
+def test_a_heading_out_of_the_fence_is_no_way_out_the_turn_goes_on_towards_the_inside():
+    # Facing the fence 0.5 m inside its margin, nothing seen: the gate would stop a move-on that way, and
+    # the ladder ran out pushing against it (wall world, proximity ring, seed 6).
+    fence = Fence([[-17.0, -16.0], [27.0, -16.0], [27.0, 16.0], [-17.0, 16.0]], 2.0)
+    south = -math.pi / 2
+    empty = ObstacleMemory(15.0, 0.3, 0.5)
+    a = Avoidance(0.0, config())
+    command = a.step(Surroundings(0.0, CLEAR, UNKNOWN, None, empty, fence), 0.0, -13.5, south, 0.0)
+    assert command == TurnOnSpot(TURN_RATE_RAD_S)
+    yaw = south
+    while a.phase is Phase.TURNING:
+        yaw += TURN_RATE_RAD_S * 0.1
+        command = a.step(Surroundings(0.1, CLEAR, UNKNOWN, None, empty, fence), 0.0, -13.5, yaw, 0.0)
+    # Moving on along a heading that stays inside for the whole clear distance.
+    assert isinstance(command, Heading)
+    assert all(fence.contains(4.0 * k / 4 * math.cos(command.yaw_rad), -13.5 + 4.0 * k / 4 * math.sin(command.yaw_rad))
+               for k in range(1, 5))
+    # Without the fence it would have gone straight on south.
+    b = Avoidance(0.0, config())
+    assert b.step(seen(0.0, CLEAR, empty), 0.0, -13.5, south, 0.0) == Heading(south, 1.0)
