@@ -15,7 +15,7 @@ leaves the fence (shrunk by its margin), which the safety gate would replace by 
 fence the rover turns towards the inside instead of pushing against the gate until the ladder runs out.
 
 Nothing lasts for ever (an escalation ladder, `boxed_in_s` in all): the manoeuvre; then backing up further;
-then heading for the sector with the longest range, turning either way; then HOLD - stand still, tell the
+then heading for a way out (the one seen furthest, else the longest range), turning either way; then HOLD - stand still, tell the
 ground station (STATUSTEXT) and keep watching, starting again on its own the moment a way opens. Each step
 is reported in `notes` for the log. Unknown range data (stale) stops the rover in whatever phase it is in.
 
@@ -47,7 +47,9 @@ REVERSE_FAST_M_S = 0.4  # backing up into space a rear sensor sees free ...
 REVERSE_SEEN_MAX_M = 2.0  # ... up to this far
 BACK_UP_M = 1.5  # the ladder's second step backs up this far (or what the rear sensor allows)
 ALIGNED_RAD = math.radians(10.0)
-OPENED_GAIN_M = 1.0  # a hold ends when some sensor sees this much further than any did when it began
+OPENED_GAIN_M = 1.0  # a hold ends when a sensor sees this much further than it did when the hold began
+WAY_HEADINGS = 24  # the headings a way out is looked for along (ENU, evenly spaced), besides the nose's
+HOLD_LOOK_S = 1.0  # a hold looks for a way out this often
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
 SEVERITY_NOTICE = 5
 
@@ -133,6 +135,8 @@ class Surroundings:
     longest: tuple[float, float] | None  # (body bearing clockwise from the nose, distance) seen furthest
     memory: ObstacleMemory
     fence: Fence | None = None
+    # Every fresh beam: (body bearings clockwise from the nose, half-widths, distances), as ObstacleView has them.
+    beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
 
     def blocked(self, path: np.ndarray) -> bool:
         """The body moving along path (from where it is) comes too close to a remembered return, or ends up
@@ -175,7 +179,9 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
-        self._held_longest_m = 0.0
+        self._held_ways: set[int] = set()  # the ways out (heading keys) there were when the hold began ...
+        self._held_ranges: dict[int, float] = {}  # ... and what each beam saw then, by heading key
+        self._looked_s = -math.inf
         self._moving_s = now_s  # last time the rover was seen moving while moving on
         self.turns = 0  # manoeuvres started, for the log
         self.notes: list[tuple[str, str]] = []
@@ -234,6 +240,29 @@ class Avoidance:
                         sweep_rad)
         return not s.blocked(path)
 
+    def _ways(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
+        """The headings a way out may lie along, by heading key, with how far a beam sees along each (inf
+        where none looks: only a turn can show what is there). A way is one where the body's path for the
+        move-on distance keeps clear of the memory and the fence and no beam looking along it sees a return
+        within that path and the body's reach."""
+        c = self.config
+        length = max(c.move_on_m, c.trigger_distance_m)
+        centre, half, distance = s.beams
+        beam_yaw = pose.yaw_rad - centre
+        ways: dict[int, float] = {}
+        for yaw in [pose.yaw_rad, *np.linspace(-math.pi, math.pi, WAY_HEADINGS, endpoint=False)]:
+            looking = np.abs(wrap_pi(beam_yaw - yaw)) <= np.maximum(half, math.pi / WAY_HEADINGS)
+            seen_m = float(distance[looking].min()) if looking.any() else math.inf
+            if seen_m > length + s.memory.reach_m and \
+                    not s.blocked(straight_path(pose.east_m, pose.north_m, float(yaw), length)):
+                ways[_heading_key(float(yaw))] = seen_m
+        return ways
+
+    def _ranges(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
+        """What each beam sees, by the heading key of its centre."""
+        centre, _, distance = s.beams
+        return {_heading_key(pose.yaw_rad - float(b)): float(d) for b, d in zip(centre, distance)}
+
     def _reverse_allowance(self, s: Surroundings, wanted_m: float) -> tuple[float, float]:
         """(distance, speed) the rover may back up: short and slow unless a rear sensor sees free space."""
         reach = s.memory.reach_m
@@ -256,7 +285,8 @@ class Avoidance:
             return self._hold(s, pose)
         if self.phase is not Phase.MOVING_ON and self._climb(now):
             self._enter(Phase.HOLDING, now, pose)
-            self._held_longest_m = s.longest[1] if s.longest is not None else 0.0
+            self._held_ways, self._held_ranges = self._ways(s, pose), self._ranges(s, pose)
+            self._looked_s = now
             text = f"boxed in at ({east_m:.1f}, {north_m:.1f}) for {now - self.started_s:.0f} s: holding"
             self.notes.append(("boxed_in", text))
             self.messages.append(StatusText(SEVERITY_WARNING, f"chaos-patrol: {text}"))
@@ -289,12 +319,7 @@ class Avoidance:
             self.notes.append(("avoid_reverse", f"backing up {self._reverse_limit_m:.1f} m"))
             return self._reversing(s, pose)
         if self.rung is Rung.LONGEST_RANGE and self._target_yaw_rad is None:
-            if s.longest is not None:
-                bearing, distance = s.longest
-                self._target_yaw_rad = wrap_pi(pose.yaw_rad - bearing)
-                self._turn_sign = 1.0 if wrap_pi(self._target_yaw_rad - pose.yaw_rad) >= 0 else -1.0
-                self.notes.append(("avoid_longest", f"{distance:.1f} m at {math.degrees(bearing):.0f} deg "
-                                                    f"from the nose"))
+            self._aim_for_a_way(s, pose)
         if c.steering is Steering.SKID:
             self._enter(Phase.TURNING, now, pose)
             return self._turning(s, pose)
@@ -306,6 +331,27 @@ class Avoidance:
             return self._reversing(s, pose)
         # No reverse and the arc is blocked: stand and let the ladder move on.
         return STOP
+
+    def _aim_for_a_way(self, s: Surroundings, pose: _Pose) -> None:
+        """The last step's target: the way out seen furthest (a beam looking along it), else the way no beam
+        looks along that is the shortest turn away (turning there shows it), else the longest range seen."""
+        ways = self._ways(s, pose)
+        seen = {k: d for k, d in ways.items() if math.isfinite(d)}
+        if seen:
+            key = max(seen, key=lambda k: (seen[k], -abs(wrap_pi(_key_heading(k) - pose.yaw_rad))))
+            target, why = _key_heading(key), f"a way out seen {seen[key]:.1f} m"
+        elif ways:
+            key = min(ways, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
+            target, why = _key_heading(key), "a way out no sensor looks along"
+        elif s.longest is not None:
+            bearing, distance = s.longest
+            target, why = wrap_pi(pose.yaw_rad - bearing), f"the longest range, {distance:.1f} m"
+        else:
+            return
+        self._target_yaw_rad = target
+        self._turn_sign = 1.0 if wrap_pi(target - pose.yaw_rad) >= 0 else -1.0
+        self.notes.append(("avoid_longest", f"{why}, {_off_nose_deg(pose, _heading_key(target)):.0f} deg "
+                                            f"from the nose"))
 
     def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> None:
         self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, wanted_m)
@@ -395,16 +441,43 @@ class Avoidance:
         return Heading(self._heading_rad, c.speed_m_s)
 
     def _hold(self, s: Surroundings, pose: _Pose):
-        """Boxed in: stand still and watch for a way out, by any sensor the rover has."""
-        opened = self._heading_free(s, pose, pose.yaw_rad)
-        if not opened and s.longest is not None:
-            # Some sensor now sees clearly further than anything did when the hold began: worth trying again
-            # (the ladder's clearance checks decide how; a car gets there by arcs and three-point turns).
-            opened = s.longest[1] > max(self.config.clear_distance_m, self._held_longest_m + OPENED_GAIN_M)
-        if not opened:
+        """Boxed in: stand still and watch for a way out, by any sensor the rover has: the way ahead clear, a
+        beam seeing clearly further than it did when the hold began, or a way out that was not there then -
+        seen by a beam, or one no beam looks along once the memory has forgotten what blocked it (a rover
+        with a forward rangefinder cannot see its sides while it stands, and turning shows them). The
+        ladder's clearance checks then decide how to get there."""
+        if self._heading_free(s, pose, pose.yaw_rad):
+            return self._resume(s, pose, "the way ahead is clear")
+        if s.t_s - self._looked_s < HOLD_LOOK_S:
             return STOP
-        self.notes.append(("boxed_in_clear", f"a way opened after {s.t_s - self._phase_since_s:.0f} s: resuming"))
+        self._looked_s = s.t_s
+        for key, d in self._ranges(s, pose).items():
+            if d >= self._held_ranges.get(key, math.inf) + OPENED_GAIN_M:
+                return self._resume(s, pose, f"{d:.1f} m seen {_off_nose_deg(pose, key):.0f} deg from the nose")
+        new = set(self._ways(s, pose)) - set(self._held_ways)
+        if new:
+            key = min(new, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
+            return self._resume(s, pose, f"a way out {_off_nose_deg(pose, key):.0f} deg from the nose")
+        return STOP
+
+    def _resume(self, s: Surroundings, pose: _Pose, why: str):
+        self.notes.append(("boxed_in_clear", f"a way opened after {s.t_s - self._phase_since_s:.0f} s ({why}): "
+                                             f"resuming"))
         self.messages.append(StatusText(SEVERITY_NOTICE, "chaos-patrol: a way opened, patrol resumes"))
         self._restart(s.t_s)
         self._enter(Phase.STOPPING, s.t_s, pose)
         return STOP
+
+
+def _heading_key(yaw_rad: float) -> int:
+    """A heading rounded to a degree, so that the same way out is the same key from one look to the next."""
+    return round(math.degrees(wrap_pi(yaw_rad))) % 360
+
+
+def _key_heading(key: int) -> float:
+    return wrap_pi(math.radians(key))
+
+
+def _off_nose_deg(pose: _Pose, key: int) -> float:
+    """The heading of a key as a body bearing (clockwise from the nose), for the log."""
+    return math.degrees(wrap_pi(pose.yaw_rad - _key_heading(key)))

@@ -524,7 +524,7 @@ class Patrol:
         pose = self._v.pose
         a = self.avoidance
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
-                            self.mission.fence)
+                            self.mission.fence, self.view.fresh_beams(t))
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:

@@ -131,3 +131,45 @@ def test_a_heading_out_of_the_fence_is_no_way_out_the_turn_goes_on_towards_the_i
     # Without the fence it would have gone straight on south.
     b = Avoidance(0.0, config())
     assert b.step(seen(0.0, CLEAR, empty), 0.0, -13.5, south, 0.0) == Heading(south, 1.0)
+
+
+def _held(ring, beams):
+    """An avoidance driven up its ladder into the hold inside a ring of remembered returns."""
+    a = Avoidance(0.0, config(boxed_in_s=30.0))
+    t = 0.0
+    while a.phase is not Phase.HOLDING:
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory_with(ring, t), beams=beams), 0.0, 0.0, 0.0, 0.0)
+        t += 0.1
+    a.drain()
+    return a, t
+
+
+def _resumes(a, t, ahead, memory, beams) -> bool:
+    for _ in range(20):
+        a.step(Surroundings(t, ahead, UNKNOWN, None, memory, beams=beams), 0.0, 0.0, 0.0, 0.0)
+        t += 0.1
+    return a.phase is not Phase.HOLDING and "boxed_in_clear" in [k for k, _ in a.drain()[0]]
+
+
+RING = [(2.0 * math.cos(a), 2.0 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 72, endpoint=False)]
+
+
+def test_a_hold_with_one_forward_beam_looks_again_once_the_sides_it_cannot_see_are_forgotten():
+    forward = (np.array([0.0]), np.array([math.radians(5.0)]), np.array([2.0]))
+    a, t = _held(RING, forward)
+    assert not _resumes(a, t, BLOCKED, memory_with(RING, t), forward)
+    # The sides were last seen while the rover turned; the memory forgets them, the beam still sees the wall
+    # ahead: only a turn can show whether they are still there.
+    ahead_only = [(e, n) for e, n in RING if e > 1.9]
+    assert _resumes(a, t + 2.0, BLOCKED, memory_with(ahead_only, t + 2.0), forward)
+
+
+def test_a_hold_ends_when_a_beam_sees_further_than_it_did_though_the_longest_range_did_not_grow():
+    # A ring of eight sectors, one seeing 10 m already when the hold began (a way the ladder could not take).
+    bearings = np.radians(np.arange(8) * 45.0)
+    halves = np.full(8, math.radians(22.5))
+    before = (bearings, halves, np.array([2.0, 2.0, 10.0, 2.0, 2.0, 2.0, 2.0, 2.0]))
+    a, t = _held(RING, before)
+    assert not _resumes(a, t, BLOCKED, memory_with(RING, t), before)
+    after = (bearings, halves, np.array([2.0, 2.0, 10.0, 2.0, 2.0, 2.0, 3.5, 2.0]))
+    assert _resumes(a, t + 2.0, BLOCKED, memory_with(RING, t + 2.0), after)
