@@ -15,9 +15,9 @@ leaves the fence (shrunk by its margin), which the safety gate would replace by 
 fence the rover turns towards the inside instead of pushing against the gate until the ladder runs out.
 
 Nothing lasts for ever (an escalation ladder, `boxed_in_s` in all): the manoeuvre; then backing up further;
-then heading for a way out (the one seen furthest, else the longest range), turning either way; then HOLD - stand still, tell the
-ground station (STATUSTEXT) and keep watching, starting again on its own the moment a way opens. Each step
-is reported in `notes` for the log. Unknown range data (stale) stops the rover in whatever phase it is in.
+then heading for a way out (the one seen furthest, else the longest range), turning either way; then HOLD -
+stand still, tell the ground station (STATUSTEXT) and keep watching, starting again on its own the moment a
+way opens. Each step is reported in `notes` for the log. Unknown range data (stale) stops the rover in whatever phase it is in.
 
 ENU conventions: yaw_rad from east counter-clockwise, so a left turn is a positive yaw rate.
 """
