@@ -443,8 +443,9 @@ class Avoidance:
     def _hold(self, s: Surroundings, pose: _Pose):
         """Boxed in: stand still and watch for a way out, by any sensor the rover has: the way ahead clear, a
         beam seeing clearly further than it did when the hold began, or a way out that was not there then -
-        seen by a beam, or one no beam looks along once the memory has forgotten what blocked it (a rover
-        with a forward rangefinder cannot see its sides while it stands, and turning shows them). The
+        seen by a beam, or, after boxed_in_s of standing, one no beam looks along once the memory has
+        forgotten what blocked it (a rover with a forward rangefinder cannot see its sides while it stands,
+        and turning shows them). The
         ladder's clearance checks then decide how to get there."""
         if self._heading_free(s, pose, pose.yaw_rad):
             return self._resume(s, pose, "the way ahead is clear")
@@ -454,7 +455,10 @@ class Avoidance:
         for key, d in self._ranges(s, pose).items():
             if d >= self._held_ranges.get(key, math.inf) + OPENED_GAIN_M:
                 return self._resume(s, pose, f"{d:.1f} m seen {_off_nose_deg(pose, key):.0f} deg from the nose")
-        new = set(self._ways(s, pose)) - set(self._held_ways)
+        # A way no beam looks along is only a guess: it is tried (by turning to it) once the rover has stood
+        # still for boxed_in_s, so that a hold is a hold and the looking round comes at the ladder's pace.
+        looked_long = s.t_s - self._phase_since_s >= self.config.boxed_in_s
+        new = {k for k, d in self._ways(s, pose).items() if math.isfinite(d) or looked_long} - set(self._held_ways)
         if new:
             key = min(new, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
             return self._resume(s, pose, f"a way out {_off_nose_deg(pose, key):.0f} deg from the nose")

@@ -161,7 +161,8 @@ def test_a_hold_with_one_forward_beam_looks_again_once_the_sides_it_cannot_see_a
     # The sides were last seen while the rover turned; the memory forgets them, the beam still sees the wall
     # ahead: only a turn can show whether they are still there.
     ahead_only = [(e, n) for e, n in RING if e > 1.9]
-    assert _resumes(a, t + 2.0, BLOCKED, memory_with(ahead_only, t + 2.0), forward)
+    assert not _resumes(a, t + 2.0, BLOCKED, memory_with(ahead_only, t + 2.0), forward)  # a hold is a hold ...
+    assert _resumes(a, t + 31.0, BLOCKED, memory_with(ahead_only, t + 31.0), forward)  # ... for boxed_in_s
 
 
 def test_a_hold_ends_when_a_beam_sees_further_than_it_did_though_the_longest_range_did_not_grow():
