@@ -7,6 +7,7 @@ from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_
                                  StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.obstacle_memory import ObstacleMemory
 from companion.obstacles import Beams, Sector, SectorView
+from geo.fence import Fence
 
 BLOCKED = SectorView(Sector.BLOCKED, 1.5)
 NEAR = SectorView(Sector.NEAR, 3.0)
@@ -108,3 +109,68 @@ def test_escalation_ladder_then_boxed_in_hold_with_status_text_then_resume_when_
 def test_stale_range_data_stops_the_rover_in_any_phase():
     a = Avoidance(0.0, config())
     assert a.step(seen(0.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5)), 0.0, 0.0, 0.0, 0.0) == STOP
+
+
+def test_a_heading_out_of_the_fence_is_no_way_out_the_turn_goes_on_towards_the_inside():
+    # Facing the fence 0.5 m inside its margin, nothing seen: the gate would stop a move-on that way, and
+    # the ladder ran out pushing against it (wall world, proximity ring, seed 6).
+    fence = Fence([[-17.0, -16.0], [27.0, -16.0], [27.0, 16.0], [-17.0, 16.0]], 2.0)
+    south = -math.pi / 2
+    empty = ObstacleMemory(15.0, 0.3, 0.5)
+    a = Avoidance(0.0, config())
+    command = a.step(Surroundings(0.0, CLEAR, UNKNOWN, None, empty, fence), 0.0, -13.5, south, 0.0)
+    assert command == TurnOnSpot(TURN_RATE_RAD_S)
+    yaw = south
+    while a.phase is Phase.TURNING:
+        yaw += TURN_RATE_RAD_S * 0.1
+        command = a.step(Surroundings(0.1, CLEAR, UNKNOWN, None, empty, fence), 0.0, -13.5, yaw, 0.0)
+    # Moving on along a heading that stays inside for the whole clear distance.
+    assert isinstance(command, Heading)
+    assert all(fence.contains(4.0 * k / 4 * math.cos(command.yaw_rad), -13.5 + 4.0 * k / 4 * math.sin(command.yaw_rad))
+               for k in range(1, 5))
+    # Without the fence it would have gone straight on south.
+    b = Avoidance(0.0, config())
+    assert b.step(seen(0.0, CLEAR, empty), 0.0, -13.5, south, 0.0) == Heading(south, 1.0)
+
+
+def _held(ring, beams):
+    """An avoidance driven up its ladder into the hold inside a ring of remembered returns."""
+    a = Avoidance(0.0, config(boxed_in_s=30.0))
+    t = 0.0
+    while a.phase is not Phase.HOLDING:
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory_with(ring, t), beams=beams), 0.0, 0.0, 0.0, 0.0)
+        t += 0.1
+    a.drain()
+    return a, t
+
+
+def _resumes(a, t, ahead, memory, beams) -> bool:
+    for _ in range(20):
+        a.step(Surroundings(t, ahead, UNKNOWN, None, memory, beams=beams), 0.0, 0.0, 0.0, 0.0)
+        t += 0.1
+    return a.phase is not Phase.HOLDING and "boxed_in_clear" in [k for k, _ in a.drain()[0]]
+
+
+RING = [(2.0 * math.cos(a), 2.0 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 72, endpoint=False)]
+
+
+def test_a_hold_with_one_forward_beam_looks_again_once_the_sides_it_cannot_see_are_forgotten():
+    forward = (np.array([0.0]), np.array([math.radians(5.0)]), np.array([2.0]))
+    a, t = _held(RING, forward)
+    assert not _resumes(a, t, BLOCKED, memory_with(RING, t), forward)
+    # The sides were last seen while the rover turned; the memory forgets them, the beam still sees the wall
+    # ahead: only a turn can show whether they are still there.
+    ahead_only = [(e, n) for e, n in RING if e > 1.9]
+    assert not _resumes(a, t + 2.0, BLOCKED, memory_with(ahead_only, t + 2.0), forward)  # a hold is a hold ...
+    assert _resumes(a, t + 31.0, BLOCKED, memory_with(ahead_only, t + 31.0), forward)  # ... for boxed_in_s
+
+
+def test_a_hold_ends_when_a_beam_sees_further_than_it_did_though_the_longest_range_did_not_grow():
+    # A ring of eight sectors, one seeing 10 m already when the hold began (a way the ladder could not take).
+    bearings = np.radians(np.arange(8) * 45.0)
+    halves = np.full(8, math.radians(22.5))
+    before = (bearings, halves, np.array([2.0, 2.0, 10.0, 2.0, 2.0, 2.0, 2.0, 2.0]))
+    a, t = _held(RING, before)
+    assert not _resumes(a, t, BLOCKED, memory_with(RING, t), before)
+    after = (bearings, halves, np.array([2.0, 2.0, 10.0, 2.0, 2.0, 2.0, 3.5, 2.0]))
+    assert _resumes(a, t + 2.0, BLOCKED, memory_with(RING, t + 2.0), after)
