@@ -283,6 +283,7 @@ class Avoidance:
             return STOP
         if self.phase is Phase.HOLDING:
             return self._hold(s, pose)
+        rung = self.rung
         if self.phase is not Phase.MOVING_ON and self._climb(now):
             self._enter(Phase.HOLDING, now, pose)
             self._held_ways, self._held_ranges = self._ways(s, pose), self._ranges(s, pose)
@@ -291,6 +292,10 @@ class Avoidance:
             self.notes.append(("boxed_in", text))
             self.messages.append(StatusText(SEVERITY_WARNING, f"chaos-patrol: {text}"))
             return STOP
+        if self.rung is not rung and self.phase in (Phase.TURNING, Phase.ARCING):
+            # The next step of the ladder is chosen standing, like the first: a rover still turning from the
+            # last one would never head for its way out.
+            return self._stop_then(s, pose)
         if self.phase is Phase.STOPPING:
             if abs(speed_m_s) >= STOPPED_SPEED_M_S and now - self._phase_since_s < STOP_TIMEOUT_S:
                 return STOP
@@ -458,7 +463,10 @@ class Avoidance:
         # A way no beam looks along is only a guess: it is tried (by turning to it) once the rover has stood
         # still for boxed_in_s, so that a hold is a hold and the looking round comes at the ladder's pace.
         looked_long = s.t_s - self._phase_since_s >= self.config.boxed_in_s
-        new = {k for k, d in self._ways(s, pose).items() if math.isfinite(d) or looked_long} - set(self._held_ways)
+        ways = {k for k, d in self._ways(s, pose).items() if math.isfinite(d) or looked_long}
+        # After boxed_in_s of standing, a way out that was there all along is tried again as well: the ladder
+        # failed to take it (a car in a U), but its memory of the place has changed since.
+        new = ways if looked_long else ways - set(self._held_ways)
         if new:
             key = min(new, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
             return self._resume(s, pose, f"a way out {_off_nose_deg(pose, key):.0f} deg from the nose")

@@ -7,6 +7,13 @@ rover swings past it. A return is projected from the pose at the time it arrived
 A fresh beam that now sees further than a remembered point along it erases the point: the obstacle moved
 or was a misreading. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
 
+A wide sector's return spread across all of it puts points where there is nothing, beside the real return;
+the only way to tell is another look. So each DISTANCE_SENSOR beam is also kept for EVIDENCE_S as proof
+that its cone was free short of its distance, and the part of a wide sector's spread that lands on ground
+some such beam saw through from another pose or heading is not remembered, as long as some of it is left
+to explain the return: a rover turning in a gap narrows its 45 degree sectors down to the obstacles that
+are really there, and something that walks onto ground seen free still counts.
+
 The body is a disc of radius `half_width_m` (half of `[vehicle] width_m`); every query asks whether some
 point lies closer than half_width_m + clearance_m to the body somewhere along a motion. Sans-IO: times come
 in as t_s, poses as (east_m, north_m, yaw_rad) with yaw ENU (from east, counter-clockwise).
@@ -26,6 +33,8 @@ GRID_M = 0.1
 SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this far apart across its width
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
+EVIDENCE_S = 10.0
+WIDE_HALF_RAD = math.radians(15.0)  # a beam this wide each side is a sector whose return may lie anywhere in it
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
 
@@ -36,6 +45,9 @@ class ObstacleMemory:
         self.reach_m = half_width_m + clearance_m  # centre-to-point distance the body must keep
         self._xy = np.zeros((0, 2))  # remembered points, east and north
         self._t = np.zeros(0)  # when each was last seen
+        # Free cones of recent single-beam messages: apex east, apex north, bearing (ENU), half-width, free
+        # range, time.
+        self._free = np.zeros((0, 6))
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
         """Remember the returns of one range message seen from this pose; erase what it sees through."""
@@ -46,6 +58,8 @@ class ObstacleMemory:
         half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
         if len(self._t):
             self._erase(east_m, north_m, bearing, half, dist)
+        if len(beams.centre_rad) == 1:
+            self._keep_evidence(beams.t_s, east_m, north_m, float(bearing[0]), float(half[0]), float(dist[0]))
         if not hit.any():
             return
         bearing, half, dist = bearing[hit], half[hit], dist[hit]
@@ -61,6 +75,10 @@ class ObstacleMemory:
         angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing[:len(deep)]])
         d = np.concatenate([np.repeat(dist, n), deep])
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
+        if len(beams.centre_rad) == 1 and beams.half_width_rad[0] >= WIDE_HALF_RAD:
+            seen_free = self._seen_free(beams.t_s, new)
+            if not seen_free.all():  # else something came onto ground seen free: believe it everywhere
+                new = new[~seen_free]
         xy = np.vstack([new, self._xy])
         t = np.concatenate([np.full(len(new), beams.t_s), self._t])
         # One point per grid cell, the newest (np.unique keeps the first occurrence).
@@ -78,6 +96,22 @@ class ObstacleMemory:
             seen_through = _seen_through_scan(de, dn, rng, bearing, half, distance)
         if seen_through.any():
             self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
+
+    def _keep_evidence(self, t_s, east_m, north_m, bearing_rad, half_rad, distance_m) -> None:
+        fresh = self._free[:, 5] >= t_s - EVIDENCE_S
+        free_m = distance_m - ERASE_MARGIN_M
+        cone = np.array([[east_m, north_m, bearing_rad, half_rad, free_m, t_s]])
+        self._free = np.vstack([self._free[fresh], cone]) if free_m > 0 else self._free[fresh]
+
+    def _seen_free(self, t_s: float, points: np.ndarray) -> np.ndarray:
+        """Which points lie where a beam of the last EVIDENCE_S saw clearly beyond them."""
+        f = self._free[self._free[:, 5] >= t_s - EVIDENCE_S]
+        if not len(f) or not len(points):
+            return np.zeros(len(points), dtype=bool)
+        de = points[:, None, 0] - f[None, :, 0]
+        dn = points[:, None, 1] - f[None, :, 1]
+        off = np.abs(wrap_pi(np.arctan2(dn, de) - f[None, :, 2]))
+        return ((off <= f[None, :, 3]) & (np.hypot(de, dn) < f[None, :, 4])).any(axis=1)
 
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
@@ -98,6 +132,7 @@ class ObstacleMemory:
 
     def forget(self) -> None:
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
+        self._free = np.zeros((0, 6))
 
     # -- clearance queries --------------------------------------------------------------------------
 

@@ -174,3 +174,13 @@ def test_a_hold_ends_when_a_beam_sees_further_than_it_did_though_the_longest_ran
     assert not _resumes(a, t, BLOCKED, memory_with(RING, t), before)
     after = (bearings, halves, np.array([2.0, 2.0, 10.0, 2.0, 2.0, 2.0, 3.5, 2.0]))
     assert _resumes(a, t + 2.0, BLOCKED, memory_with(RING, t + 2.0), after)
+
+
+def test_a_hold_that_began_beside_a_way_out_it_could_not_take_tries_it_again_after_boxed_in_s():
+    # A car in a U: the way out north was there all along, its manoeuvres did not get it round.
+    gap = [(e, n) for e, n in RING if n < 1.5]
+    bearings = np.radians(np.arange(8) * 45.0)
+    ranges = (bearings, np.full(8, math.radians(22.5)), np.array([2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 10.0, 2.0]))
+    a, t = _held(gap, ranges)
+    assert not _resumes(a, t + 2.0, BLOCKED, memory_with(gap, t + 2.0), ranges)  # nothing new: it holds ...
+    assert _resumes(a, t + 31.0, BLOCKED, memory_with(gap, t + 31.0), ranges)  # ... then tries again
