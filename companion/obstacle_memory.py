@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,6 +29,8 @@ ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyon
 MIN_OBSTACLE_M = 0.6
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
+WEDGE_SLACK_RAD = 1e-6  # a beam's candidate points are looked for this much wider than the beam
+MAX_PENDING = 256  # records waiting for a read are applied at this many, so a memory nobody reads stays small
 
 
 class ObstacleMemory:
@@ -36,51 +39,64 @@ class ObstacleMemory:
         self.reach_m = half_width_m + clearance_m  # centre-to-point distance the body must keep
         self._xy = np.zeros((0, 2))  # remembered points, east and north
         self._t = np.zeros(0)  # when each was last seen
+        self._pending: list[tuple[Beams, float, float, float]] = []  # records not yet applied
+        self._merged = True  # at most one point per grid cell
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
-        """Remember the returns of one range message seen from this pose; erase what it sees through."""
-        known = ~np.isnan(beams.distance_m)
-        if not known.any():
-            return
-        bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
-        half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
-        if len(self._t):
-            self._erase(east_m, north_m, bearing, half, dist)
-        if not hit.any():
-            return
-        bearing, half, dist = bearing[hit], half[hit], dist[hit]
-        deep = np.zeros(0)
-        if len(beams.centre_rad) == 1:
-            # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
-            # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings
-            # round it. A scan of many beams shows the shape itself.
-            half = np.maximum(half, np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
-            deep = dist + MIN_OBSTACLE_M
-        n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
-        fraction = np.concatenate([_spread(int(k)) for k in n])
-        angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing[:len(deep)]])
-        d = np.concatenate([np.repeat(dist, n), deep])
-        new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
-        xy = np.vstack([new, self._xy])
-        t = np.concatenate([np.full(len(new), beams.t_s), self._t])
-        # One point per grid cell, the newest (np.unique keeps the first occurrence).
-        keys = np.round(xy / GRID_M).astype(np.int64)
-        _, first = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-        self._xy, self._t = xy[first], t[first]
+        """Remember the returns of one range message seen from this pose; erase what it sees through.
 
-    def _erase(self, east_m, north_m, bearing, half, distance) -> None:
-        de, dn = self._xy[:, 0] - east_m, self._xy[:, 1] - north_m
-        rng = np.hypot(de, dn)
-        if len(bearing) == 1:  # one rangefinder or proximity sector: most range messages
-            off = np.abs(wrap_pi(np.arctan2(dn, de) - bearing[0]))
-            seen_through = (off <= half[0]) & (rng < distance[0] - ERASE_MARGIN_M)
-        else:
-            seen_through = _seen_through_scan(de, dn, rng, bearing, half, distance)
-        if seen_through.any():
-            self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
+        Range messages come at up to 90 Hz and the memory is read at the tick rate, so records wait and are
+        applied together, with the outcome of applying them one by one, when the memory is next read."""
+        self._pending.append((beams, east_m, north_m, yaw_rad))
+        if len(self._pending) >= MAX_PENDING:
+            self._apply_pending()
+
+    def _apply_pending(self) -> None:
+        """Apply the waiting records in one pass over the points, to the outcome of applying them one by one:
+        record i erases the points older than it that its beams see through; then the grid cells its returns
+        fall in keep only the first of them and drop what was there (np.unique keeps the first occurrence)."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, []
+        lone = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) == 1]
+        scans = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) > 1]
+        beams = _LoneBeams.of([pending[i] for i in lone], np.array(lone) + 1)
+        scan_records = [(i + 1, _scan_record(*pending[i])) for i in scans]
+        scan_records = [(i, r) for i, r in scan_records if r is not None]
+        if not len(beams.origin) and not scan_records:
+            return
+        # Points: the new ones (origin = their record, 1-based, in the order one record would add them), then
+        # the stored ones (origin 0).
+        new_xy, new_origin, new_t = beams.returns()
+        blocks = [new_xy] + [r.new_xy for _, r in scan_records] + [self._xy]
+        xy = np.vstack(blocks)
+        origin = np.concatenate([new_origin] + [np.full(len(r.new_xy), i) for i, r in scan_records]
+                                + [np.zeros(len(self._t), dtype=int)])
+        t = np.concatenate([new_t] + [np.full(len(r.new_xy), r.t_s) for _, r in scan_records] + [self._t])
+        never = len(pending) + 1
+        erased_at = np.full(len(xy), never)  # the first record that sees through each point
+        geometry = _PoseGeometry(xy)
+        beams.erase(geometry, origin, erased_at)
+        for i, r in scan_records:
+            de, dn, rng, _ = geometry.at(r.pose)
+            older = origin < i
+            seen = np.zeros(len(xy), dtype=bool)
+            seen[older] = _seen_through_scan(de[older], dn[older], rng[older], r.bearing, r.half, r.distance)
+            erased_at[seen] = np.minimum(erased_at[seen], i)
+        keep = erased_at == never
+        hit_origins = origin[origin > 0]
+        if not len(hit_origins):
+            self._xy, self._t = xy[keep], t[keep]
+            return
+        keys = _grid_keys(xy)
+        keep &= ~_displaced(keys, origin, erased_at, int(hit_origins.min()), never, self._merged)
+        order = np.argsort(keys[keep])  # the surviving cells are distinct; np.unique's order is by key
+        self._xy, self._t = xy[keep][order], t[keep][order]
+        self._merged = True
 
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
+        self._apply_pending()
         fresh = t_s - self._t <= self.memory_s
         if not fresh.all():
             self._xy, self._t = self._xy[fresh], self._t[fresh]
@@ -90,13 +106,17 @@ class ObstacleMemory:
         """Remember an obstacle no sensor showed, just beyond the body along yaw_rad: the rover was told to
         drive that way and did not move, so something it cannot see is holding it (a box beside a single
         narrow beam, say)."""
+        self._apply_pending()
         d = self.reach_m - 0.3  # at the body's edge, inside the clearance
         angle = yaw_rad + np.radians([-30.0, 0.0, 30.0])
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
         self._xy = np.vstack([new, self._xy])
         self._t = np.concatenate([np.full(len(new), t_s), self._t])
+        self._merged = False
 
     def forget(self) -> None:
+        self._pending = []
+        self._merged = True
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
 
     # -- clearance queries --------------------------------------------------------------------------
@@ -120,6 +140,155 @@ class ObstacleMemory:
         d = np.hypot(path[:, None, 0] - p[None, :, 0], path[:, None, 1] - p[None, :, 1])
         closest = d.min(axis=0)
         return bool(((closest < self.reach_m) & (closest < d[0] - APPROACH_TOLERANCE_M)).any())
+
+
+class _LoneBeams:
+    """The records of one beam each (a rangefinder or a proximity sector) that say something, side by side."""
+
+    def __init__(self, origin, t_s, east_m, north_m, bearing_rad, half_rad, distance_m, hit):
+        self.origin, self.t_s, self.east_m, self.north_m = origin, t_s, east_m, north_m
+        self.bearing_rad, self.half_rad, self.distance_m, self.hit = bearing_rad, half_rad, distance_m, hit
+
+    @classmethod
+    def of(cls, pending: list[tuple[Beams, float, float, float]], origin: np.ndarray) -> "_LoneBeams":
+        rows = np.array([(b.distance_m[0], b.t_s, e, n, yaw, b.centre_rad[0], b.half_width_rad[0], b.hit[0])
+                         for b, e, n, yaw in pending], dtype=float).reshape(-1, 8)
+        rows, origin = rows[~np.isnan(rows[:, 0])], origin[~np.isnan(rows[:, 0])]
+        distance, t_s, east, north, yaw, centre, half, hit = rows.T
+        # Body bearings are clockwise from the nose.
+        return cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
+
+    def returns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points the hits leave (N x 2), the record and the time of each."""
+        h = self.hit
+        bearing, dist = self.bearing_rad[h], self.distance_m[h]
+        # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
+        # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings round it.
+        half = np.maximum(self.half_rad[h], np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
+        n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
+        shapes = [_spread_and_deep(int(c)) for c in n]
+        fraction = np.concatenate([f for f, _ in shapes] + [np.zeros(0)])
+        deeper = np.concatenate([d for _, d in shapes] + [np.zeros(0)])
+        per_record = n + 1
+        # b + 0 * w is b, d + 0 is d: the deep point lies along the beam's centre, MIN_OBSTACLE_M beyond
+        angle = np.repeat(bearing, per_record) + fraction * np.repeat(half, per_record)
+        d = np.repeat(dist, per_record) + deeper
+        xy = np.column_stack([np.repeat(self.east_m[h], per_record) + d * np.cos(angle),
+                              np.repeat(self.north_m[h], per_record) + d * np.sin(angle)])
+        return xy, np.repeat(self.origin[h], per_record), np.repeat(self.t_s[h], per_record)
+
+    def erase(self, geometry: "_PoseGeometry", origin: np.ndarray, erased_at: np.ndarray) -> None:
+        """Mark in erased_at the first of these records that sees clearly beyond each point older than it."""
+        poses = np.column_stack([self.east_m, self.north_m])
+        for pose in {(float(e), float(n)) for e, n in poses}:
+            rows = np.flatnonzero((poses[:, 0] == pose[0]) & (poses[:, 1] == pose[1]))
+            _, _, rng, angle = geometry.at(pose)
+            point, row = geometry.within(pose, self.bearing_rad[rows], self.half_rad[rows])
+            row = rows[row]
+            off = np.abs(wrap_pi(angle[point] - self.bearing_rad[row]))
+            seen = (off <= self.half_rad[row]) & (rng[point] < self.distance_m[row] - ERASE_MARGIN_M) \
+                & (origin[point] < self.origin[row])
+            np.minimum.at(erased_at, point[seen], self.origin[row][seen])
+
+
+class _PoseGeometry:
+    """Offsets, ranges and bearings of a set of points from the poses asked about, each worked out once."""
+
+    def __init__(self, xy: np.ndarray):
+        self.xy = xy
+        self._at: dict[tuple[float, float], tuple] = {}
+        self._sorted: dict[tuple[float, float], tuple] = {}
+
+    def at(self, pose: tuple[float, float]):
+        """(de, dn, range, ENU bearing) of every point."""
+        if pose not in self._at:
+            de, dn = self.xy[:, 0] - pose[0], self.xy[:, 1] - pose[1]
+            self._at[pose] = de, dn, np.hypot(de, dn), np.arctan2(dn, de)
+        return self._at[pose]
+
+    def within(self, pose, bearing_rad: np.ndarray, half_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs (point, beam) with the point's bearing within a hair more than half_rad of the beam's: every
+        pair the exact test can pass, found by bisecting the points sorted by bearing (repeated a turn
+        either side, so that no window wraps)."""
+        if pose not in self._sorted:
+            angle = self.at(pose)[3]
+            order = np.argsort(angle)
+            self._sorted[pose] = np.tile(order, 3), np.concatenate([angle[order] + k * 2 * math.pi for k in (-1, 0, 1)])
+        order, sorted_angle = self._sorted[pose]
+        centre = wrap_pi(bearing_rad)
+        starts = np.searchsorted(sorted_angle, centre - half_rad - WEDGE_SLACK_RAD, "left")
+        lengths = np.searchsorted(sorted_angle, centre + half_rad + WEDGE_SLACK_RAD, "right") - starts
+        beam = np.repeat(np.arange(len(starts)), lengths)
+        position = np.arange(lengths.sum()) + np.repeat(starts - np.cumsum(lengths) + lengths, lengths)
+        return order[position], beam
+
+
+@dataclass(frozen=True)
+class _ScanRecord:
+    """One message of many beams (OBSTACLE_DISTANCE) made ready: its known beams and the points it leaves."""
+    t_s: float
+    pose: tuple[float, float]
+    bearing: np.ndarray  # ENU
+    half: np.ndarray
+    distance: np.ndarray
+    new_xy: np.ndarray
+
+
+def _scan_record(beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> _ScanRecord | None:
+    known = ~np.isnan(beams.distance_m)
+    if not known.any():
+        return None
+    bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
+    half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
+    # A scan of many beams shows the shape itself: each return is remembered across its beam's width.
+    n = np.maximum(1, np.ceil(2 * half[hit] / SPREAD_STEP_RAD).astype(int) + 1)
+    fraction = np.concatenate([_spread(int(c)) for c in n] + [np.zeros(0)])
+    angle = np.repeat(bearing[hit], n) + fraction * np.repeat(half[hit], n)
+    d = np.repeat(dist[hit], n)
+    new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
+    return _ScanRecord(beams.t_s, (east_m, north_m), bearing, half, dist, new)
+
+
+def _grid_keys(xy: np.ndarray) -> np.ndarray:
+    """One integer per GRID_M cell."""
+    keys = np.round(xy / GRID_M).astype(np.int64)
+    return keys[:, 0] * 1_000_003 + keys[:, 1]
+
+
+def _displaced(keys, origin, erased_at, first_hit: int, never: int, merged: bool) -> np.ndarray:
+    """Which points lose their grid cell when the records apply one by one: to a point of a later record
+    that lands in the cell before the point is erased; within one record's points, to the first in the
+    cell; and unless the stored points are merged already (a bump adds points without merging), among
+    stored points sharing a cell, to the first still there at the first record with returns."""
+    span = never + 1  # > every record number and "never"
+    new = origin > 0
+    cell_record = keys[new] * span + origin[new]
+    taken, first_of_record = np.unique(cell_record, return_index=True)
+    at = np.searchsorted(taken, keys * span + origin + 1)  # the first record after the point's own ...
+    found = at < len(taken)
+    later = np.where(found, taken[np.minimum(at, len(taken) - 1)], 0)
+    lost = found & (later // span == keys) & (later % span < erased_at)  # ... into its cell, before erasure
+    lost[np.flatnonzero(new)] |= _all_but(len(cell_record), first_of_record)
+    if not merged:
+        old = np.flatnonzero(~new)
+        present = old[erased_at[old] > first_hit]
+        lost[present] |= _all_but(len(present), np.unique(keys[present], return_index=True)[1])
+    return lost
+
+
+def _all_but(count: int, kept: np.ndarray) -> np.ndarray:
+    mask = np.ones(count, dtype=bool)
+    mask[kept] = False
+    return mask
+
+
+@functools.cache
+def _spread_and_deep(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """A lone beam's points: where across its width (_spread), then one on its centre line; and how much
+    deeper than the return each lies."""
+    deeper = np.zeros(count + 1)
+    deeper[-1] = MIN_OBSTACLE_M
+    return np.append(_spread(count), 0.0), deeper
 
 
 @functools.cache
