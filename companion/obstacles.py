@@ -62,6 +62,7 @@ class ObstacleView:
         self.half_sector_rad = math.radians(sector_deg) / 2
         self.stale_s = stale_s
         self._sources: dict[tuple, Beams] = {}
+        self._merged: tuple[np.ndarray, ...] | None = None  # the sources' beams as one set of arrays
 
     @classmethod
     def from_spec(cls, spec) -> "ObstacleView":
@@ -89,6 +90,7 @@ class ObstacleView:
         beams = Beams(now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]),
                        np.array([current_cm < max_cm]))
         self._sources[("ds", component, sensor_id)] = beams
+        self._merged = None
         return beams
 
     def obstacle_distance(self, now_s: float, distances_cm, increment_deg: float, increment_f_deg: float,
@@ -116,6 +118,7 @@ class ObstacleView:
         beams = Beams(now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist,
                        (raw <= max_cm) & (raw != UINT16_UNKNOWN))
         self._sources[("od", component)] = beams
+        self._merged = None
         return beams
 
     def ahead(self, now_s: float) -> SectorView:
@@ -141,22 +144,22 @@ class ObstacleView:
 
     def sector(self, now_s: float, centre_rad: float) -> SectorView:
         """The sector `sector_deg` wide about body bearing centre_rad (clockwise from the nose)."""
-        nearest = math.inf
-        seen = False
-        for beams in self._sources.values():
-            # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it
-            # may hold the return, and a contact costs more than a needless turn.
-            off = np.abs(wrap_pi(beams.centre_rad - centre_rad))
-            overlap = off - beams.half_width_rad < self.half_sector_rad
-            overlap &= ~np.isnan(beams.distance_m)
-            if not overlap.any():
-                continue
-            if now_s - beams.t_s > self.stale_s:
-                return SectorView(Sector.UNKNOWN, None)
-            seen = True
-            nearest = min(nearest, float(beams.distance_m[overlap].min()))
-        if not seen:
+        if not self._sources:
             return SectorView(Sector.UNKNOWN, None)
+        if self._merged is None:
+            # All sources' beams side by side (rebuilt when a message replaces one): a handful of array
+            # operations per query instead of a handful per source.
+            sources = list(self._sources.values())
+            self._merged = tuple(np.concatenate(a) for a in zip(*(
+                (b.centre_rad, b.half_width_rad, b.distance_m, np.full(len(b.centre_rad), b.t_s)) for b in sources)))
+        centre, half, distance, t_s = self._merged
+        # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it may
+        # hold the return, and a contact costs more than a needless turn.
+        overlap = np.abs(wrap_pi(centre - centre_rad)) - half < self.half_sector_rad
+        overlap &= ~np.isnan(distance)
+        if not overlap.any() or (now_s - t_s[overlap] > self.stale_s).any():
+            return SectorView(Sector.UNKNOWN, None)
+        nearest = float(distance[overlap].min())
         if nearest < self.trigger_distance_m:
             return SectorView(Sector.BLOCKED, nearest)
         if nearest <= self.clear_distance_m:

@@ -89,6 +89,7 @@ class RangeSensors:
         half = math.radians(config.rangefinder_fov_deg) / 2
         self._fwd_offsets = np.linspace(-half, half, RANGEFINDER_RAYS)
         self._prox_offsets = np.radians(np.arange(PROXIMITY_RAYS) * (360.0 / PROXIMITY_RAYS))
+        self._all_offsets = np.concatenate([self._fwd_offsets, self._prox_offsets])
         self._last: RangeReadings | None = None
         self._last_t_s = -math.inf
         self._last_has_prox = False
@@ -104,13 +105,16 @@ class RangeSensors:
         if self._last is not None and now_s == self._last_t_s and (self._last_has_prox or not proximity):
             return self._last
         c = self.config
-        # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east.
-        fwd = self.world.raycast(east_m, north_m, yaw_rad - self._fwd_offsets, c.rangefinder_max_m).min()
+        # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east. Both
+        # sensors' rays go in one cast, each cut at its own range.
+        offsets = self._all_offsets if proximity else self._fwd_offsets
+        rays = self.world.raycast(east_m, north_m, yaw_rad - offsets, math.inf)
+        fwd = _within(rays[:RANGEFINDER_RAYS], c.rangefinder_max_m).min()
         if c.range_noise_m > 0 and math.isfinite(fwd):
             fwd += self.rng.normal(0.0, c.range_noise_m)
         fwd = max(fwd, c.rangefinder_min_m)
         if proximity:
-            prox = self.world.raycast(east_m, north_m, yaw_rad - self._prox_offsets, c.proximity_max_m)
+            prox = _within(rays[RANGEFINDER_RAYS:], c.proximity_max_m)
             if c.range_noise_m > 0:
                 prox = np.where(np.isfinite(prox), prox + self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS), prox)
             prox = np.maximum(prox, c.proximity_min_m)
@@ -124,6 +128,11 @@ class RangeSensors:
             )
         self._last, self._last_t_s, self._last_has_prox = new, now_s, proximity
         return new
+
+
+def _within(distances_m: np.ndarray, max_range_m: float) -> np.ndarray:
+    """Ray distances with those beyond max_range_m as inf (nothing seen)."""
+    return np.where(distances_m > max_range_m, np.inf, distances_m)
 
 
 def layout_messages(layout: str, config: RoverConfig, readings: RangeReadings, time_boot_ms: int, time_usec: int,
