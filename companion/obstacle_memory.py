@@ -83,16 +83,12 @@ class ObstacleMemory:
             seen = np.zeros(len(xy), dtype=bool)
             seen[older] = _seen_through_scan(de[older], dn[older], rng[older], r.bearing, r.half, r.distance)
             erased_at[seen] = np.minimum(erased_at[seen], i)
-        keep = erased_at == never
-        hit_origins = origin[origin > 0]
-        if not len(hit_origins):
-            self._xy, self._t = xy[keep], t[keep]
-            return
-        keys = _grid_keys(xy)
-        keep &= ~_displaced(keys, origin, erased_at, int(hit_origins.min()), never, self._merged)
-        order = np.argsort(keys[keep])  # the surviving cells are distinct; np.unique's order is by key
-        self._xy, self._t = xy[keep][order], t[keep][order]
-        self._merged = True
+        if not len(new_origin) and not any(len(r.new_xy) for _, r in scan_records):
+            keep = erased_at == never  # no returns: nothing merges
+        else:
+            keep = _cell_keepers(_grid_keys(xy), origin, erased_at, never, self._merged)
+            self._merged = True
+        self._xy, self._t = xy[keep], t[keep]
 
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
@@ -255,31 +251,19 @@ def _grid_keys(xy: np.ndarray) -> np.ndarray:
     return keys[:, 0] * 1_000_003 + keys[:, 1]
 
 
-def _displaced(keys, origin, erased_at, first_hit: int, never: int, merged: bool) -> np.ndarray:
-    """Which points lose their grid cell when the records apply one by one: to a point of a later record
-    that lands in the cell before the point is erased; within one record's points, to the first in the
-    cell; and unless the stored points are merged already (a bump adds points without merging), among
-    stored points sharing a cell, to the first still there at the first record with returns."""
-    span = never + 1  # > every record number and "never"
-    new = origin > 0
-    cell_record = keys[new] * span + origin[new]
-    taken, first_of_record = np.unique(cell_record, return_index=True)
-    at = np.searchsorted(taken, keys * span + origin + 1)  # the first record after the point's own ...
-    found = at < len(taken)
-    later = np.where(found, taken[np.minimum(at, len(taken) - 1)], 0)
-    lost = found & (later // span == keys) & (later % span < erased_at)  # ... into its cell, before erasure
-    lost[np.flatnonzero(new)] |= _all_but(len(cell_record), first_of_record)
-    if not merged:
-        old = np.flatnonzero(~new)
-        present = old[erased_at[old] > first_hit]
-        lost[present] |= _all_but(len(present), np.unique(keys[present], return_index=True)[1])
-    return lost
-
-
-def _all_but(count: int, kept: np.ndarray) -> np.ndarray:
-    mask = np.ones(count, dtype=bool)
-    mask[kept] = False
-    return mask
+def _cell_keepers(keys, origin, erased_at, never: int, merged: bool) -> np.ndarray:
+    """Indices of the points left, one per grid cell in the order of the cells' keys (np.unique's), when the
+    records apply one by one. A record's returns drop whatever holds their cells, so a cell ends with the
+    first point of the newest record that reached it, or nothing if that point is erased later; a cell no
+    return reached keeps its stored point unless erased. Stored points not yet merged (a bump adds points
+    without merging) share cells: the first one still there when the first record with returns merges
+    them is the one that counts."""
+    first_hit = origin[origin > 0].min()
+    absent = (origin == 0) & (erased_at <= first_hit) if not merged else np.zeros(len(keys), dtype=bool)
+    order = np.lexsort((np.arange(len(keys)), absent, -origin, keys))
+    sorted_keys = keys[order]
+    first = order[np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]])]
+    return first[erased_at[first] == never]
 
 
 @functools.cache
