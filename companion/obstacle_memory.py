@@ -175,16 +175,19 @@ class _LoneBeams:
 
     def erase(self, geometry: "_PoseGeometry", origin: np.ndarray, erased_at: np.ndarray) -> None:
         """Mark in erased_at the first of these records that sees clearly beyond each point older than it."""
-        poses = np.column_stack([self.east_m, self.north_m])
-        for pose in {(float(e), float(n)) for e, n in poses}:
-            rows = np.flatnonzero((poses[:, 0] == pose[0]) & (poses[:, 1] == pose[1]))
+        by_pose: dict[tuple[float, float], list[int]] = {}
+        for i, pose in enumerate(zip(self.east_m.tolist(), self.north_m.tolist())):
+            by_pose.setdefault(pose, []).append(i)
+        reach = self.distance_m - ERASE_MARGIN_M
+        for pose, rows in by_pose.items():
+            rows = np.array(rows) if len(by_pose) > 1 else np.arange(len(self.origin))
             _, _, rng, angle = geometry.at(pose)
             point, row = geometry.within(pose, self.bearing_rad[rows], self.half_rad[rows])
             row = rows[row]
             off = np.abs(wrap_pi(angle[point] - self.bearing_rad[row]))
-            seen = (off <= self.half_rad[row]) & (rng[point] < self.distance_m[row] - ERASE_MARGIN_M) \
-                & (origin[point] < self.origin[row])
-            np.minimum.at(erased_at, point[seen], self.origin[row][seen])
+            record = self.origin[row]
+            seen = (off <= self.half_rad[row]) & (rng[point] < reach[row]) & (origin[point] < record)
+            np.minimum.at(erased_at, point[seen], record[seen])
 
 
 class _PoseGeometry:
@@ -193,7 +196,6 @@ class _PoseGeometry:
     def __init__(self, xy: np.ndarray):
         self.xy = xy
         self._at: dict[tuple[float, float], tuple] = {}
-        self._sorted: dict[tuple[float, float], tuple] = {}
 
     def at(self, pose: tuple[float, float]):
         """(de, dn, range, ENU bearing) of every point."""
@@ -206,14 +208,13 @@ class _PoseGeometry:
         """Pairs (point, beam) with the point's bearing within a hair more than half_rad of the beam's: every
         pair the exact test can pass, found by bisecting the points sorted by bearing (repeated a turn
         either side, so that no window wraps)."""
-        if pose not in self._sorted:
-            angle = self.at(pose)[3]
-            order = np.argsort(angle)
-            self._sorted[pose] = np.tile(order, 3), np.concatenate([angle[order] + k * 2 * math.pi for k in (-1, 0, 1)])
-        order, sorted_angle = self._sorted[pose]
+        angle = self.at(pose)[3]
+        order = np.argsort(angle)
+        turns = angle[order]
+        order, turns = np.concatenate((order, order, order)), np.concatenate((turns - math.tau, turns, turns + math.tau))
         centre = wrap_pi(bearing_rad)
-        starts = np.searchsorted(sorted_angle, centre - half_rad - WEDGE_SLACK_RAD, "left")
-        lengths = np.searchsorted(sorted_angle, centre + half_rad + WEDGE_SLACK_RAD, "right") - starts
+        starts = np.searchsorted(turns, centre - half_rad - WEDGE_SLACK_RAD, "left")
+        lengths = np.searchsorted(turns, centre + half_rad + WEDGE_SLACK_RAD, "right") - starts
         beam = np.repeat(np.arange(len(starts)), lengths)
         position = np.arange(lengths.sum()) + np.repeat(starts - np.cumsum(lengths) + lengths, lengths)
         return order[position], beam
