@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion.adapters.plain_frames import PlainFramesMAVLink
+
 UNSIGNED_ALLOWED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
 SIGNATURE_BYTES = 6
 
@@ -26,7 +28,7 @@ class SigningSetup:
     streams: dict[tuple[int, int, int], int] = field(default_factory=dict)  # last accepted, per stream
 
 
-class SigningMAVLink(mavlink2.MAVLink):
+class SigningMAVLink(PlainFramesMAVLink):
     """pymavlink's MAVLink 2 codec that checks a signature before trusting its timestamp."""
 
     def __init__(self, *args, signing: SigningSetup | None = None, **kwargs):
