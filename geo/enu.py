@@ -36,13 +36,19 @@ class LocalFrame:
     def to_enu(self, lat_deg, lon_deg, alt_m=None):
         """(lat, lon[, alt]) -> (east_m, north_m, up_m); scalars or arrays."""
         if alt_m is None:
-            alt_m = np.zeros_like(np.asarray(lat_deg, dtype=float)) + self.origin.alt_m
+            alt_m = float(self.origin.alt_m) if _scalars(lat_deg, lon_deg) else \
+                np.zeros_like(np.asarray(lat_deg, dtype=float)) + self.origin.alt_m
         east, north, up = self._transformer.transform(lat_deg, lon_deg, alt_m)
         return east, north, up
 
     def to_geodetic(self, east_m, north_m, up_m=None):
         """(east, north[, up]) -> (lat_deg, lon_deg, alt_m); scalars or arrays."""
         if up_m is None:
-            up_m = np.zeros_like(np.asarray(east_m, dtype=float))
+            up_m = 0.0 if _scalars(east_m, north_m) else np.zeros_like(np.asarray(east_m, dtype=float))
         lat, lon, alt = self._transformer.transform(east_m, north_m, up_m, direction="INVERSE")
         return lat, lon, alt
+
+
+def _scalars(*values) -> bool:
+    """All plain floats: pyproj then takes its single-point path, the same numbers several times faster."""
+    return all(isinstance(v, float) for v in values)
