@@ -89,6 +89,9 @@ class VisitCounter:
         self.last_t_s = t_s
 
     def feed(self, t_s, east_m, north_m) -> None:
+        if isinstance(t_s, float):
+            self._feed_one(t_s, east_m, north_m)
+            return
         t = np.atleast_1d(np.asarray(t_s, dtype=float))
         e = np.atleast_1d(np.asarray(east_m, dtype=float))
         n = np.atleast_1d(np.asarray(north_m, dtype=float))
@@ -110,6 +113,24 @@ class VisitCounter:
                 else:
                     self._leave(k, float(t[i]))
         self.last_t_s = float(t[-1])
+
+    def _feed_one(self, t_s: float, east_m: float, north_m: float) -> None:
+        """feed() of one point, by the same arithmetic without the arrays (a track log feeds every row)."""
+        if self.first_t_s is None:
+            self._begin(t_s, east_m, north_m)
+        for k in range(len(self.names)):
+            d = np.hypot(east_m - self._xy[k, 0], north_m - self._xy[k, 1])
+            if d < self._radius_m:
+                inside = True
+            elif d > EXIT_FACTOR * self._radius_m:
+                inside = False
+            else:
+                continue  # between the two circles the state does not change
+            if inside and not self._inside[k]:
+                self._enter(k, t_s)
+            elif not inside and self._inside[k]:
+                self._leave(k, t_s)
+        self.last_t_s = t_s
 
     def visit_count(self, k: int) -> int:
         return len(self.starts[k])

@@ -111,3 +111,16 @@ def test_farthest_from_pois_and_path_length():
     e, n = np.array([0.0, 3.0, 3.0]), np.array([0.0, 0.0, 4.0])
     assert path_length_m(e, n) == 7.0
     assert farthest_from_pois_m(e, n, [(0.0, 0.0), (3.0, 0.0)]) == 4.0
+
+
+def test_a_path_fed_one_float_point_at_a_time_counts_as_the_whole_array():
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.05, 0.2, 2000))
+    e, n = np.cumsum(rng.normal(0, 0.5, 2000)) % 14 - 7, np.cumsum(rng.normal(0, 0.3, 2000)) % 6 - 3
+    pois = [("A", -5.0, 0.0), ("B", 5.0, 0.0)]
+    whole, pointwise = VisitCounter(pois, 2.0), VisitCounter(pois, 2.0)
+    whole.feed(t, e, n)
+    for ti, ei, ni in zip(t.tolist(), e.tolist(), n.tolist()):
+        pointwise.feed(ti, ei, ni)
+    assert whole.visit_count(0) > 2 and whole.visit_count(1) > 2
+    assert (whole.starts, whole.ends, whole.last_t_s) == (pointwise.starts, pointwise.ends, pointwise.last_t_s)
