@@ -73,7 +73,7 @@ class RangeReadings:
     def sectors_45_m(self) -> np.ndarray:
         """ArduPilot's 8 proximity sectors (orientation 0..7 = 0, 45, .. 315 deg cw): min over +-22.5 deg."""
         rays = np.roll(self.proximity_m, 4)  # sector 0 spans rays -4..+4
-        return np.array([rays[9 * k : 9 * k + 9].min() for k in range(8)])
+        return rays.reshape(8, 9).min(axis=1)
 
 
 class RangeSensors:
