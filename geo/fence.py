@@ -44,6 +44,8 @@ class Fence:
 
     def distance_m(self, east_m: float, north_m: float) -> float:
         """How far (east, north) lies outside the shrunk fence; 0 inside."""
+        if self.contains(east_m, north_m):  # the prepared polygon answers this far faster than distance()
+            return 0.0
         return float(self.inner.distance(shapely.Point(east_m, north_m)))
 
     def inward_normal(self, east_m: float, north_m: float) -> tuple[float, float]:
