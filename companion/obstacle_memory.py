@@ -60,14 +60,15 @@ class ObstacleMemory:
         pending, self._pending = self._pending, []
         lone = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) == 1]
         scans = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) > 1]
-        beams = _LoneBeams.of([pending[i] for i in lone], np.array(lone) + 1)
+        beams = _LoneBeams.of([pending[i] for i in lone], np.array(lone) + 1) if lone else None
         scan_records = [(i + 1, _scan_record(*pending[i])) for i in scans]
         scan_records = [(i, r) for i, r in scan_records if r is not None]
-        if not len(beams.origin) and not scan_records:
+        if (beams is None or not len(beams.origin)) and not scan_records:
             return
         # Points: the new ones (origin = their record, 1-based, in the order one record would add them), then
         # the stored ones (origin 0).
-        new_xy, new_origin, new_t = beams.returns()
+        new_xy, new_origin, new_t = beams.returns() if beams is not None else (np.zeros((0, 2)), np.zeros(0, int),
+                                                                                np.zeros(0))
         blocks = [new_xy] + [r.new_xy for _, r in scan_records] + [self._xy]
         xy = np.vstack(blocks)
         origin = np.concatenate([new_origin] + [np.full(len(r.new_xy), i) for i, r in scan_records]
@@ -76,12 +77,10 @@ class ObstacleMemory:
         never = len(pending) + 1
         erased_at = np.full(len(xy), never)  # the first record that sees through each point
         geometry = _PoseGeometry(xy)
-        beams.erase(geometry, origin, erased_at)
+        if beams is not None:
+            beams.erase(geometry, origin, erased_at)
         for i, r in scan_records:
-            de, dn, rng, _ = geometry.at(r.pose)
-            older = origin < i
-            seen = np.zeros(len(xy), dtype=bool)
-            seen[older] = _seen_through_scan(de[older], dn[older], rng[older], r.bearing, r.half, r.distance)
+            seen = _seen_through_scan(*geometry.at(r.pose), r.bearing, r.half, r.distance) & (origin < i)
             erased_at[seen] = np.minimum(erased_at[seen], i)
         if not len(new_origin) and not any(len(r.new_xy) for _, r in scan_records):
             keep = erased_at == never  # no returns: nothing merges
@@ -181,7 +180,7 @@ class _LoneBeams:
         reach = self.distance_m - ERASE_MARGIN_M
         for pose, rows in by_pose.items():
             rows = np.array(rows) if len(by_pose) > 1 else np.arange(len(self.origin))
-            _, _, rng, angle = geometry.at(pose)
+            rng, angle = geometry.at(pose)[2], geometry.bearing(pose)
             point, row = geometry.within(pose, self.bearing_rad[rows], self.half_rad[rows])
             row = rows[row]
             off = np.abs(wrap_pi(angle[point] - self.bearing_rad[row]))
@@ -196,19 +195,27 @@ class _PoseGeometry:
     def __init__(self, xy: np.ndarray):
         self.xy = xy
         self._at: dict[tuple[float, float], tuple] = {}
+        self._bearing: dict[tuple[float, float], np.ndarray] = {}
 
     def at(self, pose: tuple[float, float]):
-        """(de, dn, range, ENU bearing) of every point."""
+        """(de, dn, range) of every point."""
         if pose not in self._at:
             de, dn = self.xy[:, 0] - pose[0], self.xy[:, 1] - pose[1]
-            self._at[pose] = de, dn, np.hypot(de, dn), np.arctan2(dn, de)
+            self._at[pose] = de, dn, np.hypot(de, dn)
         return self._at[pose]
+
+    def bearing(self, pose: tuple[float, float]) -> np.ndarray:
+        """ENU bearing of every point."""
+        if pose not in self._bearing:
+            de, dn, _ = self.at(pose)
+            self._bearing[pose] = np.arctan2(dn, de)
+        return self._bearing[pose]
 
     def within(self, pose, bearing_rad: np.ndarray, half_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pairs (point, beam) with the point's bearing within a hair more than half_rad of the beam's: every
         pair the exact test can pass, found by bisecting the points sorted by bearing (repeated a turn
         either side, so that no window wraps)."""
-        angle = self.at(pose)[3]
+        angle = self.bearing(pose)
         order = np.argsort(angle)
         turns = angle[order]
         order, turns = np.concatenate((order, order, order)), np.concatenate((turns - math.tau, turns, turns + math.tau))
@@ -260,8 +267,11 @@ def _cell_keepers(keys, origin, erased_at, never: int, merged: bool) -> np.ndarr
     without merging) share cells: the first one still there when the first record with returns merges
     them is the one that counts."""
     first_hit = origin[origin > 0].min()
-    absent = (origin == 0) & (erased_at <= first_hit) if not merged else np.zeros(len(keys), dtype=bool)
-    order = np.lexsort((np.arange(len(keys)), absent, -origin, keys))
+    rank = never - origin  # newest record first, the stored points last
+    if not merged:
+        rank = 2 * rank + ((origin == 0) & (erased_at <= first_hit))
+    # One integer per point orders it by cell, then rank, then place: what np.lexsort would, in one sort.
+    order = np.argsort((keys * (2 * never + 2) + rank) * (len(keys) + 1) + np.arange(len(keys)))
     sorted_keys = keys[order]
     first = order[np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]])]
     return first[erased_at[first] == never]
