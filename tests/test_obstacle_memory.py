@@ -54,3 +54,33 @@ def test_a_rover_held_by_something_unseen_remembers_it_ahead():
     memory.bump(0.0, 1.0, 2.0, math.pi / 2)
     assert memory.path_blocked(0.0, straight_path(1.0, 2.0, math.pi / 2, 1.0))
     assert not memory.path_blocked(0.0, straight_path(1.0, 2.0, -math.pi / 2, 1.0))
+
+
+def test_records_applied_together_leave_the_points_they_leave_one_by_one():
+    """The memory applies the range messages that arrive between two reads in one pass; the points must
+    be those of applying each message as it comes (proximity sectors, rangefinders, scans and bumps)."""
+    rng = np.random.default_rng(11)
+    view = ObstacleView(2.0, 4.0, 60.0, 1.0)
+    batched, one_by_one = ObstacleMemory(3.0, 0.3, 0.5), ObstacleMemory(3.0, 0.3, 0.5)
+    east = north = yaw = 0.0
+    for tick in range(300):
+        t = tick * 0.1
+        east, north, yaw = east + rng.normal(0, 0.05), north + rng.normal(0, 0.05), yaw + rng.normal(0, 0.2)
+        for _ in range(int(rng.integers(0, 12))):
+            kind = rng.random()
+            if kind < 0.6:  # a proximity sector: something 0.5-3 m out, or nothing within 10 m
+                beams = view.distance_sensor(t, 10 + int(rng.integers(8)), int(rng.integers(8)),
+                                             int(rng.choice([rng.integers(50, 300), 1001])), 20, 1000)
+            elif kind < 0.9:
+                beams = view.distance_sensor(t, 0, 0, int(rng.integers(30, 1300)), 20, 1200, 0.17)
+            else:
+                beams = view.obstacle_distance(t, rng.choice([150, 300, 1001, 65535], 72).tolist(), 5, 5.0, 0.0,
+                                               20, 1000, 12, 0.0)
+            for memory in (batched, one_by_one):
+                memory.record(beams, east, north, yaw)
+            one_by_one.points(t)  # a read applies what waits
+        if rng.random() < 0.05:
+            for memory in (batched, one_by_one):
+                memory.bump(t, east, north, yaw)
+        assert np.array_equal(batched.points(t), one_by_one.points(t)), tick
+    assert len(batched.points(t)) > 50
