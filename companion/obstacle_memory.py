@@ -5,14 +5,12 @@ of the last `memory_s` seconds where it was seen, so a post that has left the be
 rover swings past it. A return is projected from the pose at the time it arrived, across the beam's width
 (a 45 degree proximity sector says only that something is somewhere in it, so all of it is remembered).
 A fresh beam that now sees further than a remembered point along it erases the point: the obstacle moved
-or was a misreading. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
-
-A wide sector's return spread across all of it puts points where there is nothing, beside the real return;
-the only way to tell is another look. So each DISTANCE_SENSOR beam is also kept for EVIDENCE_S as proof
-that its cone was free short of its distance, and the part of a wide sector's spread that lands on ground
-some such beam saw through from another pose or heading is not remembered, as long as some of it is left
-to explain the return: a rover turning in a gap narrows its 45 degree sectors down to the obstacles that
-are really there, and something that walks onto ground seen free still counts.
+or was a misreading. A wide sector's return spread across all of it puts points where there is nothing,
+beside the real return, and only another look tells: so every one-beam message also marks the ground it
+saw free (within EVIDENCE_REACH_M, for EVIDENCE_S), and the part of a wide sector's spread that lands on
+ground another look saw free is not remembered, as long as some of it is left to explain the return. A
+rover turning in a gap narrows its 45 degree sectors down to what is really there, and something that
+walks onto ground seen free still counts. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
 
 The body is a disc of radius `half_width_m` (half of `[vehicle] width_m`); every query asks whether some
 point lies closer than half_width_m + clearance_m to the body somewhere along a motion. Sans-IO: times come
@@ -23,10 +21,12 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from companion.obstacles import Beams
+from companion.seen_ground import SeenGround
 from geo.angles import wrap_pi
 
 GRID_M = 0.1
@@ -34,9 +34,12 @@ SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this 
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
 EVIDENCE_S = 10.0
+EVIDENCE_REACH_M = 4.0  # the spread that misleads is the near one
 WIDE_HALF_RAD = math.radians(15.0)  # a beam this wide each side is a sector whose return may lie anywhere in it
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
+WEDGE_SLACK_RAD = 1e-6  # a beam's candidate points are looked for this much wider than the beam
+MAX_PENDING = 256  # records waiting for a read are applied at this many, so a memory nobody reads stays small
 
 
 class ObstacleMemory:
@@ -45,76 +48,79 @@ class ObstacleMemory:
         self.reach_m = half_width_m + clearance_m  # centre-to-point distance the body must keep
         self._xy = np.zeros((0, 2))  # remembered points, east and north
         self._t = np.zeros(0)  # when each was last seen
-        # Free cones of recent single-beam messages: apex east, apex north, bearing (ENU), half-width, free
-        # range, time.
-        self._free = np.zeros((0, 6))
+        self._pending: list[tuple[Beams, float, float, float]] = []  # records not yet applied
+        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M)
+        self._merged = True  # at most one point per grid cell
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
-        """Remember the returns of one range message seen from this pose; erase what it sees through."""
-        known = ~np.isnan(beams.distance_m)
-        if not known.any():
-            return
-        bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
-        half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
-        if len(self._t):
-            self._erase(east_m, north_m, bearing, half, dist)
-        if len(beams.centre_rad) == 1:
-            self._keep_evidence(beams.t_s, east_m, north_m, float(bearing[0]), float(half[0]), float(dist[0]))
-        if not hit.any():
-            return
-        bearing, half, dist = bearing[hit], half[hit], dist[hit]
-        deep = np.zeros(0)
-        if len(beams.centre_rad) == 1:
-            # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
-            # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings
-            # round it. A scan of many beams shows the shape itself.
-            half = np.maximum(half, np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
-            deep = dist + MIN_OBSTACLE_M
-        n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
-        fraction = np.concatenate([_spread(int(k)) for k in n])
-        angle = np.concatenate([np.repeat(bearing, n) + fraction * np.repeat(half, n), bearing[:len(deep)]])
-        d = np.concatenate([np.repeat(dist, n), deep])
-        new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
-        if len(beams.centre_rad) == 1 and beams.half_width_rad[0] >= WIDE_HALF_RAD:
-            seen_free = self._seen_free(beams.t_s, new)
-            if not seen_free.all():  # else something came onto ground seen free: believe it everywhere
-                new = new[~seen_free]
-        xy = np.vstack([new, self._xy])
-        t = np.concatenate([np.full(len(new), beams.t_s), self._t])
-        # One point per grid cell, the newest (np.unique keeps the first occurrence).
-        keys = np.round(xy / GRID_M).astype(np.int64)
-        _, first = np.unique(keys[:, 0] * 1_000_003 + keys[:, 1], return_index=True)
-        self._xy, self._t = xy[first], t[first]
+        """Remember the returns of one range message seen from this pose; erase what it sees through.
 
-    def _erase(self, east_m, north_m, bearing, half, distance) -> None:
-        de, dn = self._xy[:, 0] - east_m, self._xy[:, 1] - north_m
-        rng = np.hypot(de, dn)
-        if len(bearing) == 1:  # one rangefinder or proximity sector: most range messages
-            off = np.abs(wrap_pi(np.arctan2(dn, de) - bearing[0]))
-            seen_through = (off <= half[0]) & (rng < distance[0] - ERASE_MARGIN_M)
+        Range messages come at up to 90 Hz and the memory is read at the tick rate, so records wait and are
+        applied together, with the outcome of applying them one by one, when the memory is next read."""
+        self._pending.append((beams, east_m, north_m, yaw_rad))
+        if len(self._pending) >= MAX_PENDING:
+            self._apply_pending()
+
+    def _apply_pending(self) -> None:
+        """Apply the waiting records in one pass over the points, to the outcome of applying them one by one:
+        record i erases the points older than it that its beams see through; then the grid cells its returns
+        fall in keep only the first of them and drop what was there (np.unique keeps the first occurrence)."""
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, []
+        lone = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) == 1]
+        scans = [i for i, (beams, *_) in enumerate(pending) if len(beams.centre_rad) > 1]
+        beams = _LoneBeams.of([pending[i] for i in lone], np.array(lone) + 1) if lone else None
+        scan_records = [(i + 1, _scan_record(*pending[i])) for i in scans]
+        scan_records = [(i, r) for i, r in scan_records if r is not None]
+        if (beams is None or not len(beams.origin)) and not scan_records:
+            return
+        # Points: the new ones (origin = their record, 1-based, in the order one record would add them), then
+        # the stored ones (origin 0).
+        new_xy, new_origin, new_t = beams.returns() if beams is not None else (np.zeros((0, 2)), np.zeros(0, int),
+                                                                                np.zeros(0))
+        if beams is not None:
+            keep_new = self._explained(beams, new_xy, new_origin)
+            new_xy, new_origin, new_t = new_xy[keep_new], new_origin[keep_new], new_t[keep_new]
+        blocks = [new_xy] + [r.new_xy for _, r in scan_records] + [self._xy]
+        xy = np.vstack(blocks)
+        origin = np.concatenate([new_origin] + [np.full(len(r.new_xy), i) for i, r in scan_records]
+                                + [np.zeros(len(self._t), dtype=int)])
+        t = np.concatenate([new_t] + [np.full(len(r.new_xy), r.t_s) for _, r in scan_records] + [self._t])
+        never = len(pending) + 1
+        erased_at = np.full(len(xy), never)  # the first record that sees through each point
+        geometry = _PoseGeometry(xy)
+        if beams is not None:
+            beams.erase(geometry, origin, erased_at)
+        for i, r in scan_records:
+            seen = _seen_through_scan(*geometry.at(r.pose), r.bearing, r.half, r.distance) & (origin < i)
+            erased_at[seen] = np.minimum(erased_at[seen], i)
+        if not len(new_origin) and not any(len(r.new_xy) for _, r in scan_records):
+            keep = erased_at == never  # no returns: nothing merges
         else:
-            seen_through = _seen_through_scan(de, dn, rng, bearing, half, distance)
-        if seen_through.any():
-            self._xy, self._t = self._xy[~seen_through], self._t[~seen_through]
+            keep = _cell_keepers(_grid_keys(xy), origin, erased_at, never, self._merged)
+            self._merged = True
+        self._xy, self._t = xy[keep], t[keep]
 
-    def _keep_evidence(self, t_s, east_m, north_m, bearing_rad, half_rad, distance_m) -> None:
-        fresh = self._free[:, 5] >= t_s - EVIDENCE_S
-        free_m = distance_m - ERASE_MARGIN_M
-        cone = np.array([[east_m, north_m, bearing_rad, half_rad, free_m, t_s]])
-        self._free = np.vstack([self._free[fresh], cone]) if free_m > 0 else self._free[fresh]
-
-    def _seen_free(self, t_s: float, points: np.ndarray) -> np.ndarray:
-        """Which points lie where a beam of the last EVIDENCE_S saw clearly beyond them."""
-        f = self._free[self._free[:, 5] >= t_s - EVIDENCE_S]
-        if not len(f) or not len(points):
-            return np.zeros(len(points), dtype=bool)
-        de = points[:, None, 0] - f[None, :, 0]
-        dn = points[:, None, 1] - f[None, :, 1]
-        off = np.abs(wrap_pi(np.arctan2(dn, de) - f[None, :, 2]))
-        return ((off <= f[None, :, 3]) & (np.hypot(de, dn) < f[None, :, 4])).any(axis=1)
+    def _explained(self, beams: "_LoneBeams", new_xy: np.ndarray, new_origin: np.ndarray) -> np.ndarray:
+        """Which of the new points to keep: record by record, a wide sector's points on ground an earlier look
+        saw free are dropped (unless that would leave none); then the record marks what it saw free."""
+        keep = np.ones(len(new_xy), dtype=bool)
+        for k in range(len(beams.origin)):
+            t_s = float(beams.t_s[k])
+            if beams.hit[k] and beams.half_rad[k] >= WIDE_HALF_RAD:
+                mine = np.flatnonzero(new_origin == beams.origin[k])
+                seen = self._seen_free.seen(t_s, new_xy[mine])
+                if not seen.all():
+                    keep[mine[seen]] = False
+            free_m = float(beams.distance_m[k]) - (ERASE_MARGIN_M if beams.hit[k] else 0.0)
+            self._seen_free.paint_cone(t_s, float(beams.east_m[k]), float(beams.north_m[k]),
+                                       float(beams.bearing_rad[k]), float(beams.half_rad[k]), free_m)
+        return keep
 
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
+        self._apply_pending()
         fresh = t_s - self._t <= self.memory_s
         if not fresh.all():
             self._xy, self._t = self._xy[fresh], self._t[fresh]
@@ -124,15 +130,19 @@ class ObstacleMemory:
         """Remember an obstacle no sensor showed, just beyond the body along yaw_rad: the rover was told to
         drive that way and did not move, so something it cannot see is holding it (a box beside a single
         narrow beam, say)."""
+        self._apply_pending()
         d = self.reach_m - 0.3  # at the body's edge, inside the clearance
         angle = yaw_rad + np.radians([-30.0, 0.0, 30.0])
         new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
         self._xy = np.vstack([new, self._xy])
         self._t = np.concatenate([np.full(len(new), t_s), self._t])
+        self._merged = False
 
     def forget(self) -> None:
+        self._pending = []
+        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M)
+        self._merged = True
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
-        self._free = np.zeros((0, 6))
 
     # -- clearance queries --------------------------------------------------------------------------
 
@@ -155,6 +165,155 @@ class ObstacleMemory:
         d = np.hypot(path[:, None, 0] - p[None, :, 0], path[:, None, 1] - p[None, :, 1])
         closest = d.min(axis=0)
         return bool(((closest < self.reach_m) & (closest < d[0] - APPROACH_TOLERANCE_M)).any())
+
+
+class _LoneBeams:
+    """The records of one beam each (a rangefinder or a proximity sector) that say something, side by side."""
+
+    def __init__(self, origin, t_s, east_m, north_m, bearing_rad, half_rad, distance_m, hit):
+        self.origin, self.t_s, self.east_m, self.north_m = origin, t_s, east_m, north_m
+        self.bearing_rad, self.half_rad, self.distance_m, self.hit = bearing_rad, half_rad, distance_m, hit
+
+    @classmethod
+    def of(cls, pending: list[tuple[Beams, float, float, float]], origin: np.ndarray) -> "_LoneBeams":
+        rows = np.array([(b.distance_m[0], b.t_s, e, n, yaw, b.centre_rad[0], b.half_width_rad[0], b.hit[0])
+                         for b, e, n, yaw in pending], dtype=float).reshape(-1, 8)
+        rows, origin = rows[~np.isnan(rows[:, 0])], origin[~np.isnan(rows[:, 0])]
+        distance, t_s, east, north, yaw, centre, half, hit = rows.T
+        # Body bearings are clockwise from the nose.
+        return cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
+
+    def returns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points the hits leave (N x 2), the record and the time of each."""
+        h = self.hit
+        bearing, dist = self.bearing_rad[h], self.distance_m[h]
+        # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
+        # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings round it.
+        half = np.maximum(self.half_rad[h], np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
+        n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
+        shapes = [_spread_and_deep(int(c)) for c in n]
+        fraction = np.concatenate([f for f, _ in shapes] + [np.zeros(0)])
+        deeper = np.concatenate([d for _, d in shapes] + [np.zeros(0)])
+        per_record = n + 1
+        # b + 0 * w is b, d + 0 is d: the deep point lies along the beam's centre, MIN_OBSTACLE_M beyond
+        angle = np.repeat(bearing, per_record) + fraction * np.repeat(half, per_record)
+        d = np.repeat(dist, per_record) + deeper
+        xy = np.column_stack([np.repeat(self.east_m[h], per_record) + d * np.cos(angle),
+                              np.repeat(self.north_m[h], per_record) + d * np.sin(angle)])
+        return xy, np.repeat(self.origin[h], per_record), np.repeat(self.t_s[h], per_record)
+
+    def erase(self, geometry: "_PoseGeometry", origin: np.ndarray, erased_at: np.ndarray) -> None:
+        """Mark in erased_at the first of these records that sees clearly beyond each point older than it."""
+        by_pose: dict[tuple[float, float], list[int]] = {}
+        for i, pose in enumerate(zip(self.east_m.tolist(), self.north_m.tolist())):
+            by_pose.setdefault(pose, []).append(i)
+        reach = self.distance_m - ERASE_MARGIN_M
+        for pose, rows in by_pose.items():
+            rows = np.array(rows) if len(by_pose) > 1 else np.arange(len(self.origin))
+            rng, angle = geometry.at(pose)[2], geometry.bearing(pose)
+            point, row = geometry.within(pose, self.bearing_rad[rows], self.half_rad[rows])
+            row = rows[row]
+            off = np.abs(wrap_pi(angle[point] - self.bearing_rad[row]))
+            record = self.origin[row]
+            seen = (off <= self.half_rad[row]) & (rng[point] < reach[row]) & (origin[point] < record)
+            np.minimum.at(erased_at, point[seen], record[seen])
+
+
+class _PoseGeometry:
+    """Offsets, ranges and bearings of a set of points from the poses asked about, each worked out once."""
+
+    def __init__(self, xy: np.ndarray):
+        self.xy = xy
+        self._at: dict[tuple[float, float], tuple] = {}
+        self._bearing: dict[tuple[float, float], np.ndarray] = {}
+
+    def at(self, pose: tuple[float, float]):
+        """(de, dn, range) of every point."""
+        if pose not in self._at:
+            de, dn = self.xy[:, 0] - pose[0], self.xy[:, 1] - pose[1]
+            self._at[pose] = de, dn, np.hypot(de, dn)
+        return self._at[pose]
+
+    def bearing(self, pose: tuple[float, float]) -> np.ndarray:
+        """ENU bearing of every point."""
+        if pose not in self._bearing:
+            de, dn, _ = self.at(pose)
+            self._bearing[pose] = np.arctan2(dn, de)
+        return self._bearing[pose]
+
+    def within(self, pose, bearing_rad: np.ndarray, half_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pairs (point, beam) with the point's bearing within a hair more than half_rad of the beam's: every
+        pair the exact test can pass, found by bisecting the points sorted by bearing (repeated a turn
+        either side, so that no window wraps)."""
+        angle = self.bearing(pose)
+        order = np.argsort(angle)
+        turns = angle[order]
+        order, turns = np.concatenate((order, order, order)), np.concatenate((turns - math.tau, turns, turns + math.tau))
+        centre = wrap_pi(bearing_rad)
+        starts = np.searchsorted(turns, centre - half_rad - WEDGE_SLACK_RAD, "left")
+        lengths = np.searchsorted(turns, centre + half_rad + WEDGE_SLACK_RAD, "right") - starts
+        beam = np.repeat(np.arange(len(starts)), lengths)
+        position = np.arange(lengths.sum()) + np.repeat(starts - np.cumsum(lengths) + lengths, lengths)
+        return order[position], beam
+
+
+@dataclass(frozen=True)
+class _ScanRecord:
+    """One message of many beams (OBSTACLE_DISTANCE) made ready: its known beams and the points it leaves."""
+    t_s: float
+    pose: tuple[float, float]
+    bearing: np.ndarray  # ENU
+    half: np.ndarray
+    distance: np.ndarray
+    new_xy: np.ndarray
+
+
+def _scan_record(beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> _ScanRecord | None:
+    known = ~np.isnan(beams.distance_m)
+    if not known.any():
+        return None
+    bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
+    half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
+    # A scan of many beams shows the shape itself: each return is remembered across its beam's width.
+    n = np.maximum(1, np.ceil(2 * half[hit] / SPREAD_STEP_RAD).astype(int) + 1)
+    fraction = np.concatenate([_spread(int(c)) for c in n] + [np.zeros(0)])
+    angle = np.repeat(bearing[hit], n) + fraction * np.repeat(half[hit], n)
+    d = np.repeat(dist[hit], n)
+    new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
+    return _ScanRecord(beams.t_s, (east_m, north_m), bearing, half, dist, new)
+
+
+def _grid_keys(xy: np.ndarray) -> np.ndarray:
+    """One integer per GRID_M cell."""
+    keys = np.round(xy / GRID_M).astype(np.int64)
+    return keys[:, 0] * 1_000_003 + keys[:, 1]
+
+
+def _cell_keepers(keys, origin, erased_at, never: int, merged: bool) -> np.ndarray:
+    """Indices of the points left, one per grid cell in the order of the cells' keys (np.unique's), when the
+    records apply one by one. A record's returns drop whatever holds their cells, so a cell ends with the
+    first point of the newest record that reached it, or nothing if that point is erased later; a cell no
+    return reached keeps its stored point unless erased. Stored points not yet merged (a bump adds points
+    without merging) share cells: the first one still there when the first record with returns merges
+    them is the one that counts."""
+    first_hit = origin[origin > 0].min()
+    rank = never - origin  # newest record first, the stored points last
+    if not merged:
+        rank = 2 * rank + ((origin == 0) & (erased_at <= first_hit))
+    # One integer per point orders it by cell, then rank, then place: what np.lexsort would, in one sort.
+    order = np.argsort((keys * (2 * never + 2) + rank) * (len(keys) + 1) + np.arange(len(keys)))
+    sorted_keys = keys[order]
+    first = order[np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]])]
+    return first[erased_at[first] == never]
+
+
+@functools.cache
+def _spread_and_deep(count: int) -> tuple[np.ndarray, np.ndarray]:
+    """A lone beam's points: where across its width (_spread), then one on its centre line; and how much
+    deeper than the return each lies."""
+    deeper = np.zeros(count + 1)
+    deeper[-1] = MIN_OBSTACLE_M
+    return np.append(_spread(count), 0.0), deeper
 
 
 @functools.cache

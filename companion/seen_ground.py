@@ -25,12 +25,13 @@ CELL_M = 0.1
 WINDOW_M = 64.0
 RECENTRE_M = 16.0  # the window moves once the rover comes this close to its edge
 HIT_MARGIN_M = 0.2  # a beam proves the ground free only this far short of its return ...
-PAINT_REACH_M = 8.0  # ... and no further than this (the patrol asks about the next few metres)
+PAINT_REACH_M = 8.0  # ... and by default no further than this (the patrol asks about the next few metres)
 
 
 class SeenGround:
-    def __init__(self, memory_s: float):
+    def __init__(self, memory_s: float, reach_m: float = PAINT_REACH_M):
         self.memory_s = memory_s
+        self.reach_m = reach_m  # a beam proves free no further than this
         n = int(round(WINDOW_M / CELL_M))
         self._seen_t = np.full((n, n), -np.inf)  # [east index, north index] -> when last seen free
         self._corner: tuple[float, float] | None = None  # ENU of the window's south-west corner
@@ -45,6 +46,22 @@ class SeenGround:
             if reach > 0:
                 self._paint_cone(beams.t_s, east_m, north_m, yaw_rad - float(centre), float(half), reach)
 
+    def paint_cone(self, t_s: float, east_m: float, north_m: float, bearing_rad: float, half_rad: float,
+                   reach_m: float) -> None:
+        """Mark the cone from this point along bearing_rad (ENU), half_rad each side, free out to reach_m."""
+        self._follow(east_m, north_m)
+        if reach_m > 0:
+            self._paint_cone(t_s, east_m, north_m, bearing_rad, half_rad, reach_m)
+
+    def seen(self, t_s: float, points: np.ndarray) -> np.ndarray:
+        """Which points (N x 2) lie on ground seen free within memory_s."""
+        if self._corner is None:
+            return np.zeros(len(points), dtype=bool)
+        i, j, inside = self._cells(points)
+        seen = np.zeros(len(points), dtype=bool)
+        seen[inside] = t_s - self._seen_t[i[inside], j[inside]] <= self.memory_s
+        return seen
+
     def occupy(self, t_s: float, east_m: float, north_m: float, radius_m: float) -> None:
         """The body stands here: the ground under it is free."""
         self._follow(east_m, north_m)
@@ -58,10 +75,7 @@ class SeenGround:
         if self._corner is None:
             return None
         spots = path[:, None, :] + _disc(radius_m)[None, :, :]
-        i, j, inside = self._cells(spots.reshape(-1, 2))
-        seen = np.zeros(len(i), dtype=bool)
-        seen[inside] = t_s - self._seen_t[i[inside], j[inside]] <= self.memory_s
-        unseen = ~seen.reshape(spots.shape[:2])
+        unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(spots.shape[:2])
         bad = np.flatnonzero(unseen.any(axis=1))
         if not len(bad):
             return None
@@ -96,7 +110,7 @@ class SeenGround:
                     reach_m: float) -> None:
         """Mark the cells the cone from the pose along bearing_rad (ENU), reach_m long, passes through."""
         x, y = _cone_samples(round(half_rad, 4))
-        keep = np.searchsorted(x, min(reach_m, PAINT_REACH_M), side="right")
+        keep = np.searchsorted(x, min(reach_m, self.reach_m), side="right")
         c, s = math.cos(bearing_rad), math.sin(bearing_rad)
         points = np.column_stack([east_m + c * x[:keep] - s * y[:keep], north_m + s * x[:keep] + c * y[:keep]])
         i, j, inside = self._cells(points)

@@ -45,6 +45,8 @@ class Fence:
 
     def distance_m(self, east_m: float, north_m: float) -> float:
         """How far (east, north) lies outside the shrunk fence; 0 inside."""
+        if self.contains(east_m, north_m):  # the prepared polygon answers this far faster than distance()
+            return 0.0
         return float(self.inner.distance(shapely.Point(east_m, north_m)))
 
     def distances_m(self, points_enu: np.ndarray) -> np.ndarray:
