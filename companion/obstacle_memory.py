@@ -34,7 +34,9 @@ SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this 
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
 EVIDENCE_S = 10.0
-EVIDENCE_REACH_M = 4.0  # the spread that misleads is the near one
+EVIDENCE_REACH_M = 3.0  # the spread that misleads is the near one ...
+EVIDENCE_SAMPLE_M = 0.1  # ... and coarse evidence is enough to drop a little of it, ...
+EVIDENCE_EVERY_S = 0.5  # ... taken from each sensor this often (a turning rover moves a sector by a fraction)
 WIDE_HALF_RAD = math.radians(15.0)  # a beam this wide each side is a sector whose return may lie anywhere in it
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
@@ -49,7 +51,8 @@ class ObstacleMemory:
         self._xy = np.zeros((0, 2))  # remembered points, east and north
         self._t = np.zeros(0)  # when each was last seen
         self._pending: list[tuple[Beams, float, float, float]] = []  # records not yet applied
-        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M)
+        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M, EVIDENCE_SAMPLE_M)
+        self._evidence_s: dict[float, float] = {}  # a sensor's body bearing -> when it last gave evidence
         self._merged = True  # at most one point per grid cell
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
@@ -106,16 +109,22 @@ class ObstacleMemory:
         """Which of the new points to keep: record by record, a wide sector's points on ground an earlier look
         saw free are dropped (unless that would leave none); then the record marks what it saw free."""
         keep = np.ones(len(new_xy), dtype=bool)
-        for k in range(len(beams.origin)):
-            t_s = float(beams.t_s[k])
-            if beams.hit[k] and beams.half_rad[k] >= WIDE_HALF_RAD:
-                mine = np.flatnonzero(new_origin == beams.origin[k])
-                seen = self._seen_free.seen(t_s, new_xy[mine])
+        # The new points come grouped by record, in record order.
+        starts = np.searchsorted(new_origin, beams.origin).tolist()
+        ends = np.searchsorted(new_origin, beams.origin, side="right").tolist()
+        wide = (beams.hit & (beams.half_rad >= WIDE_HALF_RAD)).tolist()
+        sensors = np.round(beams.centre_rad, 3).tolist()
+        free_m = (beams.distance_m - np.where(beams.hit, ERASE_MARGIN_M, 0.0)).tolist()
+        rows = zip(beams.t_s.tolist(), wide, sensors, starts, ends, free_m, beams.east_m.tolist(),
+                   beams.north_m.tolist(), beams.bearing_rad.tolist(), beams.half_rad.tolist())
+        for t_s, is_wide, sensor, start, end, free, east, north, bearing, half in rows:
+            if is_wide and end > start:
+                seen = self._seen_free.seen(t_s, new_xy[start:end])
                 if not seen.all():
-                    keep[mine[seen]] = False
-            free_m = float(beams.distance_m[k]) - (ERASE_MARGIN_M if beams.hit[k] else 0.0)
-            self._seen_free.paint_cone(t_s, float(beams.east_m[k]), float(beams.north_m[k]),
-                                       float(beams.bearing_rad[k]), float(beams.half_rad[k]), free_m)
+                    keep[start:end] &= ~seen
+            if t_s - self._evidence_s.get(sensor, -math.inf) >= EVIDENCE_EVERY_S:
+                self._evidence_s[sensor] = t_s
+                self._seen_free.paint_cone(t_s, east, north, bearing, half, free)
         return keep
 
     def points(self, t_s: float) -> np.ndarray:
@@ -140,7 +149,8 @@ class ObstacleMemory:
 
     def forget(self) -> None:
         self._pending = []
-        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M)
+        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M, EVIDENCE_SAMPLE_M)
+        self._evidence_s = {}
         self._merged = True
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
 
@@ -181,7 +191,9 @@ class _LoneBeams:
         rows, origin = rows[~np.isnan(rows[:, 0])], origin[~np.isnan(rows[:, 0])]
         distance, t_s, east, north, yaw, centre, half, hit = rows.T
         # Body bearings are clockwise from the nose.
-        return cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
+        lone = cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
+        lone.centre_rad = centre
+        return lone
 
     def returns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The points the hits leave (N x 2), the record and the time of each."""

@@ -63,10 +63,16 @@ class ObstacleView:
         self.stale_s = stale_s
         self._sources: dict[tuple, Beams] = {}
         self._merged: tuple[np.ndarray, ...] | None = None  # the sources' beams as one set of arrays
+        self._looking_aside: set[tuple] = set()  # sources with a beam outside the sector ahead
 
     @classmethod
     def from_spec(cls, spec) -> "ObstacleView":
         return cls(spec.trigger_distance_m, spec.clear_distance_m, spec.sector_deg, spec.stale_s)
+
+    def _store(self, key: tuple, beams: Beams) -> None:
+        if key not in self._sources and (np.abs(beams.centre_rad) + beams.half_width_rad > self.half_sector_rad).any():
+            self._looking_aside.add(key)
+        self._sources[key] = beams
 
     @property
     def has_sensors(self) -> bool:
@@ -77,8 +83,7 @@ class ObstacleView:
     def sees_ahead_only(self) -> bool:
         """True when every source reported so far looks within the sector ahead (a forward rangefinder or
         two): nothing shows what is beside the rover."""
-        return self.has_sensors and all(
-            (np.abs(b.centre_rad) + b.half_width_rad <= self.half_sector_rad).all() for b in self._sources.values())
+        return self.has_sensors and not self._looking_aside
 
     def distance_sensor(self, now_s: float, sensor_id: int, orientation: int, current_cm: int, min_cm: int,
                         max_cm: int, horizontal_fov_rad: float = 0.0, component: int = 1) -> "Beams | None":
@@ -96,7 +101,7 @@ class ObstacleView:
         distance_m = min(max(current_cm, min_cm), max_cm) / 100.0
         beams = Beams(now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]),
                        np.array([current_cm < max_cm]))
-        self._sources[("ds", component, sensor_id)] = beams
+        self._store(("ds", component, sensor_id), beams)
         self._merged = None
         return beams
 
@@ -124,7 +129,7 @@ class ObstacleView:
         dist[raw == UINT16_UNKNOWN] = np.nan
         beams = Beams(now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist,
                        (raw <= max_cm) & (raw != UINT16_UNKNOWN))
-        self._sources[("od", component)] = beams
+        self._store(("od", component), beams)
         self._merged = None
         return beams
 

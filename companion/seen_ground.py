@@ -29,9 +29,10 @@ PAINT_REACH_M = 8.0  # ... and by default no further than this (the patrol asks 
 
 
 class SeenGround:
-    def __init__(self, memory_s: float, reach_m: float = PAINT_REACH_M):
+    def __init__(self, memory_s: float, reach_m: float = PAINT_REACH_M, sample_m: float = CELL_M / 2):
         self.memory_s = memory_s
-        self.reach_m = reach_m  # a beam proves free no further than this
+        self.reach_m = reach_m  # a beam proves free no further than this ...
+        self.sample_m = sample_m  # ... at points this far apart (half a cell: none crossed is missed)
         n = int(round(WINDOW_M / CELL_M))
         self._seen_t = np.full((n, n), -np.inf)  # [east index, north index] -> when last seen free
         self._corner: tuple[float, float] | None = None  # ENU of the window's south-west corner
@@ -109,8 +110,8 @@ class SeenGround:
     def _paint_cone(self, t_s: float, east_m: float, north_m: float, bearing_rad: float, half_rad: float,
                     reach_m: float) -> None:
         """Mark the cells the cone from the pose along bearing_rad (ENU), reach_m long, passes through."""
-        x, y = _cone_samples(round(half_rad, 4))
-        keep = np.searchsorted(x, min(reach_m, self.reach_m), side="right")
+        x, y = _cone_samples(round(half_rad, 4), self.sample_m, self.reach_m)
+        keep = np.searchsorted(x, reach_m, side="right")
         c, s = math.cos(bearing_rad), math.sin(bearing_rad)
         points = np.column_stack([east_m + c * x[:keep] - s * y[:keep], north_m + s * x[:keep] + c * y[:keep]])
         i, j, inside = self._cells(points)
@@ -118,12 +119,11 @@ class SeenGround:
 
 
 @functools.cache
-def _cone_samples(half_rad: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points half a cell apart filling a cone of half-width half_rad along +x out to PAINT_REACH_M (its axis
-    included, however narrow the cone), sorted by distance along the axis."""
-    step = CELL_M / 2
+def _cone_samples(half_rad: float, step: float, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points step apart filling a cone of half-width half_rad along +x out to reach_m (its axis included,
+    however narrow the cone), sorted by distance along the axis."""
     xs, ys = [], []
-    for r in np.arange(step, PAINT_REACH_M + step / 2, step):
+    for r in np.arange(step, reach_m + step / 2, step):
         across = int(r * math.tan(half_rad) / step)
         offsets = np.arange(-across, across + 1) * step
         xs.append(np.full(len(offsets), r))

@@ -51,7 +51,11 @@ class Fence:
 
     def distances_m(self, points_enu: np.ndarray) -> np.ndarray:
         """distance_m of each point (N x 2, east and north) at once."""
-        return shapely.distance(self.inner, shapely.points(points_enu))
+        out = np.zeros(len(points_enu))
+        outside = ~shapely.contains_xy(self.inner, points_enu[:, 0], points_enu[:, 1])
+        if outside.any():  # most paths stay inside, where the distance is 0 without measuring it
+            out[outside] = shapely.distance(self.inner, shapely.points(points_enu[outside]))
+        return out
 
     def inward_normal(self, east_m: float, north_m: float) -> tuple[float, float]:
         """Unit vector from (east, north) toward the nearest point of the shrunk fence's boundary, pointing
