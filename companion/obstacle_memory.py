@@ -5,12 +5,7 @@ of the last `memory_s` seconds where it was seen, so a post that has left the be
 rover swings past it. A return is projected from the pose at the time it arrived, across the beam's width
 (a 45 degree proximity sector says only that something is somewhere in it, so all of it is remembered).
 A fresh beam that now sees further than a remembered point along it erases the point: the obstacle moved
-or was a misreading. A wide sector's return spread across all of it puts points where there is nothing,
-beside the real return, and only another look tells: so every one-beam message also marks the ground it
-saw free (within EVIDENCE_REACH_M, for EVIDENCE_S), and the part of a wide sector's spread that lands on
-ground another look saw free is not remembered, as long as some of it is left to explain the return. A
-rover turning in a gap narrows its 45 degree sectors down to what is really there, and something that
-walks onto ground seen free still counts. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
+or was a misreading. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
 
 The body is a disc of radius `half_width_m` (half of `[vehicle] width_m`); every query asks whether some
 point lies closer than half_width_m + clearance_m to the body somewhere along a motion. Sans-IO: times come
@@ -26,18 +21,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from companion.obstacles import Beams
-from companion.seen_ground import SeenGround
 from geo.angles import wrap_pi
 
 GRID_M = 0.1
 SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this far apart across its width
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
-EVIDENCE_S = 10.0
-EVIDENCE_REACH_M = 3.0  # the spread that misleads is the near one ...
-EVIDENCE_SAMPLE_M = 0.1  # ... and coarse evidence is enough to drop a little of it, ...
-EVIDENCE_EVERY_S = 0.5  # ... taken from each sensor this often (a turning rover moves a sector by a fraction)
-WIDE_HALF_RAD = math.radians(15.0)  # a beam this wide each side is a sector whose return may lie anywhere in it
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
 APPROACH_TOLERANCE_M = 0.02
 WEDGE_SLACK_RAD = 1e-6  # a beam's candidate points are looked for this much wider than the beam
@@ -51,8 +40,6 @@ class ObstacleMemory:
         self._xy = np.zeros((0, 2))  # remembered points, east and north
         self._t = np.zeros(0)  # when each was last seen
         self._pending: list[tuple[Beams, float, float, float]] = []  # records not yet applied
-        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M, EVIDENCE_SAMPLE_M)
-        self._evidence_s: dict[float, float] = {}  # a sensor's body bearing -> when it last gave evidence
         self._merged = True  # at most one point per grid cell
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
@@ -82,9 +69,6 @@ class ObstacleMemory:
         # the stored ones (origin 0).
         new_xy, new_origin, new_t = beams.returns() if beams is not None else (np.zeros((0, 2)), np.zeros(0, int),
                                                                                 np.zeros(0))
-        if beams is not None:
-            keep_new = self._explained(beams, new_xy, new_origin)
-            new_xy, new_origin, new_t = new_xy[keep_new], new_origin[keep_new], new_t[keep_new]
         blocks = [new_xy] + [r.new_xy for _, r in scan_records] + [self._xy]
         xy = np.vstack(blocks)
         origin = np.concatenate([new_origin] + [np.full(len(r.new_xy), i) for i, r in scan_records]
@@ -104,28 +88,6 @@ class ObstacleMemory:
             keep = _cell_keepers(_grid_keys(xy), origin, erased_at, never, self._merged)
             self._merged = True
         self._xy, self._t = xy[keep], t[keep]
-
-    def _explained(self, beams: "_LoneBeams", new_xy: np.ndarray, new_origin: np.ndarray) -> np.ndarray:
-        """Which of the new points to keep: record by record, a wide sector's points on ground an earlier look
-        saw free are dropped (unless that would leave none); then the record marks what it saw free."""
-        keep = np.ones(len(new_xy), dtype=bool)
-        # The new points come grouped by record, in record order.
-        starts = np.searchsorted(new_origin, beams.origin).tolist()
-        ends = np.searchsorted(new_origin, beams.origin, side="right").tolist()
-        wide = (beams.hit & (beams.half_rad >= WIDE_HALF_RAD)).tolist()
-        sensors = np.round(beams.centre_rad, 3).tolist()
-        free_m = (beams.distance_m - np.where(beams.hit, ERASE_MARGIN_M, 0.0)).tolist()
-        rows = zip(beams.t_s.tolist(), wide, sensors, starts, ends, free_m, beams.east_m.tolist(),
-                   beams.north_m.tolist(), beams.bearing_rad.tolist(), beams.half_rad.tolist())
-        for t_s, is_wide, sensor, start, end, free, east, north, bearing, half in rows:
-            if is_wide and end > start:
-                seen = self._seen_free.seen(t_s, new_xy[start:end])
-                if not seen.all():
-                    keep[start:end] &= ~seen
-            if t_s - self._evidence_s.get(sensor, -math.inf) >= EVIDENCE_EVERY_S:
-                self._evidence_s[sensor] = t_s
-                self._seen_free.paint_cone(t_s, east, north, bearing, half, free)
-        return keep
 
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
@@ -149,8 +111,6 @@ class ObstacleMemory:
 
     def forget(self) -> None:
         self._pending = []
-        self._seen_free = SeenGround(EVIDENCE_S, EVIDENCE_REACH_M, EVIDENCE_SAMPLE_M)
-        self._evidence_s = {}
         self._merged = True
         self._xy, self._t = np.zeros((0, 2)), np.zeros(0)
 
@@ -191,9 +151,7 @@ class _LoneBeams:
         rows, origin = rows[~np.isnan(rows[:, 0])], origin[~np.isnan(rows[:, 0])]
         distance, t_s, east, north, yaw, centre, half, hit = rows.T
         # Body bearings are clockwise from the nose.
-        lone = cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
-        lone.centre_rad = centre
-        return lone
+        return cls(origin, t_s, east, north, yaw - centre, half, distance, hit.astype(bool))
 
     def returns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The points the hits leave (N x 2), the record and the time of each."""

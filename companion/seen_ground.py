@@ -25,14 +25,12 @@ CELL_M = 0.1
 WINDOW_M = 64.0
 RECENTRE_M = 16.0  # the window moves once the rover comes this close to its edge
 HIT_MARGIN_M = 0.2  # a beam proves the ground free only this far short of its return ...
-PAINT_REACH_M = 8.0  # ... and by default no further than this (the patrol asks about the next few metres)
+PAINT_REACH_M = 8.0  # ... and no further than this (the patrol asks about the next few metres)
 
 
 class SeenGround:
-    def __init__(self, memory_s: float, reach_m: float = PAINT_REACH_M, sample_m: float = CELL_M / 2):
+    def __init__(self, memory_s: float):
         self.memory_s = memory_s
-        self.reach_m = reach_m  # a beam proves free no further than this ...
-        self.sample_m = sample_m  # ... at points this far apart (half a cell: none crossed is missed)
         n = int(round(WINDOW_M / CELL_M))
         self._seen_t = np.full((n, n), -np.inf)  # [east index, north index] -> when last seen free
         self._corner: tuple[float, float] | None = None  # ENU of the window's south-west corner
@@ -46,13 +44,6 @@ class SeenGround:
             reach = float(distance) - HIT_MARGIN_M if hit else float(distance)
             if reach > 0:
                 self._paint_cone(beams.t_s, east_m, north_m, yaw_rad - float(centre), float(half), reach)
-
-    def paint_cone(self, t_s: float, east_m: float, north_m: float, bearing_rad: float, half_rad: float,
-                   reach_m: float) -> None:
-        """Mark the cone from this point along bearing_rad (ENU), half_rad each side, free out to reach_m."""
-        self._follow(east_m, north_m)
-        if reach_m > 0:
-            self._paint_cone(t_s, east_m, north_m, bearing_rad, half_rad, reach_m)
 
     def seen(self, t_s: float, points: np.ndarray) -> np.ndarray:
         """Which points (N x 2) lie on ground seen free within memory_s."""
@@ -110,8 +101,8 @@ class SeenGround:
     def _paint_cone(self, t_s: float, east_m: float, north_m: float, bearing_rad: float, half_rad: float,
                     reach_m: float) -> None:
         """Mark the cells the cone from the pose along bearing_rad (ENU), reach_m long, passes through."""
-        x, y = _cone_samples(round(half_rad, 4), self.sample_m, self.reach_m)
-        keep = np.searchsorted(x, reach_m, side="right")
+        x, y = _cone_samples(round(half_rad, 4))
+        keep = np.searchsorted(x, min(reach_m, PAINT_REACH_M), side="right")
         c, s = math.cos(bearing_rad), math.sin(bearing_rad)
         points = np.column_stack([east_m + c * x[:keep] - s * y[:keep], north_m + s * x[:keep] + c * y[:keep]])
         i, j, inside = self._cells(points)
@@ -119,11 +110,12 @@ class SeenGround:
 
 
 @functools.cache
-def _cone_samples(half_rad: float, step: float, reach_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Points step apart filling a cone of half-width half_rad along +x out to reach_m (its axis included,
-    however narrow the cone), sorted by distance along the axis."""
+def _cone_samples(half_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points half a cell apart (so that no cell crossed is missed) filling a cone of half-width half_rad
+    along +x out to PAINT_REACH_M (its axis included, however narrow the cone), sorted by distance along it."""
+    step = CELL_M / 2
     xs, ys = [], []
-    for r in np.arange(step, reach_m + step / 2, step):
+    for r in np.arange(step, PAINT_REACH_M + step / 2, step):
         across = int(r * math.tan(half_rad) / step)
         offsets = np.arange(-across, across + 1) * step
         xs.append(np.full(len(offsets), r))

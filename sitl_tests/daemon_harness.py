@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -102,6 +103,17 @@ class LockstepRun:
         self.lockstep.shutdown()
         self.run(10.0)
         return self.log.close()
+
+
+def driven_m(run: LockstepRun, seconds: float) -> float:
+    """Path length the rover drives in the next `seconds` (measured each second), whichever way it goes."""
+    length, last = 0.0, (run.rover.truth.east_m, run.rover.truth.north_m)
+    for _ in range(int(seconds)):
+        run.run(1.0)
+        here = (run.rover.truth.east_m, run.rover.truth.north_m)
+        length += math.dist(here, last)
+        last = here
+    return length
 
 
 def read_track(path: Path) -> list[dict]:

@@ -10,7 +10,8 @@ import math
 
 import pytest
 
-from sitl_tests.daemon_harness import LockstepRun, events, read_track
+from companion.avoidance import BACK_UP_M
+from sitl_tests.daemon_harness import LockstepRun, driven_m, events, read_track
 from sitl_tests.fault_checks import assert_safe, first_setpoint_after
 
 FIG12 = "config/fig12-obstacles.toml"
@@ -27,17 +28,6 @@ def patrolling(tmp_path, mission=FIG12):
 def track(run):
     run.log.flush()
     return read_track(run.out / "track.csv")
-
-
-def driven_m(run, seconds):
-    """Path length the rover drives in the next `seconds`."""
-    length, last = 0.0, (run.rover.truth.east_m, run.rover.truth.north_m)
-    for _ in range(int(seconds)):
-        run.run(1.0)
-        here = (run.rover.truth.east_m, run.rover.truth.north_m)
-        length += math.dist(here, last)
-        last = here
-    return length
 
 
 @pytest.mark.parametrize("fault", ["loss_30_percent", "delay_500_ms"])
@@ -107,7 +97,9 @@ def test_a_rangefinder_stuck_at_zero_turns_the_rover_on_the_spot_and_never_drive
     run.rover.faults.range_sensor_stuck_at(0.0)
     run.run(2.0)
     assert run.state == "avoiding"
-    assert driven_m(run, 30.0) < 1.0
+    # It turns on the spot, then backs up once (the ladder's second step, what its rear sector allows); it
+    # never drives on towards what the stuck beam shows.
+    assert driven_m(run, 30.0) < BACK_UP_M + 0.2
     run.rover.faults.range_sensor_restore()
     assert driven_m(run, RESUME_S + 5.0) > 2.0
     assert_safe(run)

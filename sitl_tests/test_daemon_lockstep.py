@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from sitl_tests.daemon_harness import LockstepRun, events, read_track
+from sitl_tests.daemon_harness import LockstepRun, driven_m, events, read_track
 
 FIG10 = "config/fig10-five-pois.toml"
 FIG12 = "config/fig12-obstacles.toml"
@@ -55,14 +55,11 @@ def test_pilot_takeover_no_setpoint_until_guided_again(tmp_path):
     late = run.port.setpoints(switched_s + 1.2, run.rover.now_s)
     assert late == []
     assert all(s.rover_mode == "GUIDED" for s in run.port.setpoints(0.0, switched_s))
-    before = (run.rover.truth.east_m, run.rover.truth.north_m)
     run.rover.faults.pilot_mode_change("GUIDED")
     back_s = run.rover.now_s
-    run.run(20.0)
+    assert driven_m(run, 20.0) > 5.0  # driven, wherever the chaos takes it (a loop may end where it began)
     assert run.state in ("patrolling", "avoiding")
     assert len(run.port.setpoints(back_s)) > 100
-    moved = math.hypot(run.rover.truth.east_m - before[0], run.rover.truth.north_m - before[1])
-    assert moved > 5.0
     rows = read_track(tmp_path / "track.csv")
     assert events(rows, "state: patrolling -> paused") or events(rows, "state: avoiding -> paused")
     run.finish()
@@ -85,11 +82,9 @@ def test_link_cut_for_10_s_stops_commanding_then_resumes_from_the_rover(tmp_path
     lost_s = float(lost[0]["t_s"])
     assert lost_s - cut_s < 4.5  # link_timeout_s after the last heartbeat
     assert run.port.setpoints(lost_s + 0.05, cut_s + 10.0) == []
-    before = (run.rover.truth.east_m, run.rover.truth.north_m)
-    run.run(20.0)
+    assert driven_m(run, 20.0) > 5.0
     assert run.state in ("patrolling", "avoiding")
     assert len(run.port.setpoints(cut_s + 10.0)) > 100
-    assert math.hypot(run.rover.truth.east_m - before[0], run.rover.truth.north_m - before[1]) > 5.0
     rows = read_track_now(run)
     assert events(rows, "state: link_lost -> engaging")
     assert events(rows, "plan_reseed")

@@ -84,24 +84,3 @@ def test_records_applied_together_leave_the_points_they_leave_one_by_one():
                 memory.bump(t, east, north, yaw)
         assert np.array_equal(batched.points(t), one_by_one.points(t)), tick
     assert len(batched.points(t)) > 50
-
-
-def proximity_sector(view, memory, t_s, orientation, current_cm, yaw=0.0):
-    beams = view.distance_sensor(t_s, 10 + orientation, orientation, current_cm, 20, 1000)
-    memory.record(beams, 0.0, 0.0, yaw)
-
-
-def test_the_part_of_a_sector_another_look_saw_through_is_not_remembered():
-    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(30.0, 0.3, 0.5)
-    # Facing 22.5 degrees right of east, the sector ahead (east to 45 degrees right) saw 10 m free ...
-    proximity_sector(view, memory, 0.0, 0, 1001, yaw=math.radians(-22.5))
-    # ... then facing east, the sector 45 degrees right (22.5 to 67.5 degrees right) returns 2 m.
-    proximity_sector(view, memory, 1.0, 1, 200)
-    bearings = np.degrees(np.arctan2(memory.points(1.0)[:, 1], memory.points(1.0)[:, 0]))
-    assert len(bearings) and bearings.max() < -44.0  # only the half no look saw through
-    # Nothing to explain the return by but ground seen free: something came there, remembered all across.
-    fresh, view = ObstacleMemory(30.0, 0.3, 0.5), ObstacleView(2.0, 4.0, 60.0, 1.0)
-    proximity_sector(view, fresh, 0.0, 1, 1001)
-    proximity_sector(view, fresh, 1.0, 1, 200)
-    spread = np.degrees(np.arctan2(fresh.points(1.0)[:, 1], fresh.points(1.0)[:, 0]))
-    assert spread.min() < -66.0 and spread.max() > -24.0
