@@ -13,11 +13,12 @@ from sitl_tests.obstacle_worlds import FRAMES, SENSORS, STALL_LIMIT_S, WORLDS, r
 QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"), ("wall", "skid", "rangefinders"),
          ("corridor", "ackermann", "obstacle_distance"), ("dead_end", "skid", "proximity"),
          ("boxed_in", "ackermann", "rangefinders")]
-# One narrow forward beam does not see the body's sides (README, "Obstacle worlds"): contacts are measured
-# there, not ruled out.
-NARROW = pytest.mark.xfail(reason="a single forward rangefinder cannot see the rover's sides", strict=False)
+# One narrow forward beam does not see the body's sides (README, "Obstacle worlds"): a skid-steer turns to
+# look, a car cannot, so for a car contacts are measured there, not ruled out.
+NARROW = pytest.mark.xfail(reason="a car with a single forward rangefinder cannot see its sides", strict=False)
 SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, id=f"{w}-{f}-{s}",
-                     marks=[pytest.mark.slow] + ([NARROW] if SENSORS[s % len(SENSORS)] == "rangefinder" else []))
+                     marks=[pytest.mark.slow] + ([NARROW] if SENSORS[s % len(SENSORS)] == "rangefinder"
+                                                 and f == "ackermann" else []))
         for w in WORLDS for f in FRAMES for s in range(1, 21)]
 
 
@@ -37,6 +38,15 @@ def test_world_quick(tmp_path, world, frame, sensors):
     # boots on A, and the start is no visit.
     check(run_world(world, frame, sensors, seed=1, duration_s=600.0, out=tmp_path,
                     boxed_in_s=30.0))
+
+
+def test_a_skid_steer_with_one_forward_rangefinder_looks_before_it_drives_beside_a_wall(tmp_path):
+    # Seed 4 of the corridor: the first path curves past the end of a corridor wall that stays 25-45 degrees
+    # right of the nose, outside the beam, and the body touched it 9 s after the start; the rover now turns to
+    # look at the ground beside its path first.
+    r = run_world("corridor", "skid", "rangefinder", seed=4, duration_s=600.0, out=tmp_path)
+    assert r.contacts == 0, f"{r.contacts} contact(s)"
+    assert r.longest_stall_s <= STALL_LIMIT_S and sum(r.visits.values()) >= 3, r
 
 
 @pytest.mark.parametrize("world, frame, sensors, seed", SLOW)
