@@ -486,11 +486,12 @@ class Patrol:
         if self._stale_noted:
             self._note(t, "range_fresh", "range data back")
             self._stale_noted = False
-        why = self._too_close(t)
+        path = self._path_ahead(pose)  # both checks below read it; the plan does not move between them
+        why = self._too_close(t, path)
         if why:
             self._start_avoidance(t, why)
             return
-        if self._looks_before_driving and self._looking(t, pose):
+        if self._looks_before_driving and self._looking(t, pose, path):
             return
         self._advance_plan(t, dt, pose)
 
@@ -503,7 +504,7 @@ class Patrol:
         if ahead.state is Sector.BLOCKED:
             self._start_avoidance(ev.t_s, f"obstacle {ahead.nearest_m:.2f} m ahead")
 
-    def _too_close(self, t_s: float) -> str:
+    def _too_close(self, t_s: float, path: np.ndarray) -> str:
         """Why the rover must avoid now ("" if it need not): a return closer than the trigger in the sector
         ahead, or a remembered one within the body's reach along the next trigger distance of its heading
         or of the path it was sent along."""
@@ -517,7 +518,7 @@ class Patrol:
         if self.memory.path_blocked(t_s, straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)):
             return f"remembered obstacle within {trigger:g} m ahead"
         # The path sent and not yet passed, and the next seconds of the plan beyond it.
-        if self.memory.path_blocked(t_s, self._path_ahead(pose)):
+        if self.memory.path_blocked(t_s, path):
             return "remembered obstacle on the path"
         return ""
 
@@ -537,7 +538,7 @@ class Patrol:
                                        self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M)
         return None if found is None else found[1]
 
-    def _looking(self, t_s: float, pose: Position) -> bool:
+    def _looking(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
         """A skid-steer about to drive onto ground no beam has looked across turns on the spot to look at it
         first, the plan clock held; True while it does. Ground a look did not show is an obstacle's."""
         if self._look is not None:
@@ -547,7 +548,7 @@ class Patrol:
                 self._emit(TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off)))
                 return True
             self._look, self._looked_at = None, spot
-        spot = self._unseen(t_s, self._path_ahead(pose))
+        spot = self._unseen(t_s, path)
         if spot is None:
             self._looked_at = None
             return False
@@ -558,7 +559,7 @@ class Patrol:
         yaw = math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m)
         self._look = (yaw, spot, t_s)
         self._note(t_s, "look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look")
-        return self._looking(t_s, pose)
+        return self._looking(t_s, pose, path)
 
     def _avoidance_config(self) -> AvoidanceConfig:
         o, v = self.mission.obstacles, self.mission.vehicle
