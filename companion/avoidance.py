@@ -50,6 +50,8 @@ ALIGNED_RAD = math.radians(10.0)
 OPENED_GAIN_M = 1.0  # a hold ends when a sensor sees this much further than it did when the hold began
 WAY_HEADINGS = 24  # the headings a way out is looked for along (ENU, evenly spaced), besides the nose's
 HOLD_LOOK_S = 1.0  # a hold looks for a way out this often
+HELD_MATCH_RAD = math.radians(1.0)  # a beam is compared with the held beams covering its centre this closely
+SETTLED_RAD = math.radians(1.0)  # a hold's baseline is what the beams see once the rover turns less than this a look
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
 SEVERITY_NOTICE = 5
 
@@ -179,8 +181,10 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
-        self._held_ways: set[int] = set()  # the ways out (heading keys) there were when the hold began ...
-        self._held_ranges: dict[int, float] = {}  # ... and what each beam saw then, by heading key
+        # What each beam saw once the rover stood still in the hold: ENU yaw, half-width, distance.
+        self._held_beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
+        self._held_yaw_rad = 0.0
+        self._settled = False  # the rover has come to rest in the hold and the baseline is taken
         self._looked_s = -math.inf
         self._moving_s = now_s  # last time the rover was seen moving while moving on
         self.turns = 0  # manoeuvres started, for the log
@@ -258,10 +262,22 @@ class Avoidance:
                 ways[_heading_key(float(yaw))] = seen_m
         return ways
 
-    def _ranges(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
-        """What each beam sees, by the heading key of its centre."""
+    def _snapshot(self, s: Surroundings, pose: _Pose) -> None:
+        """Remember what the beams see from here, to tell later whether a way has opened."""
+        centre, half, distance = s.beams
+        self._held_beams = (wrap_pi(pose.yaw_rad - centre), half, distance)
+        self._held_yaw_rad = pose.yaw_rad
+
+    def _seen_further(self, s: Surroundings, pose: _Pose) -> tuple[float, float] | None:
+        """(distance, body bearing) of a beam now seeing OPENED_GAIN_M further than every beam that covered
+        its direction when the hold began; None if none does."""
+        held_yaw, held_half, held_m = self._held_beams
         centre, _, distance = s.beams
-        return {_heading_key(pose.yaw_rad - float(b)): float(d) for b, d in zip(centre, distance)}
+        for bearing, d in zip(centre, distance):
+            covering = np.abs(wrap_pi(held_yaw - (pose.yaw_rad - bearing))) <= held_half + HELD_MATCH_RAD
+            if covering.any() and d >= held_m[covering].min() + OPENED_GAIN_M:
+                return float(d), float(bearing)
+        return None
 
     def _reverse_allowance(self, s: Surroundings, wanted_m: float) -> tuple[float, float]:
         """(distance, speed) the rover may back up: short and slow unless a rear sensor sees free space."""
@@ -286,7 +302,8 @@ class Avoidance:
         rung = self.rung
         if self.phase is not Phase.MOVING_ON and self._climb(now):
             self._enter(Phase.HOLDING, now, pose)
-            self._held_ways, self._held_ranges = self._ways(s, pose), self._ranges(s, pose)
+            self._snapshot(s, pose)
+            self._settled = False
             self._looked_s = now
             text = f"boxed in at ({east_m:.1f}, {north_m:.1f}) for {now - self.started_s:.0f} s: holding"
             self.notes.append(("boxed_in", text))
@@ -446,29 +463,35 @@ class Avoidance:
         return Heading(self._heading_rad, c.speed_m_s)
 
     def _hold(self, s: Surroundings, pose: _Pose):
-        """Boxed in: stand still and watch for a way out, by any sensor the rover has: the way ahead clear, a
-        beam seeing clearly further than it did when the hold began, or a way out that was not there then -
-        seen by a beam, or, after boxed_in_s of standing, one no beam looks along once the memory has
-        forgotten what blocked it (a rover with a forward rangefinder cannot see its sides while it stands,
-        and turning shows them). The
-        ladder's clearance checks then decide how to get there."""
+        """Boxed in: stand still and watch for a way out, by any sensor the rover has: the way ahead clear,
+        or a beam seeing clearly further than it did once the rover stood still. After boxed_in_s of
+        standing, the ways out the memory no longer blocks are tried as well, those no beam looks along
+        among them (a rover with a forward rangefinder cannot see its sides while it stands, and turning
+        shows them) and those the ladder failed to take (a car in a U): its memory of the place has changed
+        since. The ladder's clearance checks then decide how to get there."""
         if self._heading_free(s, pose, pose.yaw_rad):
             return self._resume(s, pose, "the way ahead is clear")
         if s.t_s - self._looked_s < HOLD_LOOK_S:
             return STOP
         self._looked_s = s.t_s
-        for key, d in self._ranges(s, pose).items():
-            if d >= self._held_ranges.get(key, math.inf) + OPENED_GAIN_M:
-                return self._resume(s, pose, f"{d:.1f} m seen {_off_nose_deg(pose, key):.0f} deg from the nose")
-        # A way no beam looks along is only a guess: it is tried (by turning to it) once the rover has stood
-        # still for boxed_in_s, so that a hold is a hold and the looking round comes at the ladder's pace.
-        looked_long = s.t_s - self._phase_since_s >= self.config.boxed_in_s
-        ways = {k for k, d in self._ways(s, pose).items() if math.isfinite(d) or looked_long}
-        # After boxed_in_s of standing, a way out that was there all along is tried again as well: the ladder
-        # failed to take it (a car in a U), but its memory of the place has changed since.
-        new = ways if looked_long else ways - set(self._held_ways)
-        if new:
-            key = min(new, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
+        if not self._settled:
+            # Still coming to rest (a skid-steer's turn runs on after the stop): what it saw while it moved
+            # is no baseline for what a standing rover sees. Once at rest the baseline stays.
+            self._settled = abs(wrap_pi(pose.yaw_rad - self._held_yaw_rad)) <= SETTLED_RAD and \
+                abs(pose.speed_m_s) < STOPPED_SPEED_M_S
+            if not self._settled:
+                self._snapshot(s, pose)
+                return STOP
+        further = self._seen_further(s, pose)
+        if further is not None:
+            return self._resume(s, pose, f"{further[0]:.1f} m seen {math.degrees(further[1]):.0f} deg from the nose")
+        # Ways the memory alone opens are only tried after boxed_in_s: it forgets returns seen from where the
+        # rover was before, which is no sign that they have gone, so that a hold is a hold.
+        if s.t_s - self._phase_since_s < self.config.boxed_in_s:
+            return STOP
+        ways = self._ways(s, pose)
+        if ways:
+            key = min(ways, key=lambda k: abs(wrap_pi(_key_heading(k) - pose.yaw_rad)))
             return self._resume(s, pose, f"a way out {_off_nose_deg(pose, key):.0f} deg from the nose")
         return STOP
 

@@ -184,3 +184,39 @@ def test_a_hold_that_began_beside_a_way_out_it_could_not_take_tries_it_again_aft
     a, t = _held(gap, ranges)
     assert not _resumes(a, t + 2.0, BLOCKED, memory_with(gap, t + 2.0), ranges)  # nothing new: it holds ...
     assert _resumes(a, t + 31.0, BLOCKED, memory_with(gap, t + 31.0), ranges)  # ... then tries again
+
+
+def test_a_hold_compares_what_the_beams_see_once_the_rover_has_come_to_rest():
+    # A skid-steer's turn runs on after the hold's stop (boxed in, skid, proximity, seed 18 turned 11 degrees):
+    # the sectors' headings at the start of the hold are no baseline, those of the standing rover are.
+    bearings = np.radians(np.arange(8) * 45.0)
+    halves = np.full(8, math.radians(22.5))
+    walls = (bearings, halves, np.full(8, 1.5))
+    a, t = _held(RING, walls)
+    memory = memory_with(RING, t)
+    yaw = 0.0
+    for _ in range(30):  # 3 s still turning, then standing at 0.2 rad
+        yaw = min(yaw + 0.02, 0.2)
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory, beams=walls), 0.0, 0.0, yaw, 0.0)
+        t += 0.1
+    assert a.phase is Phase.HOLDING
+    opened = (bearings, halves, np.array([1.5, 1.5, 1.5, 1.5, 1.5, 8.0, 1.5, 1.5]))
+    for _ in range(20):
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory, beams=opened), 0.0, 0.0, yaw, 0.0)
+        t += 0.1
+    assert a.phase is not Phase.HOLDING
+    assert any("8.0 m seen" in d for k, d in a.drain()[0] if k == "boxed_in_clear")
+
+
+def test_a_hold_does_not_end_because_the_memory_forgot_what_it_saw_before_the_hold():
+    # A car with rangefinders (boxed in, seed 1): a way to its left was blocked by returns remembered from
+    # before the hold; the beam along it sees as far as it ever did. The memory forgetting them is no sign
+    # that they have gone: the hold goes on for boxed_in_s.
+    beams = (np.radians([-90.0, 0.0, 90.0]), np.full(3, math.radians(5.0)), np.array([4.0, 1.5, 1.5]))
+    a, t = _held(RING, beams)
+    ahead_and_right = [(e, n) for e, n in RING if e > 1.9 or n < -1.0]  # the left side was seen before
+    start = t
+    while t < start + 20.0:
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory_with(ahead_and_right, t), beams=beams), 0.0, 0.0, 0.0, 0.0)
+        t += 0.1
+    assert a.phase is Phase.HOLDING
