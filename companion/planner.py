@@ -331,7 +331,12 @@ class Planner:
             if fence is not None and hypot(east - fence_e, north - fence_n) >= fence_clear:
                 if not fence.contains(east, north):
                     keep(t, tau, arc, x, y, z, kx, ky, kz, dwell_since, in_trap)
-                    self._steer_into_fence(east, north)
+                    if fence.contains(origin_e + cos * x - sin * y, origin_n + sin * x + cos * y):
+                        self._steer_into_fence(east, north)
+                    else:
+                        # Re-seeded outside (in the fence's margin, where an avoidance may end): no zhat
+                        # keeps the next step inside, and steering would never move the plan on.
+                        self._step_back_inside()
                     return
                 fence_e, fence_n, fence_clear = east, north, fence.clearance_m(east, north)
             end_speed = hypot(nkx, nky)
@@ -687,8 +692,12 @@ class Planner:
             self._event("fence_steer", f"no zhat turns {self._system.name} inward; switching system")
             self._next_segment("segment")
             return
-        # No system can be turned inside from this point: drive one step straight away from the fence, at
-        # the mission speed, and try again from there.
+        # No system can be turned inside from this point.
+        self._step_back_inside()
+
+    def _step_back_inside(self) -> None:
+        """One step straight away from the fence, at the mission speed, to try again from there."""
+        x, y, _ = self._state
         e, n = self.cell.frame.to_enu(x, y)
         away_e, away_n = self._fence.inward_normal(e, n)
         dx, dy = self.cell.frame.rotate_to_local(away_e, away_n)

@@ -266,6 +266,39 @@ def test_a_rover_re_seeded_far_out_by_the_fence_turns_back_instead_of_sliding_al
         assert longest < 30  # under 3 s along the fence at a time
 
 
+@pytest.mark.parametrize("outside", [(0.0, 15.0), (21.0, 0.0), (21.5, -15.5)])
+def test_a_rover_re_seeded_in_the_fence_margin_is_led_straight_back_inside(outside):
+    # An avoidance may end in the margin, outside the shrunk fence the plan keeps to. From there no zhat keeps
+    # the next step inside; steering for one would never move the plan clock on (the daemon hung).
+    import signal
+
+    import shapely
+
+    fence = {"polygon_enu": [[-22, -16], [22, -16], [22, 16], [-22, 16]], "margin_m": 2.0}
+    m = two_poi_mission(fence=fence)
+    inner = shapely.Polygon(fence["polygon_enu"]).buffer(-2.0)
+
+    def hung(*_):
+        raise TimeoutError("the plan did not move on")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(20)
+    try:
+        for seed in range(4):
+            p = Planner(m, np.random.default_rng(seed))
+            p.setpoint_at(1.0)
+            p.reseed(1.0, *outside)
+            back_s = shapely.distance(inner, shapely.Point(outside)) / m.speed_m_s
+            rows = p.sample(np.arange(1.0, 120.0, 0.1))
+            inside = shapely.contains_xy(inner.buffer(0.05), rows["east_m"], rows["north_m"])
+            first = int(np.argmax(inside))
+            assert inside[first] and rows["t_s"][first] <= 1.0 + back_s + 1.0, f"seed {seed}"
+            assert inside[first:].all(), f"seed {seed}"
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 def test_a_start_on_a_poi_leaves_it_at_once_whatever_the_first_zhat():
     # Lorenz's twin equilibria spiral out slowly: started on A with zhat near z*, the path would circle A
     # within a metre for tens of seconds (seeds 1 and 6 did, for 22 s).
