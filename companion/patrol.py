@@ -189,6 +189,10 @@ PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is c
 SEEN_MARGIN_M = 0.1  # rangefinders only: the body's disc plus this must lie on ground seen free ...
 LOOK_S = 3.0  # ... else a skid-steer turns to look, for this long at most
 LOOK_ALIGNED_RAD = math.radians(5.0)
+# A car, which cannot look, avoids unseen ground only within this of a return of the last RETURNS_S: asking
+# for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam).
+NEAR_RETURN_M = 1.0
+RETURNS_S = 300.0
 
 
 @dataclass(frozen=True)
@@ -311,7 +315,7 @@ class Patrol:
                 v.fix_ok, v.origin_known = event.fix_ok, event.origin_known
             case Position():
                 v.pose = event
-                if self._looks_before_driving:
+                if self._keeps_to_seen_ground:
                     self.seen.occupy(event.t_s, event.east_m, event.north_m, self.mission.vehicle.width_m / 2)
             case DistanceSensor():
                 self._remember(self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation,
@@ -337,15 +341,19 @@ class Patrol:
         pose = self._v.pose
         if beams is not None and pose is not None:
             self.memory.record(beams, pose.east_m, pose.north_m, pose.yaw_rad)
-            if self._looks_before_driving:
+            if self._keeps_to_seen_ground:
                 self.seen.paint(beams, pose.east_m, pose.north_m, pose.yaw_rad)
 
     @property
+    def _keeps_to_seen_ground(self) -> bool:
+        """A rover that sees only straight ahead keeps to ground it has looked across: its beam is narrower
+        than its body, and an obstacle beside the path is never in it. (Side rangefinders or a view all
+        round see the flanks.)"""
+        return self.view.sees_ahead_only
+
+    @property
     def _looks_before_driving(self) -> bool:
-        """A skid-steer that sees only straight ahead keeps to ground it has looked across, turning on the spot
-        to look where it has not: its beam is narrower than its body, and an obstacle beside the path is
-        never in it. (A car cannot look without driving there; side rangefinders or a view all round see
-        the flanks.)"""
+        """A skid-steer turns on the spot to look where it has not; a car cannot look without driving there."""
         return self.steering is Steering.SKID and self.view.sees_ahead_only
 
     @property
@@ -493,6 +501,11 @@ class Patrol:
             return
         if self._looks_before_driving and self._looking(t, pose, path):
             return
+        if self._keeps_to_seen_ground and not self._looks_before_driving:
+            spot = self._unseen(t, path, (NEAR_RETURN_M, RETURNS_S))
+            if spot is not None:
+                self._start_avoidance(t, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) near returns not seen free")
+                return
         self._advance_plan(t, dt, pose)
 
     def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
@@ -531,11 +544,11 @@ class Patrol:
 
     # -- a skid-steer with rangefinders only: looking before driving ----------------------------------
 
-    def _unseen(self, t_s: float, path: np.ndarray):
+    def _unseen(self, t_s: float, path: np.ndarray, near_returns: tuple[float, float] | None = None):
         """The nearest spot of ground not seen free that the body would cover along the first
-        trigger_distance_m of path, or None."""
+        trigger_distance_m of path (only near returns, if given as (within_m, within_s)), or None."""
         found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
-                                       self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M)
+                                       self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M, near_returns)
         return None if found is None else found[1]
 
     def _looking(self, t_s: float, pose: Position, path: np.ndarray) -> bool:

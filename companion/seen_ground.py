@@ -8,7 +8,10 @@ short of its return, or out to its maximum range, or under the body itself), ask
 the body's disc along the next metres lies on seen ground. Rovers with a view all round (proximity sectors,
 OBSTACLE_DISTANCE) see their flanks and need none of this.
 
-The raster is a window WINDOW_M across that moves with the rover; what falls off its edge is forgotten.
+A second raster holds when a return last fell in each cell, and a return makes the ground about it unseen
+again: a car, which cannot turn on the spot to look, keeps to seen ground only near where returns were seen.
+
+The rasters are a window WINDOW_M across that moves with the rover; what falls off its edge is forgotten.
 Sans-IO: times come in as t_s, poses as (east_m, north_m, yaw_rad) in ENU.
 """
 
@@ -33,17 +36,25 @@ class SeenGround:
         self.memory_s = memory_s
         n = int(round(WINDOW_M / CELL_M))
         self._seen_t = np.full((n, n), -np.inf)  # [east index, north index] -> when last seen free
+        self._return_t = np.full((n, n), -np.inf)  # ... -> when a return last fell in it
         self._corner: tuple[float, float] | None = None  # ENU of the window's south-west corner
 
     def paint(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
-        """Mark what one range message shows free from this pose."""
+        """Mark what one range message shows free from this pose, and where its returns fell (the ground
+        about a return is no longer free, whatever an earlier look showed)."""
         self._follow(east_m, north_m)
         known = ~np.isnan(beams.distance_m)
         for centre, half, distance, hit in zip(beams.centre_rad[known], beams.half_width_rad[known],
                                                beams.distance_m[known], beams.hit[known]):
-            reach = float(distance) - HIT_MARGIN_M if hit else float(distance)
+            bearing, half, distance = yaw_rad - float(centre), float(half), float(distance)
+            reach = distance - HIT_MARGIN_M if hit else distance
             if reach > 0:
-                self._paint_cone(beams.t_s, east_m, north_m, yaw_rad - float(centre), float(half), reach)
+                self._paint_cone(self._seen_t, beams.t_s, east_m, north_m, bearing, half, 0.0, reach)
+            if hit:
+                self._paint_cone(self._seen_t, -np.inf, east_m, north_m, bearing, half, reach + CELL_M,
+                                 distance + HIT_MARGIN_M)
+                self._paint_cone(self._return_t, beams.t_s, east_m, north_m, bearing, half, distance,
+                                 distance + CELL_M)
 
     def seen(self, t_s: float, points: np.ndarray) -> np.ndarray:
         """Which points (N x 2) lie on ground seen free within memory_s."""
@@ -60,15 +71,19 @@ class SeenGround:
         i, j, inside = self._cells(np.array([[east_m, north_m]]) + _disc(radius_m))
         self._seen_t[i[inside], j[inside]] = t_s
 
-    def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float) -> tuple[int, np.ndarray] | None:
+    def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float,
+                     near_returns: tuple[float, float] | None = None) -> tuple[int, np.ndarray] | None:
         """The first body position along path (M x 2, body centres from where the rover is) whose disc of
         radius_m holds ground not seen free within memory_s, and the nearest such spot (east, north);
-        None when the body would stay on seen ground all the way."""
+        None when the body would stay on seen ground all the way. With near_returns (within_m, within_s),
+        only unseen ground within within_m of a return of the last within_s counts."""
         if self._corner is None:
             return None
         spots = path[:, None, :] + _disc(radius_m)[None, :, :]
         unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(spots.shape[:2])
         bad = np.flatnonzero(unseen.any(axis=1))
+        if near_returns is not None:
+            bad = [k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns)]
         if not len(bad):
             return None
         k = int(bad[0])
@@ -96,17 +111,28 @@ class SeenGround:
         di = int(round((east_m - ce) / CELL_M))
         dj = int(round((north_m - cn) / CELL_M))
         self._seen_t = _shifted(self._seen_t, di, dj)
+        self._return_t = _shifted(self._return_t, di, dj)
         self._corner = (self._corner[0] + di * CELL_M, self._corner[1] + dj * CELL_M)
 
-    def _paint_cone(self, t_s: float, east_m: float, north_m: float, bearing_rad: float, half_rad: float,
-                    reach_m: float) -> None:
-        """Mark the cells the cone from the pose along bearing_rad (ENU), reach_m long, passes through."""
+    def _returns_near(self, t_s: float, points: np.ndarray, within_m: float, within_s: float) -> bool:
+        """A return of the last within_s fell within within_m of the points (their bounding box, widened)."""
+        n = self._return_t.shape[0]
+        corner = np.asarray(self._corner)
+        lo = np.floor((points.min(axis=0) - within_m - corner) / CELL_M).astype(int).clip(0, n)
+        hi = np.ceil((points.max(axis=0) + within_m - corner) / CELL_M).astype(int).clip(0, n)
+        return bool((t_s - self._return_t[lo[0]:hi[0], lo[1]:hi[1]] <= within_s).any())
+
+    def _paint_cone(self, grid: np.ndarray, t_s: float, east_m: float, north_m: float, bearing_rad: float,
+                    half_rad: float, from_m: float, to_m: float) -> None:
+        """Set to t_s the cells of grid the cone from the pose along bearing_rad (ENU) passes through between
+        from_m and to_m from it."""
         x, y = _cone_samples(round(half_rad, 4))
-        keep = np.searchsorted(x, min(reach_m, PAINT_REACH_M), side="right")
+        first = np.searchsorted(x, from_m, side="left")
+        last = np.searchsorted(x, min(to_m, PAINT_REACH_M), side="right")
+        x, y = x[first:last], y[first:last]
         c, s = math.cos(bearing_rad), math.sin(bearing_rad)
-        points = np.column_stack([east_m + c * x[:keep] - s * y[:keep], north_m + s * x[:keep] + c * y[:keep]])
-        i, j, inside = self._cells(points)
-        self._seen_t[i[inside], j[inside]] = t_s
+        i, j, inside = self._cells(np.column_stack([east_m + c * x - s * y, north_m + s * x + c * y]))
+        grid[i[inside], j[inside]] = t_s
 
 
 @functools.cache

@@ -6,6 +6,7 @@ import pytest
 
 from companion.avoidance import Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
+from companion.obstacles import Beams
 from companion.patrol import (LOOK_S, TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
                               PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
                               ShutdownRequested, State, SteeringReport, Tick)
@@ -434,3 +435,18 @@ def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
     for r in (engaged(steering="skid", all_round=True), engaged(steering="ackermann")):
         out = r.run(2.0, follow=True)
         assert not looks(out) and of(out, PositionTarget)
+
+
+def test_a_car_with_a_rangefinder_only_avoids_unseen_ground_beside_a_return_it_cannot_look_at():
+    # A car facing east, the plan's first metres going south-west: their flanks were never in its beam, and a
+    # car cannot turn on the spot to look there. In open ground it drives on; beside a return seen from
+    # elsewhere (0.7 m from the path, 1 m along it) it avoids.
+    r = engaged(steering="ackermann")
+    out = r.run(1.0, follow=True)
+    assert r.p.state is State.PATROLLING and of(out, PositionTarget)
+    r = engaged(steering="ackermann")
+    r.p.seen.paint(Beams(r.t, np.array([0.0]), np.array([math.radians(5.0)]), np.array([3.0]), np.array([True])),
+                   0.5, -0.11, math.pi)  # from 3 m east of it, looking west
+    out = r.run(0.5)
+    assert r.p.state is State.AVOIDING and not looks(out)
+    assert [i for i in out if isinstance(i, Note) and i.kind == "avoid_start" and "near returns not seen free" in i.detail]

@@ -73,3 +73,23 @@ def test_the_window_moves_with_the_rover_and_keeps_what_it_still_covers():
     assert seen(g, 2.0, 7.5, 0.0) and seen(g, 2.0, far, 0.0)
     g.occupy(3.0, 3 * far, 0.0, 0.3)
     assert not seen(g, 3.0, 7.5, 0.0)  # fell off the window's edge: unseen again
+
+
+def test_a_return_makes_the_ground_about_it_unseen_again():
+    # Seen free from one place, then something there is seen from another (a wall closing in): not free.
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
+    assert seen(g, 1.0, 3.0, 0.0)
+    g.paint(beam(2.0, 3.0, hit=True, centre_rad=-math.pi / 2), 3.0, -3.0, 0.0)  # from the south, looking north
+    assert not seen(g, 2.0, 3.0, 0.0) and seen(g, 2.0, 2.0, 0.0)
+
+
+def test_unseen_ground_may_be_asked_about_only_near_returns():
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 6.0, hit=True), 0.0, 0.0, 0.0)  # a return 6 m east
+    path = np.array([[x, 0.0] for x in np.arange(0.0, 2.01, 0.5)])  # the flanks beside it were never in the beam
+    assert g.first_unseen(1.0, path, 0.4) is not None
+    assert g.first_unseen(1.0, path, 0.4, near_returns=(1.0, 300.0)) is None  # 4 m short of the return
+    near = path + [3.5, 0.0]
+    assert g.first_unseen(1.0, near, 0.4, near_returns=(1.0, 300.0)) is not None
+    assert g.first_unseen(400.0, near, 0.4, near_returns=(1.0, 300.0)) is None  # the return is too old
