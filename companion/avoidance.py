@@ -30,7 +30,7 @@ from enum import Enum
 
 import numpy as np
 
-from companion.obstacle_memory import ObstacleMemory, arc_path, straight_path
+from companion.obstacle_memory import SPREAD_STEP_RAD, ObstacleMemory, arc_path, inside_edges, straight_path
 from companion.obstacles import Sector, SectorView
 from geo.angles import wrap_pi
 from geo.fence import Fence
@@ -150,6 +150,26 @@ class Surroundings:
         outside = self.fence.distances_m(path)
         return bool((outside[1:] > outside[0] + 1e-6).any())
 
+    def beam_in_way(self, yaw_rad: float, heading_rad: float, length_m: float) -> bool:
+        """A fresh return (anywhere across its beam's width) lies where the body driving length_m along
+        heading_rad (ENU; the rover's nose along yaw_rad) would come within the memory's reach of it. A
+        45 degree sector beside the way counts only if its return could lie in the body's path, not merely
+        because it reaches into the sector ahead."""
+        centre, half, distance = self.beams
+        if not len(distance):
+            return False
+        reach = self.memory.reach_m
+        near = distance < length_m + reach
+        if not near.any():
+            return False
+        centre, half, distance = centre[near], inside_edges(half[near]), distance[near]
+        count = np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1
+        across = np.concatenate([np.linspace(-1.0, 1.0, c) if c > 1 else np.zeros(1) for c in count])
+        bearing = np.repeat(wrap_pi(yaw_rad - centre - heading_rad), count) + across * np.repeat(half, count)
+        d = np.repeat(distance, count)
+        along, aside = d * np.cos(bearing), d * np.sin(bearing)
+        return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
+
 
 
 
@@ -229,15 +249,12 @@ class Avoidance:
     # -- geometry -----------------------------------------------------------------------------------
 
     def _heading_free(self, s: Surroundings, pose: _Pose, yaw_rad: float, loose: bool = False) -> bool:
-        """The way along yaw_rad is open: the sector ahead is seen clear (or, loose, not blocked) and no
-        remembered return lies within the body's reach along clear_distance_m."""
+        """The way along yaw_rad is open for the body: no fresh return and no remembered one within its
+        reach along clear_distance_m (or, loose, the move-on or trigger distance)."""
         c = self.config
-        if loose:
-            live_ok = s.ahead.state in (Sector.CLEAR, Sector.NEAR)
-        else:
-            live_ok = s.ahead.state is Sector.CLEAR
         length = c.clear_distance_m if not loose else max(c.move_on_m, c.trigger_distance_m)
-        return live_ok and not s.blocked(straight_path(pose.east_m, pose.north_m, yaw_rad, length))
+        return not s.beam_in_way(pose.yaw_rad, yaw_rad, length) and \
+            not s.blocked(straight_path(pose.east_m, pose.north_m, yaw_rad, length))
 
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
@@ -450,8 +467,9 @@ class Avoidance:
         if left_m <= 0:
             self.phase = Phase.DONE
             return None
-        blocked = s.ahead.state is Sector.BLOCKED or s.blocked(straight_path(
-            pose.east_m, pose.north_m, self._heading_rad, min(left_m + c.trigger_distance_m, c.clear_distance_m)))
+        length = min(left_m + c.trigger_distance_m, c.clear_distance_m)
+        blocked = s.beam_in_way(pose.yaw_rad, self._heading_rad, length) or \
+            s.blocked(straight_path(pose.east_m, pose.north_m, self._heading_rad, length))
         if blocked:
             return self._stop_then(s, pose)
         if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:

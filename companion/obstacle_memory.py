@@ -25,6 +25,7 @@ from geo.angles import wrap_pi
 
 GRID_M = 0.1
 SPREAD_STEP_RAD = math.radians(5.0)  # a wide beam is remembered as points this far apart across its width
+WIDE_BEAM_HALF_RAD = math.radians(10.0)  # beams at least twice this wide (proximity sectors) share edges
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
@@ -159,7 +160,7 @@ class _LoneBeams:
         bearing, dist = self.bearing_rad[h], self.distance_m[h]
         # A lone narrow beam (a rangefinder) shows a speck of a surface: the thing is taken to be at least
         # MIN_OBSTACLE_M across and as deep, so a post's sides and back count while the rover swings round it.
-        half = np.maximum(self.half_rad[h], np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
+        half = np.maximum(inside_edges(self.half_rad[h]), np.arctan2(MIN_OBSTACLE_M / 2, np.maximum(dist, 0.1)))
         n = np.maximum(1, np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1)
         shapes = [_spread_and_deep(int(c)) for c in n]
         fraction = np.concatenate([f for f, _ in shapes] + [np.zeros(0)])
@@ -243,7 +244,7 @@ def _scan_record(beams: Beams, east_m: float, north_m: float, yaw_rad: float) ->
     if not known.any():
         return None
     bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
-    half, dist, hit = beams.half_width_rad[known], beams.distance_m[known], beams.hit[known]
+    half, dist, hit = inside_edges(beams.half_width_rad[known]), beams.distance_m[known], beams.hit[known]
     # A scan of many beams shows the shape itself: each return is remembered across its beam's width.
     n = np.maximum(1, np.ceil(2 * half[hit] / SPREAD_STEP_RAD).astype(int) + 1)
     fraction = np.concatenate([_spread(int(c)) for c in n] + [np.zeros(0)])
@@ -275,6 +276,14 @@ def _cell_keepers(keys, origin, erased_at, never: int, merged: bool) -> np.ndarr
     sorted_keys = keys[order]
     first = order[np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]])]
     return first[erased_at[first] == never]
+
+
+def inside_edges(half_rad: np.ndarray) -> np.ndarray:
+    """The half-width a wide beam's return is remembered across: a sector's edge is its neighbour's as well,
+    and what lies on it is that neighbour's to report just as much, so the return is kept half a spread step
+    inside each edge. Without it a 45 degree sector beside a way out puts a return on the way's own edge, and
+    a body that would pass clear is taken to touch it."""
+    return np.where(half_rad >= WIDE_BEAM_HALF_RAD, half_rad - SPREAD_STEP_RAD / 2, half_rad)
 
 
 @functools.cache

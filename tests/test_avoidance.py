@@ -29,8 +29,15 @@ def memory_with(points_enu, t_s=0.0):
     return m
 
 
+def nose_beam(ahead):
+    """The beams a single forward rangefinder reading as the sector ahead does would give."""
+    if ahead.nearest_m is None:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    return np.zeros(1), np.array([math.radians(5.0)]), np.array([ahead.nearest_m])
+
+
 def seen(t_s, ahead, memory, behind=UNKNOWN, longest=None):
-    return Surroundings(t_s, ahead, behind, longest, memory)
+    return Surroundings(t_s, ahead, behind, longest, memory, beams=nose_beam(ahead))
 
 
 def test_skid_figure_11_stop_turn_left_on_the_spot_until_clear_move_on_then_done():
@@ -220,3 +227,22 @@ def test_a_hold_does_not_end_because_the_memory_forgot_what_it_saw_before_the_ho
         a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory_with(ahead_and_right, t), beams=beams), 0.0, 0.0, 0.0, 0.0)
         t += 0.1
     assert a.phase is Phase.HOLDING
+
+
+def test_a_way_out_between_near_proximity_sectors_is_taken_when_the_body_fits():
+    # Boxed in with one side opened (proximity, seed 2): the nose sector sees 10 m, the sectors either side
+    # of it 1.9 m. They reach into the sector ahead, but no return they can have seen lies in the body's way.
+    bearings = np.radians(np.arange(8) * 45.0)
+    halves = np.full(8, math.radians(22.5))
+    ranges = (bearings, halves, np.array([10.0, 1.9, 1.5, 1.5, 1.5, 1.5, 1.5, 1.9]))
+    a = Avoidance(0.0, config())
+    empty = ObstacleMemory(15.0, 0.3, 0.5)
+    command = a.step(Surroundings(0.0, SectorView(Sector.BLOCKED, 1.9), UNKNOWN, None, empty, beams=ranges),
+                     0.0, 0.0, 0.0, 0.0)
+    assert command == Heading(0.0, 1.0)
+    # A return that could lie in the way still stops it: the sector 45 degrees right at 1.0 m.
+    b = Avoidance(0.0, config())
+    close = (bearings, halves, np.array([10.0, 1.0, 1.5, 1.5, 1.5, 1.5, 1.5, 1.9]))
+    command = b.step(Surroundings(0.0, SectorView(Sector.BLOCKED, 1.0), UNKNOWN, None, empty, beams=close),
+                     0.0, 0.0, 0.0, 0.0)
+    assert command == TurnOnSpot(TURN_RATE_RAD_S)

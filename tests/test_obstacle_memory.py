@@ -84,3 +84,14 @@ def test_records_applied_together_leave_the_points_they_leave_one_by_one():
                 memory.bump(t, east, north, yaw)
         assert np.array_equal(batched.points(t), one_by_one.points(t)), tick
     assert len(batched.points(t)) > 50
+
+
+def test_a_proximity_sector_is_remembered_from_half_a_step_inside_the_edges_it_shares():
+    # Sector 1 (45 degrees right) sees 1.9 m. Its edge at 22.5 degrees is sector 0's too: a return there
+    # would lie 0.73 m from a path straight ahead, inside the body's reach, though sector 0 sees nothing.
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    memory.record(view.distance_sensor(0.0, 11, 1, 190, 20, 1000), 0.0, 0.0, 0.0)
+    points = memory.points(0.0)
+    right_of_nose = -np.degrees(np.arctan2(points[:, 1], points[:, 0]))
+    assert len(points) and right_of_nose.min() > 22.5 + 2.0 and right_of_nose.max() < 67.5 - 2.0
+    assert not memory.path_blocked(0.0, straight_path(0.0, 0.0, 0.0, 4.0))
