@@ -542,7 +542,7 @@ class Patrol:
         planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
         return np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
 
-    # -- a skid-steer with rangefinders only: looking before driving ----------------------------------
+    # -- a rover that sees only straight ahead: keeping to seen ground -----------------------------------
 
     def _unseen(self, t_s: float, path: np.ndarray, near_returns: tuple[float, float] | None = None):
         """The nearest spot of ground not seen free that the body would cover along the first

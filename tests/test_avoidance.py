@@ -224,7 +224,8 @@ def test_a_hold_does_not_end_because_the_memory_forgot_what_it_saw_before_the_ho
     ahead_and_right = [(e, n) for e, n in RING if e > 1.9 or n < -1.0]  # the left side was seen before
     start = t
     while t < start + 20.0:
-        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, memory_with(ahead_and_right, t), beams=beams), 0.0, 0.0, 0.0, 0.0)
+        remembered = memory_with(ahead_and_right, t)
+        a.step(Surroundings(t, BLOCKED, UNKNOWN, None, remembered, beams=beams), 0.0, 0.0, 0.0, 0.0)
         t += 0.1
     assert a.phase is Phase.HOLDING
 

@@ -449,4 +449,5 @@ def test_a_car_with_a_rangefinder_only_avoids_unseen_ground_beside_a_return_it_c
                    0.5, -0.11, math.pi)  # from 3 m east of it, looking west
     out = r.run(0.5)
     assert r.p.state is State.AVOIDING and not looks(out)
-    assert [i for i in out if isinstance(i, Note) and i.kind == "avoid_start" and "near returns not seen free" in i.detail]
+    starts = [i.detail for i in out if isinstance(i, Note) and i.kind == "avoid_start"]
+    assert any("near returns not seen free" in d for d in starts)
