@@ -166,6 +166,8 @@ def _shifted(grid: np.ndarray, di: int, dj: int) -> np.ndarray:
     """grid moved so that cell [di, dj] becomes [0, 0]; what comes in is unseen."""
     out = np.full_like(grid, -np.inf)
     n, m = grid.shape
+    if abs(di) >= n or abs(dj) >= m:
+        return out  # a jump further than the window: nothing seen is kept
     src_i, dst_i = slice(max(di, 0), min(n, n + di)), slice(max(-di, 0), min(n, n - di))
     src_j, dst_j = slice(max(dj, 0), min(m, m + dj)), slice(max(-dj, 0), min(m, m - dj))
     out[dst_i, dst_j] = grid[src_i, src_j]

@@ -93,3 +93,10 @@ def test_unseen_ground_may_be_asked_about_only_near_returns():
     near = path + [3.5, 0.0]
     assert g.first_unseen(1.0, near, 0.4, near_returns=(1.0, 300.0)) is not None
     assert g.first_unseen(400.0, near, 0.4, near_returns=(1.0, 300.0)) is None  # the return is too old
+
+
+def test_a_position_jump_further_than_the_window_forgets_everything_seen():
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
+    g.occupy(2.0, 10.0, -1.5 * WINDOW_M, 0.3)  # a GNSS jump beyond the window
+    assert seen(g, 2.0, 10.0, -1.5 * WINDOW_M) and not seen(g, 2.0, 3.0, 0.0)
