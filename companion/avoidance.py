@@ -30,7 +30,7 @@ from enum import Enum
 
 import numpy as np
 
-from companion.obstacle_memory import SPREAD_STEP_RAD, ObstacleMemory, arc_path, inside_edges, straight_path
+from companion.obstacle_memory import ObstacleMemory, arc_path, inside_edges, spread_across, straight_path
 from companion.obstacles import Sector, SectorView
 from geo.angles import wrap_pi
 from geo.fence import Fence
@@ -156,17 +156,12 @@ class Surroundings:
         45 degree sector beside the way counts only if its return could lie in the body's path, not merely
         because it reaches into the sector ahead."""
         centre, half, distance = self.beams
-        if not len(distance):
-            return False
         reach = self.memory.reach_m
         near = distance < length_m + reach
         if not near.any():
             return False
-        centre, half, distance = centre[near], inside_edges(half[near]), distance[near]
-        count = np.ceil(2 * half / SPREAD_STEP_RAD).astype(int) + 1
-        across = np.concatenate([np.linspace(-1.0, 1.0, c) if c > 1 else np.zeros(1) for c in count])
-        bearing = np.repeat(wrap_pi(yaw_rad - centre - heading_rad), count) + across * np.repeat(half, count)
-        d = np.repeat(distance, count)
+        bearing, count = spread_across(wrap_pi(yaw_rad - centre[near] - heading_rad), inside_edges(half[near]))
+        d = np.repeat(distance[near], count)
         along, aside = d * np.cos(bearing), d * np.sin(bearing)
         return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
 

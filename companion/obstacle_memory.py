@@ -246,9 +246,7 @@ def _scan_record(beams: Beams, east_m: float, north_m: float, yaw_rad: float) ->
     bearing = yaw_rad - beams.centre_rad[known]  # body bearings are clockwise from the nose
     half, dist, hit = inside_edges(beams.half_width_rad[known]), beams.distance_m[known], beams.hit[known]
     # A scan of many beams shows the shape itself: each return is remembered across its beam's width.
-    n = np.maximum(1, np.ceil(2 * half[hit] / SPREAD_STEP_RAD).astype(int) + 1)
-    fraction = np.concatenate([_spread(int(c)) for c in n] + [np.zeros(0)])
-    angle = np.repeat(bearing[hit], n) + fraction * np.repeat(half[hit], n)
+    angle, n = spread_across(bearing[hit], half[hit])
     d = np.repeat(dist[hit], n)
     new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
     return _ScanRecord(beams.t_s, (east_m, north_m), bearing, half, dist, new)
@@ -284,6 +282,14 @@ def inside_edges(half_rad: np.ndarray) -> np.ndarray:
     inside each edge. Without it a 45 degree sector beside a way out puts a return on the way's own edge, and
     a body that would pass clear is taken to touch it."""
     return np.where(half_rad >= WIDE_BEAM_HALF_RAD, half_rad - SPREAD_STEP_RAD / 2, half_rad)
+
+
+def spread_across(bearing_rad: np.ndarray, half_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bearings a return is taken to lie at across each beam's width, SPREAD_STEP_RAD apart at most,
+    and how many each beam has (to repeat its other fields by)."""
+    n = np.maximum(1, np.ceil(2 * half_rad / SPREAD_STEP_RAD).astype(int) + 1)
+    fraction = np.concatenate([_spread(int(c)) for c in n] + [np.zeros(0)])
+    return np.repeat(bearing_rad, n) + fraction * np.repeat(half_rad, n), n
 
 
 @functools.cache

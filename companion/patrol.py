@@ -352,11 +352,6 @@ class Patrol:
         return self.view.sees_ahead_only
 
     @property
-    def _looks_before_driving(self) -> bool:
-        """A skid-steer turns on the spot to look where it has not; a car cannot look without driving there."""
-        return self.steering is Steering.SKID and self.view.sees_ahead_only
-
-    @property
     def steering(self) -> Steering:
         """The mission's [vehicle] steering, else what the autopilot reported; until then Ackermann, whose
         manoeuvres a skid-steer rover can drive as well."""
@@ -499,13 +494,8 @@ class Patrol:
         if why:
             self._start_avoidance(t, why)
             return
-        if self._looks_before_driving and self._looking(t, pose, path):
+        if self._keeps_to_seen_ground and self._leaving_seen_ground(t, pose, path):
             return
-        if self._keeps_to_seen_ground and not self._looks_before_driving:
-            spot = self._unseen(t, path, (NEAR_RETURN_M, RETURNS_S))
-            if spot is not None:
-                self._start_avoidance(t, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) near returns not seen free")
-                return
         self._advance_plan(t, dt, pose)
 
     def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
@@ -550,6 +540,17 @@ class Patrol:
         found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
                                        self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M, near_returns)
         return None if found is None else found[1]
+
+    def _leaving_seen_ground(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
+        """The body would leave seen ground: a skid-steer turns on the spot to look, a car, which cannot look
+        without driving there, avoids if that ground lies near returns. True when this tick is spent so."""
+        if self.steering is Steering.SKID:
+            return self._looking(t_s, pose, path)
+        spot = self._unseen(t_s, path, (NEAR_RETURN_M, RETURNS_S))
+        if spot is None:
+            return False
+        self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) near returns not seen free")
+        return True
 
     def _looking(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
         """A skid-steer about to drive onto ground no beam has looked across turns on the spot to look at it
