@@ -481,7 +481,10 @@ class Avoidance:
         standing, the ways out the memory no longer blocks are tried as well, those no beam looks along
         among them (a rover with a forward rangefinder cannot see its sides while it stands, and turning
         shows them) and those the ladder failed to take (a car in a U): its memory of the place has changed
-        since. The ladder's clearance checks then decide how to get there."""
+        since. The ladder's clearance checks then decide how to get there. Without fresh range data
+        nothing shows a way: the hold goes on."""
+        if s.ahead.state is Sector.UNKNOWN:
+            return STOP
         if self._heading_free(s, pose, pose.yaw_rad):
             return self._resume(s, pose, "the way ahead is clear")
         if s.t_s - self._looked_s < HOLD_LOOK_S:

@@ -247,3 +247,10 @@ def test_a_way_out_between_near_proximity_sectors_is_taken_when_the_body_fits():
     command = b.step(Surroundings(0.0, SectorView(Sector.BLOCKED, 1.0), UNKNOWN, None, empty, beams=close),
                      0.0, 0.0, 0.0, 0.0)
     assert command == TurnOnSpot(TURN_RATE_RAD_S)
+
+
+def test_a_hold_without_fresh_range_data_holds_on():
+    # Stale sensors give no beams: nothing seen in the way is no sign that the way is open.
+    a, t = _held(RING, nose_beam(BLOCKED))
+    assert not _resumes(a, t + 2.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5), nose_beam(UNKNOWN))
+    assert not _resumes(a, t + 31.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5), nose_beam(UNKNOWN))
