@@ -127,9 +127,7 @@ class SafetyMachine(RuleBasedStateMachine):
     @rule(fix=st.sampled_from([0, 1, 2, 3, 3, 4, 6]))
     def gps(self, fix):
         self.v.fix = fix
-        if self.v.link_up:
-            self.v.heard_fix = fix
-        self.send_gps()
+        self.fix_report()
 
     @rule(de=st.floats(-1.0, 1.0), dn=st.floats(-1.0, 1.0), jump=st.booleans(),
           yaw=st.one_of(st.floats(-math.pi, math.pi), st.just(math.nan)))
@@ -175,7 +173,7 @@ class SafetyMachine(RuleBasedStateMachine):
                     self.autopilot_grants_the_last_request()
                 else:
                     self.heartbeat()
-                self.send_gps()
+                self.fix_report()
             if v.link_up:
                 self.send_position()
                 v.pose_s = v.t_s
@@ -196,6 +194,12 @@ class SafetyMachine(RuleBasedStateMachine):
     def shutdown(self):
         self.daemon.shutdown(self.v.t_s)
         self.collect()
+
+    def fix_report(self):
+        """The autopilot reports its fix; the daemon knows it only if the link carries it."""
+        if self.v.link_up:
+            self.v.heard_fix = self.v.fix
+        self.send_gps()
 
     def heartbeat(self):
         if self.v.link_up:
@@ -416,6 +420,21 @@ def test_the_property_runs_reach_patrols():
     # Runs after the two machines above (file order): they must have exercised real patrols, else they
     # proved nothing.
     assert PATROLLED == {"ArduPilotSafety", "Px4Safety"}
+
+
+@pytest.mark.parametrize("machine", [ArduPilotSafety, Px4Safety], ids=["ardupilot", "px4"])
+def test_a_fix_regained_during_a_link_cut_lets_the_patrol_resume(machine):
+    # A sequence the property run found: the fix comes back while the link is down, and the daemon learns of
+    # it from the next report once the link is back.
+    m = machine()
+    m.start(patrolling=True)
+    for step in (lambda: m.gps(0), lambda: m.nominal(2, True), lambda: m.link(False), lambda: m.gps(3),
+                 lambda: m.link(True), lambda: m.nominal(3, True)):
+        moves = sum(kind == "move" for kind, _ in m.sent)
+        step()
+        m.the_invariants_hold()
+    assert sum(kind == "move" for kind, _ in m.sent) > moves, "the patrol did not resume"
+    m.teardown()
 
 
 class TestArduPilotSafetyLong(ArduPilotSafety.TestCase):
