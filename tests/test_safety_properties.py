@@ -20,9 +20,9 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.adapters.ardupilot import GUIDED, HOLD, MASK_POSITION_ONLY, ArduPilotCodec
+from companion.adapters.ardupilot import GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE, ArduPilotCodec
 from companion.adapters.px4 import Px4Link
-from companion.avoidance import Heading, TurnOnSpot
+from companion.avoidance import Drive, Heading, TurnOnSpot
 from companion.config import load_mission
 from companion.patrol import Arm, PositionTarget, RequestControl, RequestHold
 from companion.runtime.daemon import Daemon
@@ -276,6 +276,7 @@ class ArduPilotSafety(SafetyMachine):
         self.reader = mavlink2.MAVLink(file=None)
         self.reader.robust_parsing = True
         self.last_pose = None
+        self.last_yaw_rad = math.nan
         return Daemon(MISSION, self.codec, log, np.random.default_rng(3), prestream=False,
                       latch_store=LatchStore(self.dir))
 
@@ -303,6 +304,7 @@ class ArduPilotSafety(SafetyMachine):
         self.feed(self.autopilot.global_position_int_encode(v.boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                             80000, 0, 0, 0, 0, 65535))
         self.last_pose = (v.east_m, v.north_m)
+        self.last_yaw_rad = v.yaw_rad
         self.collect()
 
     def send_range(self, distance_cm):
@@ -331,6 +333,9 @@ class ArduPilotSafety(SafetyMachine):
             self.record("stop", numbers=numbers)
         elif msg.vx == 0 and msg.vy == 0:
             self.record("move", numbers=numbers)
+        elif msg.type_mask == MASK_SPEED_TURN_RATE:  # along the body's axis, backwards when vx < 0
+            yaw = self.last_yaw_rad + (math.pi if msg.vx < 0 else 0.0)
+            self.record("move", numbers=numbers, heading=(yaw, abs(msg.vx), self.last_pose))
         else:
             yaw = math.atan2(msg.vx, msg.vy)  # (vx, vy) is (north, east)
             self.record("move", numbers=numbers, heading=(yaw, math.hypot(msg.vx, msg.vy), self.last_pose))
@@ -365,6 +370,12 @@ class RecordingPx4Adapter:
                 pose = m.daemon.gate._pose
                 m.record("move", numbers=[intent.yaw_rad, intent.speed_m_s],
                          heading=(intent.yaw_rad, intent.speed_m_s, (pose.east_m, pose.north_m)))
+            case Drive():
+                pose = m.daemon.gate._pose
+                yaw = pose.yaw_rad + (math.pi if intent.speed_m_s < 0 else 0.0)
+                m.record("stop" if intent.speed_m_s == 0 == intent.yaw_rate_rad_s else "move",
+                         numbers=[intent.speed_m_s, intent.yaw_rate_rad_s],
+                         heading=(yaw, abs(intent.speed_m_s), (pose.east_m, pose.north_m)))
 
 
 class Px4Safety(SafetyMachine):
