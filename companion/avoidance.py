@@ -4,7 +4,9 @@ sans-IO state machine that never freezes.
 A return too close ahead: stop, turn left until the way ahead is clear beyond the clear distance, drive on
 a short way, then hand back to the planner, which re-seeds the chaos from where the rover is. How the rover
 turns left depends on its steering:
-- skid-steer pivots on the spot (the paper's manoeuvre);
+- skid-steer pivots on the spot (the paper's manoeuvre); one that sees only ahead turns its beam onto ground
+  the way out would drive its body over and no beam has shown, and back, before it moves on (what the look
+  does not show is taken to be an obstacle's);
 - a car (Ackermann) cannot turn standing still: it drives a forward left arc of `turn_radius_m` when the arc
   is free, otherwise a three-point turn - back up with the wheels turned the other way (the nose still
   swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
@@ -32,6 +34,7 @@ import numpy as np
 
 from companion.obstacle_memory import ObstacleMemory, arc_path, inside_edges, spread_across, straight_path
 from companion.obstacles import Sector, SectorView
+from companion.seen_ground import SeenGround
 from geo.angles import wrap_pi
 from geo.fence import Fence
 
@@ -50,6 +53,8 @@ ALIGNED_RAD = math.radians(10.0)
 OPENED_GAIN_M = 1.0  # a hold ends when a sensor sees this much further than it did when the hold began
 WAY_HEADINGS = 24  # the headings a way out is looked for along (ENU, evenly spaced), besides the nose's
 HOLD_LOOK_S = 1.0  # a hold looks for a way out this often
+LOOK_S = 3.0  # a skid-steer turns to look at unseen ground (and back) for this long at most each way
+LOOK_ALIGNED_RAD = math.radians(5.0)
 HELD_MATCH_RAD = math.radians(1.0)  # a beam is compared with the held beams covering its centre this closely
 SETTLED_RAD = math.radians(1.0)  # a hold's baseline is what the beams see once the rover turns less than this a look
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
@@ -103,6 +108,7 @@ class Phase(Enum):
     ARCING = "arcing"  # forward arc (Ackermann)
     REVERSING = "reversing"
     MOVING_ON = "moving_on"
+    LOOKING = "looking"  # on the spot (skid), at ground the way out would cross that no beam has shown, and back
     HOLDING = "holding"  # boxed in
     DONE = "done"
 
@@ -139,6 +145,10 @@ class Surroundings:
     fence: Fence | None = None
     # Every fresh beam: (body bearings clockwise from the nose, half-widths, distances), as ObstacleView has them.
     beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
+    # A skid-steer that sees only ahead: the ground its beams have shown free, which its body (a disc of
+    # seen_radius_m) keeps to. None for a rover that sees beside itself.
+    seen_ground: SeenGround | None = None
+    seen_radius_m: float = 0.0
 
     def blocked(self, path: np.ndarray) -> bool:
         """The body moving along path (from where it is) comes too close to a remembered return, or ends up
@@ -202,6 +212,8 @@ class Avoidance:
         self._settled = False  # the rover has come to rest in the hold and the baseline is taken
         self._looked_s = -math.inf
         self._moving_s = now_s  # last time the rover was seen moving while moving on
+        self._look: tuple[np.ndarray, float, bool] | None = None  # (spot, heading to come back to, coming back)
+        self._looked_at: np.ndarray | None = None  # the spot of the last look, until the turn goes on
         self.turns = 0  # manoeuvres started, for the log
         self.notes: list[tuple[str, str]] = []
         self.messages: list[StatusText] = []
@@ -321,7 +333,7 @@ class Avoidance:
             self.notes.append(("boxed_in", text))
             self.messages.append(StatusText(SEVERITY_WARNING, f"chaos-patrol: {text}"))
             return STOP
-        if self.rung is not rung and self.phase in (Phase.TURNING, Phase.ARCING):
+        if self.rung is not rung and self.phase in (Phase.TURNING, Phase.ARCING, Phase.LOOKING):
             # The next step of the ladder is chosen standing, like the first: a rover still turning from the
             # last one would never head for its way out.
             return self._stop_then(s, pose)
@@ -338,6 +350,8 @@ class Avoidance:
             return self._reversing(s, pose)
         if self.phase is Phase.MOVING_ON:
             return self._moving_on(s, pose)
+        if self.phase is Phase.LOOKING:
+            return self._looking(s, pose)
         return None
 
     def _stop_then(self, s: Surroundings, pose: _Pose) -> TurnOnSpot:
@@ -410,9 +424,50 @@ class Avoidance:
         return Heading(self._heading_rad, self.config.speed_m_s)
 
     def _turning(self, s: Surroundings, pose: _Pose):
-        if self._aligned_or_clear(s, pose):
+        looked_at, self._looked_at = self._looked_at, None
+        if looked_at is not None and not s.seen_ground.seen(s.t_s, looked_at[None, :])[0]:
+            # The look did not show it free: taken to be an obstacle's, and the turn goes on.
+            s.memory.suppose(s.t_s, looked_at)
+            self.notes.append(("avoid_unseen", f"ground at ({looked_at[0]:.1f}, {looked_at[1]:.1f}) not seen free "
+                                               f"after a look: an obstacle's"))
+            return TurnOnSpot(self._turn_sign * TURN_RATE_RAD_S)
+        if not self._aligned_or_clear(s, pose):
+            return TurnOnSpot(self._turn_sign * TURN_RATE_RAD_S)
+        spot = self._unseen_ahead(s, pose)
+        if spot is None:
             return self._start_moving_on(s, pose)
-        return TurnOnSpot(self._turn_sign * TURN_RATE_RAD_S)
+        return self._start_look(s, pose, spot)
+
+    def _unseen_ahead(self, s: Surroundings, pose: _Pose) -> np.ndarray | None:
+        """Ground no beam has shown free that moving on from here would drive the body over (skid-steer
+        seeing only ahead: its beam proves free only the thin cone along the nose)."""
+        if s.seen_ground is None:
+            return None
+        path = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.move_on_m)
+        found = s.seen_ground.first_unseen(s.t_s, path, s.seen_radius_m)
+        return None if found is None else found[1]
+
+    def _start_look(self, s: Surroundings, pose: _Pose, spot: np.ndarray):
+        self._look = (spot, pose.yaw_rad, False)
+        self._enter(Phase.LOOKING, s.t_s, pose)
+        self.notes.append(("avoid_look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look"))
+        return self._looking(s, pose)
+
+    def _looking(self, s: Surroundings, pose: _Pose):
+        """Turn the beam onto the spot (aimed from where the rover is now), then back to the way chosen, and
+        judge that way again with what the beam showed on the way."""
+        spot, heading, back = self._look
+        aim = heading if back else math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m)
+        off = wrap_pi(aim - pose.yaw_rad)
+        if abs(off) > LOOK_ALIGNED_RAD and s.t_s - self._phase_since_s < LOOK_S:
+            return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+        if not back:
+            self._look = (spot, heading, True)
+            self._phase_since_s = s.t_s
+            return self._looking(s, pose)
+        self._look, self._looked_at = None, spot
+        self._enter(Phase.TURNING, s.t_s, pose)
+        return self._turning(s, pose)
 
     def _arcing(self, s: Surroundings, pose: _Pose):
         if self._aligned_or_clear(s, pose):

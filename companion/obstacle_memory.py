@@ -102,10 +102,15 @@ class ObstacleMemory:
         """Remember an obstacle no sensor showed, just beyond the body along yaw_rad: the rover was told to
         drive that way and did not move, so something it cannot see is holding it (a box beside a single
         narrow beam, say)."""
-        self._apply_pending()
         d = self.reach_m - 0.3  # at the body's edge, inside the clearance
         angle = yaw_rad + np.radians([-30.0, 0.0, 30.0])
-        new = np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)])
+        self.suppose(t_s, *np.column_stack([east_m + d * np.cos(angle), north_m + d * np.sin(angle)]))
+
+    def suppose(self, t_s: float, *points: np.ndarray) -> None:
+        """Remember obstacles no sensor showed at these points (east, north): a bump, or ground a look did
+        not show free. A beam that later sees clearly beyond one erases it, as it would a return."""
+        self._apply_pending()
+        new = np.reshape(np.asarray(points, dtype=float), (-1, 2))
         self._xy = np.vstack([new, self._xy])
         self._t = np.concatenate([np.full(len(new), t_s), self._t])
         self._merged = False

@@ -26,8 +26,8 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading,
-                                  StatusText, Steering, Surroundings, TurnOnSpot)
+from companion.avoidance import (LOOK_ALIGNED_RAD, LOOK_S, STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance,
+                                  AvoidanceConfig, Drive, Heading, StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.carrot import within_turn_radius
 from companion.config import Mission
 from companion.lookahead import clear_zhat
@@ -186,9 +186,7 @@ Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | Reques
 MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
-SEEN_MARGIN_M = 0.1  # rangefinders only: the body's disc plus this must lie on ground seen free ...
-LOOK_S = 3.0  # ... else a skid-steer turns to look, for this long at most
-LOOK_ALIGNED_RAD = math.radians(5.0)
+SEEN_MARGIN_M = 0.1  # rangefinders only: the body's disc plus this must lie on ground seen free (a skid looks)
 # A car, which cannot look, avoids unseen ground only within this of a return of the last RETURNS_S: asking
 # for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam).
 NEAR_RETURN_M = 1.0
@@ -256,8 +254,7 @@ class Patrol:
         self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
-        self._look: tuple[float, np.ndarray, float] | None = None  # (yaw to look along, spot, since t_s)
-        self._looked_at: np.ndarray | None = None  # the spot the last look was for
+        self._look: tuple[np.ndarray, float] | None = None  # (spot to look at, since t_s)
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -538,15 +535,28 @@ class Patrol:
         """The nearest spot of ground not seen free that the body would cover along the first
         trigger_distance_m of path (only near returns, if given as (within_m, within_s)), or None."""
         found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
-                                       self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M, near_returns)
+                                       self._seen_radius_m(), near_returns)
         return None if found is None else found[1]
+
+    def _seen_radius_m(self) -> float:
+        return self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M
+
+    def _unseen_on_the_way(self, t_s: float, pose: Position, path: np.ndarray,
+                           near_returns: tuple[float, float] | None = None):
+        """_unseen along the path sent, or else along the rover's heading: in the next metres the body goes
+        where its nose points as much as where the plan bends, and cuts a bend's inside."""
+        spot = self._unseen(t_s, path, near_returns)
+        if spot is None:
+            heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.mission.obstacles.trigger_distance_m)
+            spot = self._unseen(t_s, heading, near_returns)
+        return spot
 
     def _leaving_seen_ground(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
         """The body would leave seen ground: a skid-steer turns on the spot to look, a car, which cannot look
         without driving there, avoids if that ground lies near returns. True when this tick is spent so."""
         if self.steering is Steering.SKID:
             return self._looking(t_s, pose, path)
-        spot = self._unseen(t_s, path, (NEAR_RETURN_M, RETURNS_S))
+        spot = self._unseen_on_the_way(t_s, pose, path, (NEAR_RETURN_M, RETURNS_S))
         if spot is None:
             return False
         self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) near returns not seen free")
@@ -554,24 +564,26 @@ class Patrol:
 
     def _looking(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
         """A skid-steer about to drive onto ground no beam has looked across turns on the spot to look at it
-        first, the plan clock held; True while it does. Ground a look did not show is an obstacle's."""
+        first, the plan clock held; True while it does. A spot a look did not show free is an obstacle's; one it
+        did show may leave others beside it to look at."""
         if self._look is not None:
-            yaw, spot, since = self._look
-            off = wrap_pi(yaw - pose.yaw_rad)
+            spot, since = self._look
+            # Aimed from where the rover is now: it may still be rolling to a stop when the look begins.
+            off = wrap_pi(math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m) - pose.yaw_rad)
             if abs(off) > LOOK_ALIGNED_RAD and t_s - since < LOOK_S:
                 self._emit(TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off)))
                 return True
-            self._look, self._looked_at = None, spot
-        spot = self._unseen(t_s, path)
+            self._look = None
+            if not self.seen.seen(t_s, spot[None, :])[0]:
+                # Remembered as an obstacle's, so that the avoidance keeps the body clear of it rather than
+                # turning until its beam is clear and driving over it.
+                self.memory.suppose(t_s, spot)
+                self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen free after a look")
+                return True
+        spot = self._unseen_on_the_way(t_s, pose, path)
         if spot is None:
-            self._looked_at = None
             return False
-        if self._looked_at is not None and math.dist(spot, self._looked_at) < 2 * SEEN_MARGIN_M:
-            self._looked_at = None
-            self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen free after a look")
-            return True
-        yaw = math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m)
-        self._look = (yaw, spot, t_s)
+        self._look = (spot, t_s)
         self._note(t_s, "look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look")
         return self._looking(t_s, pose, path)
 
@@ -597,8 +609,10 @@ class Patrol:
         self._tick_dt(t)
         pose = self._v.pose
         a = self.avoidance
+        looks = self._keeps_to_seen_ground and self.steering is Steering.SKID
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
-                            self.mission.fence, self.view.fresh_beams(t))
+                            self.mission.fence, self.view.fresh_beams(t), self.seen if looks else None,
+                            self._seen_radius_m())
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:

@@ -7,6 +7,7 @@ from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_
                                  StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.obstacle_memory import ObstacleMemory
 from companion.obstacles import Beams, Sector, SectorView
+from companion.seen_ground import SeenGround
 from geo.fence import Fence
 
 BLOCKED = SectorView(Sector.BLOCKED, 1.5)
@@ -254,3 +255,45 @@ def test_a_hold_without_fresh_range_data_holds_on():
     a, t = _held(RING, nose_beam(BLOCKED))
     assert not _resumes(a, t + 2.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5), nose_beam(UNKNOWN))
     assert not _resumes(a, t + 31.0, UNKNOWN, ObstacleMemory(15.0, 0.3, 0.5), nose_beam(UNKNOWN))
+
+
+def ground_seen_from_the_origin(ground, t_s, bearings_rad):
+    """Paint the ground free from the origin along these ENU bearings (a beam of 1 degree each, nothing
+    within 8 m)."""
+    for b in bearings_rad:
+        ground.paint(Beams(t_s, np.array([-b]), np.array([math.radians(0.5)]), np.array([8.0]), np.array([False])),
+                     0.0, 0.0, 0.0)
+
+
+def looking_rover(shown_by_the_look):
+    """A skid-steer at the origin whose way out along 1.0 rad is clear of beams and memory, but whose body
+    would cross ground 30 degrees right of it that no beam has shown. Returns what it was told at each step
+    and its surroundings."""
+    m, ground = memory_with([(1.6, 0.0)]), SeenGround(60.0)
+    gap = 1.0 - math.radians(30.0)
+    ground_seen_from_the_origin(ground, 0.0, [b for b in np.radians(np.arange(-180, 180, 0.5)) if abs(b - gap) > 0.15])
+    a = Avoidance(0.0, config())
+    s = lambda t, ahead=CLEAR: Surroundings(t, ahead, UNKNOWN, None, m, beams=nose_beam(ahead), seen_ground=ground,
+                                            seen_radius_m=0.4)
+    told = [a.step(s(0.0, BLOCKED), 0.0, 0.0, 0.0, 0.0), a.step(s(0.5), 0.0, 0.0, 1.0, 0.0)]
+    assert a.phase is Phase.LOOKING
+    told.append(a.step(s(1.0), 0.0, 0.0, gap, 0.0))  # facing the gap: the look is done, back to the way out
+    if shown_by_the_look:
+        ground_seen_from_the_origin(ground, 1.0, np.linspace(gap - 0.2, gap + 0.2, 41))
+    told.append(a.step(s(1.5), 0.0, 0.0, 1.0, 0.0))
+    return a, m, told
+
+
+def test_a_skid_steer_seeing_only_ahead_looks_at_unseen_ground_before_moving_on_over_it():
+    a, _, told = looking_rover(shown_by_the_look=True)
+    assert told[1:] == [TurnOnSpot(-TURN_RATE_RAD_S), TurnOnSpot(TURN_RATE_RAD_S), Heading(1.0, 1.0)]
+    assert a.phase is Phase.MOVING_ON
+
+
+def test_ground_a_look_did_not_show_is_an_obstacles_and_the_turn_goes_on():
+    a, m, told = looking_rover(shown_by_the_look=False)
+    assert told[-1] == TurnOnSpot(TURN_RATE_RAD_S) and a.phase is Phase.TURNING
+    gap = 1.0 - math.radians(30.0)
+    remembered = m.points(1.5)
+    assert (np.abs(np.arctan2(remembered[:, 1], remembered[:, 0]) - gap) < 0.2).any()
+    assert [k for k, _ in a.drain()[0]].count("avoid_unseen") == 1

@@ -56,6 +56,15 @@ def test_a_rover_held_by_something_unseen_remembers_it_ahead():
     assert not memory.path_blocked(0.0, straight_path(1.0, 2.0, -math.pi / 2, 1.0))
 
 
+def test_ground_supposed_to_hold_an_obstacle_counts_until_a_beam_sees_through_it():
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    memory.suppose(0.0, np.array([1.5, 0.0]))  # a look did not show this spot free
+    assert memory.path_blocked(0.0, straight_path(0.0, 0.0, 0.0, 2.0))
+    assert not memory.path_blocked(0.0, straight_path(0.0, 0.0, math.pi / 2, 2.0))
+    forward_rangefinder(view, memory, 0.5, 900)  # the beam now sees 9 m along it: nothing there
+    assert not memory.path_blocked(0.5, straight_path(0.0, 0.0, 0.0, 2.0))
+
+
 def test_records_applied_together_leave_the_points_they_leave_one_by_one():
     """The memory applies the range messages that arrive between two reads in one pass; the points must
     be those of applying each message as it comes (proximity sectors, rangefinders, scans and bumps)."""

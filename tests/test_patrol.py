@@ -1,13 +1,14 @@
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 
-from companion.avoidance import Drive, Heading, Steering, TurnOnSpot
+from companion.avoidance import LOOK_S, Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
 from companion.obstacles import Beams
-from companion.patrol import (LOOK_S, TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
+from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
                               PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
                               ShutdownRequested, State, SteeringReport, Tick)
 
@@ -428,7 +429,26 @@ def test_a_look_that_shows_nothing_makes_the_unseen_ground_an_obstacle():
     r = engaged(steering="skid")
     out = r.run(LOOK_S + 1.0)  # this rover never turns: the look shows nothing new
     assert r.p.state is State.AVOIDING
-    assert [i for i in out if isinstance(i, Note) and i.kind == "avoid_start" and "not seen free after a look" in i.detail]
+    starts = [i.detail for i in out if isinstance(i, Note) and i.kind == "avoid_start"]
+    assert len(starts) == 1 and "not seen free after a look" in starts[0]
+    # The avoidance keeps the body clear of it: it is in the obstacle memory, where the ground was.
+    spot = [float(x) for x in re.search(r"ground at \((\S+), (\S+)\)", starts[0]).groups()]
+    assert min(math.dist(p, spot) for p in r.p.memory.points(r.t)) <= 0.05 + 1e-9  # the note rounds to 0.1 m
+
+
+def test_a_look_is_aimed_from_where_the_rover_is_now():
+    # A look begins while the rover may still be rolling to a stop; turning towards the spot's bearing from
+    # where it began would look past the spot.
+    r = Rover(make(steering="skid"))
+    r.mode, r.armed = "GUIDED", True
+    started = looks(r.run(0.3))  # it starts looking at once: the plan bends off its one beam
+    assert started
+    spot = [float(x) for x in re.search(r"ground at \((\S+), (\S+)\)", started[0].detail).groups()]
+    for side in (1.0, -1.0):
+        bearing = r.yaw + side * math.radians(60.0)  # put the rover where the spot lies 60 degrees to that side
+        r.e, r.n = spot[0] - 1.0 * math.cos(bearing), spot[1] - 1.0 * math.sin(bearing)
+        turns = of(r.tick(), TurnOnSpot)
+        assert turns and math.copysign(1.0, turns[-1].yaw_rate_rad_s) == side
 
 
 def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
