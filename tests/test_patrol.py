@@ -451,6 +451,26 @@ def test_a_look_is_aimed_from_where_the_rover_is_now():
         assert turns and math.copysign(1.0, turns[-1].yaw_rate_rad_s) == side
 
 
+def test_a_skid_steer_looks_along_its_heading_as_well_as_along_the_plan():
+    # The body goes where the nose points as much as where the plan bends: ground ahead of the nose that no
+    # beam has shown is looked at even when the plan's path keeps clear of it.
+    r = engaged(steering="skid")
+    r.p._look = None  # whatever it was looking at, it now faces north
+    r.yaw = math.pi / 2
+    pose = Position(r.t, r.e, r.n, r.yaw, 0.0)
+    path = r.p._path_ahead(pose)
+    spot = np.array([r.e + 0.3, r.n + 1.2])  # ahead of the nose, beside the heading's path
+    assert np.hypot(*(path - spot).T).min() > 1.0
+    gap = math.atan2(spot[1] - r.n, spot[0] - r.e)
+    for b in np.radians(np.arange(-180.0, 180.0, 0.5)):  # all ground seen free, but for the spot's bearing
+        if abs(math.remainder(b - gap, math.tau)) > 0.1:
+            r.p.seen.paint(Beams(r.t, np.array([r.yaw - b]), np.array([math.radians(0.5)]), np.array([8.0]),
+                                 np.array([False])), r.e, r.n, r.yaw)
+    out = r.run(0.1)
+    aimed = [float(x) for x in re.search(r"ground at \((\S+), (\S+)\)", looks(out)[0].detail).groups()]
+    assert abs(math.remainder(math.atan2(aimed[1] - r.n, aimed[0] - r.e) - gap, math.tau)) < 0.15
+
+
 def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
     for r in (engaged(steering="skid", all_round=True), engaged(steering="ackermann")):
         out = r.run(2.0, follow=True)
