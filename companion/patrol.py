@@ -186,7 +186,9 @@ Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | Reques
 MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
-SEEN_MARGIN_M = 0.1  # rangefinders only: the body's disc plus this must lie on ground seen free (a skid looks)
+# Rangefinders only: the body's disc (width_m / 2) plus this must lie on ground seen free, else a skid looks. A
+# body's corners reach past that disc and the pose is centimetres off: 0.1 m left nothing to spare.
+SEEN_MARGIN_M = 0.2
 # A car, which cannot look, avoids unseen ground only within this of a return of the last RETURNS_S: asking
 # for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam).
 NEAR_RETURN_M = 1.0
