@@ -190,9 +190,11 @@ PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is c
 # body's corners reach past that disc and the pose is centimetres off: 0.1 m left nothing to spare.
 SEEN_MARGIN_M = 0.2
 # A car, which cannot look, avoids unseen ground only within this of a return of the last RETURNS_S: asking
-# for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam).
-NEAR_RETURN_M = 1.0
-RETURNS_S = 300.0
+# for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam). Walls
+# stay where they were seen: within 1 m of the last 300 s, 7 contacts in 28 runs of the obstacle worlds; within
+# 2 m of the last 30 minutes, 2 in 30, for a third more of the time avoiding.
+NEAR_RETURN_M = 2.0
+RETURNS_S = 1800.0
 
 
 @dataclass(frozen=True)
