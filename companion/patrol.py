@@ -82,6 +82,15 @@ class Position:
 
 
 @dataclass(frozen=True)
+class PositionDoubted:
+    """A fix contradicted the believed position by more than a rover can drive (a jump not yet confirmed): the
+    rover may be where the last fix was or where this one is. Until a fix is believed again nothing says
+    where it is, so nothing moves it (invariant 2)."""
+
+    t_s: float
+
+
+@dataclass(frozen=True)
 class DistanceSensor:
     t_s: float
     sensor_id: int
@@ -136,7 +145,7 @@ class Fault:
     detail: str
 
 
-Event = (Heartbeat | NavStatus | Position | DistanceSensor | ObstacleDistance | SteeringReport | Rebooted | Tick
+Event = (Heartbeat | NavStatus | Position | PositionDoubted | DistanceSensor | ObstacleDistance | SteeringReport | Rebooted | Tick
          | ShutdownRequested | Fault)
 
 
@@ -314,6 +323,8 @@ class Patrol:
                     self._note(event.t_s, "pilot", change)
             case NavStatus():
                 v.fix_ok, v.origin_known = event.fix_ok, event.origin_known
+            case PositionDoubted():
+                v.pose = None
             case Position():
                 v.pose = event
                 if self._keeps_to_seen_ground:
@@ -403,7 +414,8 @@ class Patrol:
             return False
         self.avoidance = None
         v = self._v
-        why = "3-D fix lost" if not v.fix_ok else "no EKF origin" if not v.origin_known else "position stream stale"
+        why = "3-D fix lost" if not v.fix_ok else "no EKF origin" if not v.origin_known else \
+            "position in doubt" if v.pose is None else "position stream stale"
         self._go(State.WAITING_FIX, t_s, f"{why}: stopped")
         self._emit(STOP)
         return True
@@ -661,6 +673,9 @@ class Patrol:
         else:
             self._go(State.PAUSED, ev.t_s, f"link back in mode {ev.mode}")
 
+    def _position_doubted(self, ev: PositionDoubted) -> None:
+        self._nav_lost(ev.t_s)  # at once: a range event before the next tick must not start an avoidance blind
+
     def _rebooted(self, ev: Rebooted) -> None:
         self.avoidance = None
         self._go(State.WAITING_FIX, ev.t_s, "autopilot rebooted")
@@ -824,6 +839,7 @@ TRANSITIONS: dict[tuple[State, type], Callable[[Patrol, Event], None]] = {
     (State.PATROLLING, DistanceSensor): Patrol._patrol_range,
     (State.PATROLLING, ObstacleDistance): Patrol._patrol_range,
     (State.AVOIDING, Tick): Patrol._avoid_tick,
+    **_any((State.PATROLLING, State.AVOIDING), PositionDoubted, Patrol._position_doubted),
     (State.AVOIDING, Heartbeat): Patrol._patrol_heartbeat,
     (State.PAUSED, Heartbeat): Patrol._paused_heartbeat,
     (State.PAUSED, Tick): Patrol._paused_tick,

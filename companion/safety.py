@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass, fields
 
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
-from companion.patrol import (POSE_MAX_AGE_S, Arm, Heartbeat, NavStatus, Position, PositionTarget, Rebooted,
-                              RequestControl, RequestHold)
+from companion.patrol import (POSE_MAX_AGE_S, Arm, Heartbeat, NavStatus, Position, PositionDoubted, PositionTarget,
+                              Rebooted, RequestControl, RequestHold)
 from companion.pilot_latch import HOLD_MODE, LatchState, PilotLatch
 from geo.fence import Fence
 
@@ -83,6 +83,8 @@ class Gate:
                 self._fix_ok = event.fix_ok and event.origin_known
             case Position():
                 self._pose = event
+            case PositionDoubted():
+                self._pose = None
             case Rebooted():
                 self._fix_ok, self._pose = False, None
                 self._in_control_mode = self._armed = False

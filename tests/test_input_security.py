@@ -15,7 +15,7 @@ from companion.adapters.mavlink_signing import SigningSetup
 from companion.adapters.px4 import Px4Link
 from companion.config import parse_mission
 from companion.errors import MissionError
-from companion.patrol import DistanceSensor, Heartbeat, ObstacleDistance, Position, Rebooted
+from companion.patrol import DistanceSensor, Heartbeat, ObstacleDistance, Position, PositionDoubted, Rebooted
 from companion.signing import SigningTimestamps, wall_timestamp
 from companion.signing_key import load_key
 from geo.enu import GeoPoint, LocalFrame
@@ -157,7 +157,8 @@ def test_a_position_jump_no_rover_can_make_is_dropped_until_fixes_agree_there_fo
     codec, ap = attached()
     codec.receive(ap.attitude(1000), 1.0)
     assert len(of(codec.receive(ap.position(1000), 1.0), Position)) == 1
-    assert of(codec.receive(ap.position(1100, 500.0, 0.0), 1.1), Position) == []  # 500 m in 0.1 s
+    jumped = codec.receive(ap.position(1100, 500.0, 0.0), 1.1)  # 500 m in 0.1 s
+    assert of(jumped, Position) == [] and of(jumped, PositionDoubted)  # the rover may be there: in doubt
     assert of(codec.receive(ap.position(1200, 0.1, 0.0), 1.2), Position)  # the real stream goes on
     # An EKF reset that moves the fix for good: believed once it has held for a second.
     got = [of(codec.receive(ap.position(1300 + 100 * k, 40.0, 0.0), 1.3 + 0.1 * k), Position) for k in range(13)]

@@ -9,7 +9,7 @@ from companion.avoidance import LOOK_S, Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
 from companion.obstacles import Beams
 from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
-                              PatrolConfig, Position, PositionTarget, Rebooted, RequestControl, RequestHold,
+                              PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted, RequestControl, RequestHold,
                               ShutdownRequested, State, SteeringReport, Tick)
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
@@ -325,6 +325,18 @@ def test_a_lost_fix_brakes_the_rover_and_the_patrol_resumes_when_it_is_back():
     out += r.p.handle(Tick(r.t + 0.1))
     assert r.p.state is State.WAITING_FIX and of(out, TurnOnSpot)[-1] == TurnOnSpot(0.0)
     out = r.run(1.0)
+    assert r.p.state is State.PATROLLING and of(out, PositionTarget)
+
+
+def test_a_position_in_doubt_brakes_the_rover_and_the_patrol_resumes_from_the_next_believed_fix():
+    r = engaged()
+    r.run(2.0, follow=True)
+    out = r.p.handle(PositionDoubted(r.t))
+    assert r.p.state is State.WAITING_FIX and of(out, TurnOnSpot)[-1] == TurnOnSpot(0.0)
+    out += r.p.handle(DistanceSensor(r.t, 0, 0, 50, 20, 1200))  # an obstacle now: nothing to avoid it from
+    assert r.p.state is State.WAITING_FIX and not of(out, PositionTarget)
+    assert [i for i in out if isinstance(i, Note) and "position in doubt" in i.detail]
+    out = r.run(1.0)  # fixes are believed again
     assert r.p.state is State.PATROLLING and of(out, PositionTarget)
 
 

@@ -4,9 +4,10 @@ import math
 
 import pytest
 
-from companion.avoidance import STOP, Heading, TurnOnSpot
+from companion.avoidance import STOP, Drive, Heading, TurnOnSpot
 from companion.config import load_mission
-from companion.patrol import Arm, Heartbeat, NavStatus, Position, PositionTarget, Rebooted, RequestControl, RequestHold
+from companion.patrol import (Arm, Heartbeat, NavStatus, Position, PositionDoubted, PositionTarget, Rebooted,
+                              RequestControl, RequestHold)
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.runtime.latch_store import LatchStore
 from companion.safety import Gate
@@ -129,6 +130,17 @@ def test_no_motion_without_a_fresh_pose_or_a_fix():
     gate.observe(Rebooted(1.2))  # during a patrol: the latch holds it from here
     verdict = gate.check(TARGET, 1.3)
     assert verdict.intent is None and "rebooted" in verdict.reason
+
+
+def test_no_motion_while_the_position_is_in_doubt():
+    # A fix a rover could not have driven to: it may be a glitch, or the rover may really be there. Until a fix
+    # is believed again, a reverse judged from the last believed pose could take it out of the fence.
+    gate = ready_gate()
+    gate.observe(PositionDoubted(0.1))
+    assert gate.check(TARGET, 0.2).intent == STOP and "no fresh pose" in gate.check(TARGET, 0.2).reason
+    assert gate.check(Drive(-0.2, 0.0), 0.2).intent == STOP
+    gate.observe(Position(1.1, 40.0, 0.0, 0.0, 0.0))
+    assert gate.check(Heading(math.pi, 0.5), 1.2).intent == Heading(math.pi, 0.5)
 
 
 def test_a_latched_gate_sends_nothing_that_moves_arms_or_selects_a_mode_but_lets_stops_through():

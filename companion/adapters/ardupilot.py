@@ -103,9 +103,9 @@ class ArduPilotCodec(AutopilotView):
             if msg.lat == 0 and msg.lon == 0:
                 return events  # no EKF position yet
             east, north, _ = self.frame.to_enu(msg.lat * 1e-7, msg.lon * 1e-7)
-            problem = self.guard.position_problem(now_s, float(east), float(north))
-            if problem:
-                return events + self.guard.drop(now_s, problem)
+            rejected = self.guard.reject_position(now_s, float(east), float(north))
+            if rejected is not None:
+                return events + rejected
             self._last_position_s = now_s
             if self._yaw_ned_rad is not None:
                 yaw_ned = self._yaw_ned_rad

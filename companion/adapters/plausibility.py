@@ -15,6 +15,7 @@ import math
 from collections import Counter
 
 from companion.adapters import LinkNote
+from companion.patrol import PositionDoubted
 
 MAX_ROVER_SPEED_M_S = 20.0  # no ground rover this daemon drives goes faster
 POSITION_NOISE_M = 5.0  # a GPS fix may wander this far between two fixes
@@ -51,21 +52,28 @@ class InputGuard:
             return "position outside the globe"
         return None
 
-    def position_problem(self, now_s: float, east_m: float, north_m: float) -> str | None:
-        """None when the fix is possible for a rover; it becomes the believed one."""
+    def reject_position(self, now_s: float, east_m: float, north_m: float) -> list | None:
+        """None when the fix is possible for a rover: it becomes the believed one. Otherwise the events that
+        say it was dropped: a jump also puts the believed position in doubt (PositionDoubted), since the
+        rover may really be there; a fix that is not finite says nothing about where it is."""
         if not finite(east_m, north_m):
-            return "position not finite"
+            return self.drop(now_s, "position not finite")
+        if self._jumped(now_s, east_m, north_m):
+            return [PositionDoubted(now_s), *self.drop(now_s, "position jump no rover can make")]
+        return None
+
+    def _jumped(self, now_s: float, east_m: float, north_m: float) -> bool:
         if self._fix is None or self._reachable(self._fix, now_s, east_m, north_m):
             self._fix, self._jump = (now_s, east_m, north_m), None
-            return None
+            return False
         if self._jump is not None and self._reachable(self._jump[1:], now_s, east_m, north_m):
             if now_s - self._jump[0] >= JUMP_CONFIRM_S:
                 self._fix, self._jump = (now_s, east_m, north_m), None
-                return None
+                return False
             self._jump = (self._jump[0], now_s, east_m, north_m)
         else:
             self._jump = (now_s, now_s, east_m, north_m)
-        return "position jump no rover can make"
+        return True
 
     @staticmethod
     def _reachable(fix: tuple[float, float, float], now_s: float, east_m: float, north_m: float) -> bool:

@@ -66,9 +66,9 @@ class Px4Decoder(AutopilotView):
             self._yaw_ned_rad = float(f["yaw"])
         elif name == "GLOBAL_POSITION_INT" and (f["lat"] or f["lon"]) and self._yaw_ned_rad is not None:
             east, north, _ = self.frame.to_enu(f["lat"] * 1e-7, f["lon"] * 1e-7)
-            problem = self.guard.position_problem(now_s, float(east), float(north))
-            if problem:
-                return events + self.guard.drop(now_s, problem)
+            rejected = self.guard.reject_position(now_s, float(east), float(north))
+            if rejected is not None:
+                return events + rejected
             yaw = enu_yaw_from_ned(self._yaw_ned_rad)
             self.pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
             events.append(self.pose)
