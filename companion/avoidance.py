@@ -102,6 +102,15 @@ class StatusText:
 STOP = TurnOnSpot(0.0)
 
 
+def look_turn(aim_rad: float, yaw_rad: float, looking_s: float) -> TurnOnSpot | None:
+    """The turn on the spot that brings the beam onto aim_rad (ENU), the shorter way; None once it is there
+    or the look has lasted LOOK_S."""
+    off = wrap_pi(aim_rad - yaw_rad)
+    if abs(off) > LOOK_ALIGNED_RAD and looking_s < LOOK_S:
+        return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+    return None
+
+
 class Phase(Enum):
     STOPPING = "stopping"
     TURNING = "turning"  # on the spot (skid)
@@ -458,9 +467,9 @@ class Avoidance:
         judge that way again with what the beam showed on the way."""
         spot, heading, back = self._look
         aim = heading if back else math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m)
-        off = wrap_pi(aim - pose.yaw_rad)
-        if abs(off) > LOOK_ALIGNED_RAD and s.t_s - self._phase_since_s < LOOK_S:
-            return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+        turn = look_turn(aim, pose.yaw_rad, s.t_s - self._phase_since_s)
+        if turn is not None:
+            return turn
         if not back:
             self._look = (spot, heading, True)
             self._phase_since_s = s.t_s

@@ -26,8 +26,8 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (LOOK_ALIGNED_RAD, LOOK_S, STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance,
-                                  AvoidanceConfig, Drive, Heading, StatusText, Steering, Surroundings, TurnOnSpot)
+from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
+                                  Steering, Surroundings, TurnOnSpot, look_turn)
 from companion.carrot import within_turn_radius
 from companion.config import Mission
 from companion.lookahead import clear_zhat
@@ -36,7 +36,6 @@ from companion.obstacles import ObstacleView, Sector
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.planner import Planner
 from companion.seen_ground import SeenGround
-from geo.angles import wrap_pi
 
 
 HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
@@ -585,9 +584,9 @@ class Patrol:
         if self._look is not None:
             spot, since = self._look
             # Aimed from where the rover is now: it may still be rolling to a stop when the look begins.
-            off = wrap_pi(math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m) - pose.yaw_rad)
-            if abs(off) > LOOK_ALIGNED_RAD and t_s - since < LOOK_S:
-                self._emit(TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off)))
+            turn = look_turn(math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m), pose.yaw_rad, t_s - since)
+            if turn is not None:
+                self._emit(turn)
                 return True
             self._look = None
             if not self.seen.seen(t_s, spot[None, :])[0]:
