@@ -29,6 +29,7 @@ WINDOW_M = 64.0
 RECENTRE_M = 16.0  # the window moves once the rover comes this close to its edge
 HIT_MARGIN_M = 0.2  # a beam proves the ground free only this far short of its return ...
 PAINT_REACH_M = 8.0  # ... and no further than this (the patrol asks about the next few metres)
+APPROACH_TOLERANCE_M = 0.02  # ground counts only if the body's disc comes this much closer to it than it is
 
 
 class SeenGround:
@@ -75,12 +76,17 @@ class SeenGround:
                      near_returns: tuple[float, float] | None = None) -> tuple[int, np.ndarray] | None:
         """The first body position along path (M x 2, body centres from where the rover is) whose disc of
         radius_m holds ground not seen free within memory_s, and the nearest such spot (east, north);
-        None when the body would stay on seen ground all the way. With near_returns (within_m, within_s),
-        only unseen ground within within_m of a return of the last within_s counts."""
+        None when the body would stay on seen ground all the way. Ground the body is over already, or moves
+        away from, does not count: only what the disc comes closer to than it is now (as the obstacle memory
+        lets a rover always move away). With near_returns (within_m, within_s), only unseen ground within
+        within_m of a return of the last within_s counts."""
         if self._corner is None:
             return None
-        spots = path[:, None, :] + _disc(radius_m)[None, :, :]
+        disc = _disc(radius_m)
+        spots = path[:, None, :] + disc[None, :, :]
         unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(spots.shape[:2])
+        from_start = np.hypot(spots[..., 0] - path[0, 0], spots[..., 1] - path[0, 1])
+        unseen &= np.hypot(disc[:, 0], disc[:, 1])[None, :] < from_start - APPROACH_TOLERANCE_M
         bad = np.flatnonzero(unseen.any(axis=1))
         if near_returns is not None:
             bad = [k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns)]

@@ -15,7 +15,7 @@ def beam(t_s, distance_m, hit, centre_rad=0.0):
 
 
 def seen(ground, t_s, east_m, north_m):
-    return ground.first_unseen(t_s, np.array([[east_m, north_m]]), 0.0) is None
+    return bool(ground.seen(t_s, np.array([[east_m, north_m]]))[0])
 
 
 def test_a_beam_proves_free_only_the_cone_it_looks_along():
@@ -100,3 +100,15 @@ def test_a_position_jump_further_than_the_window_forgets_everything_seen():
     g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
     g.occupy(2.0, 10.0, -1.5 * WINDOW_M, 0.3)  # a GNSS jump beyond the window
     assert seen(g, 2.0, 10.0, -1.5 * WINDOW_M) and not seen(g, 2.0, 3.0, 0.0)
+
+
+def test_ground_the_body_is_over_or_moves_away_from_does_not_count():
+    # Nothing seen at all: driving east, ground behind and beside the rover's own disc is not in the way;
+    # what the disc comes closer to is.
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)  # a window exists; the ring about the rover unseen
+    path = np.column_stack([np.arange(0.0, 2.0, 0.1), np.zeros(20)])
+    k, spot = g.first_unseen(1.0, path, 0.5)
+    assert k >= 1 and spot[0] > 0.0  # ahead of the rover, not behind it
+    assert g.first_unseen(1.0, path[:1], 0.5) is None  # standing: nothing is in the way
+
