@@ -304,7 +304,8 @@ class ArduPilotSafety(SafetyMachine):
         self.feed(self.autopilot.global_position_int_encode(v.boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                             80000, 0, 0, 0, 0, 65535))
         self.last_pose = (v.east_m, v.north_m)
-        self.last_yaw_rad = v.yaw_rad
+        if math.isfinite(v.yaw_rad):  # a NaN yaw is a corrupt report: the rover still faces where it did
+            self.last_yaw_rad = v.yaw_rad
         self.collect()
 
     def send_range(self, distance_cm):
@@ -445,6 +446,19 @@ def test_a_fix_regained_during_a_link_cut_lets_the_patrol_resume(machine):
         step()
         m.the_invariants_hold()
     assert sum(kind == "move" for kind, _ in m.sent) > moves, "the patrol did not resume"
+    m.teardown()
+
+
+def test_a_reverse_after_a_corrupt_yaw_report_is_judged_along_the_way_the_rover_faces():
+    # A sequence the long property run found: a NaN yaw (which the daemon drops, keeping the last good one),
+    # then a return at 0 cm, and the avoidance backs up along the body's axis.
+    m = ArduPilotSafety()
+    m.start(patrolling=True)
+    for step in (lambda: m.position(0.0, 0.0, False, math.nan), lambda: m.range_reading(0),
+                 lambda: m.time_passes(0.05)):
+        step()
+        m.the_invariants_hold()
+    assert any(kind == "move" and d.get("heading") for kind, d in m.sent)
     m.teardown()
 
 
