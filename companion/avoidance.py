@@ -434,7 +434,7 @@ class Avoidance:
 
     def _turning(self, s: Surroundings, pose: _Pose):
         looked_at, self._looked_at = self._looked_at, None
-        if looked_at is not None and not s.seen_ground.seen(s.t_s, looked_at[None, :])[0]:
+        if looked_at is not None and not s.seen_ground.shown(s.t_s, looked_at):
             # The look did not show it free: taken to be an obstacle's, and the turn goes on.
             s.memory.suppose(s.t_s, looked_at)
             self.notes.append(("avoid_unseen", f"ground at ({looked_at[0]:.1f}, {looked_at[1]:.1f}) not seen free "

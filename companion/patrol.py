@@ -144,8 +144,8 @@ class Fault:
     detail: str
 
 
-Event = (Heartbeat | NavStatus | Position | PositionDoubted | DistanceSensor | ObstacleDistance | SteeringReport | Rebooted | Tick
-         | ShutdownRequested | Fault)
+Event = (Heartbeat | NavStatus | Position | PositionDoubted | DistanceSensor | ObstacleDistance | SteeringReport
+         | Rebooted | Tick | ShutdownRequested | Fault)
 
 
 # -- intents (what the adapters should make the vehicle do) ------------------------------------------
@@ -589,7 +589,7 @@ class Patrol:
                 self._emit(turn)
                 return True
             self._look = None
-            if not self.seen.seen(t_s, spot[None, :])[0]:
+            if not self.seen.shown(t_s, spot):
                 # Remembered as an obstacle's, so that the avoidance keeps the body clear of it rather than
                 # turning until its beam is clear and driving over it.
                 self.memory.suppose(t_s, spot)

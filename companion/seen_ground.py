@@ -66,6 +66,10 @@ class SeenGround:
         seen[inside] = t_s - self._seen_t[i[inside], j[inside]] <= self.memory_s
         return seen
 
+    def shown(self, t_s: float, spot: np.ndarray) -> bool:
+        """Whether one spot (east, north) lies on ground seen free within memory_s: what a look asks after."""
+        return bool(self.seen(t_s, spot[None, :])[0])
+
     def occupy(self, t_s: float, east_m: float, north_m: float, radius_m: float) -> None:
         """The body stands here: the ground under it is free."""
         self._follow(east_m, north_m)

@@ -9,8 +9,8 @@ from companion.avoidance import LOOK_S, Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
 from companion.obstacles import Beams
 from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
-                              PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted, RequestControl, RequestHold,
-                              ShutdownRequested, State, SteeringReport, Tick)
+                              PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted, RequestControl,
+                              RequestHold, ShutdownRequested, State, SteeringReport, Tick)
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
 
