@@ -85,8 +85,9 @@ def fuzz_frame(rng: np.random.Generator, attacker: Attacker) -> tuple[str, bytes
     frame = bytearray(attacker.frame(SPOOFS[int(rng.integers(0, len(SPOOFS)))]))
     if kind == "truncated":
         return kind, bytes(frame[:int(rng.integers(1, len(frame)))])
-    for i in rng.integers(0, len(frame), int(rng.integers(1, 4))):
-        frame[i] ^= 1 << int(rng.integers(0, 8))
+    # 1 to 3 distinct bits: a bit flipped twice would leave the spoof intact
+    for bit in rng.choice(len(frame) * 8, int(rng.integers(1, 4)), replace=False):
+        frame[bit // 8] ^= 1 << int(bit % 8)
     return kind, bytes(frame)
 
 

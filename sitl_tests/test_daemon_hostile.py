@@ -64,8 +64,11 @@ def test_random_truncated_and_bit_flipped_frames_are_dropped_without_an_exceptio
     run.run_until_state("patrolling", 60.0)
     rng = np.random.default_rng(5)
     attacker = Attacker(run)
+    states = set()
     for _ in range(200):
         channel.inject(fuzz_frame(rng, attacker)[1])
         run.run(0.1)
-    assert run.state == "patrolling" and run.rover.truth.mode == "GUIDED"
+        states.add(run.state)
+    # Not even for a moment link_lost: a damaged frame costs no genuine HEARTBEAT after it.
+    assert states == {"patrolling"} and run.rover.truth.mode == "GUIDED"
     run.finish()

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.adapters.plain_frames import PlainFramesMAVLink
+from companion.adapters.framing import ResyncingMAVLink
 
 UNSIGNED_ALLOWED = frozenset({mavlink2.MAVLINK_MSG_ID_RADIO_STATUS, mavlink2.MAVLINK_MSG_ID_RADIO})
 SIGNATURE_BYTES = 6
@@ -28,7 +28,7 @@ class SigningSetup:
     streams: dict[tuple[int, int, int], int] = field(default_factory=dict)  # last accepted, per stream
 
 
-class SigningMAVLink(PlainFramesMAVLink):
+class SigningMAVLink(ResyncingMAVLink):
     """pymavlink's MAVLink 2 codec that checks a signature before trusting its timestamp."""
 
     def __init__(self, *args, signing: SigningSetup | None = None, **kwargs):
