@@ -45,7 +45,8 @@ def test_without_the_key_an_attacker_changes_neither_the_rover_mode_nor_what_the
     assert events(rows, "avoid_start") == [] and events(rows, "reboot") == []
     # Every frame was refused: by the daemon (two for a reboot spoof), and the commands by the rover too.
     assert run.codec.input_report()["unsigned or wrongly signed"] == sum(attacker.sent.values()) + 300
-    assert run.rover.ports[0].rejected_unsigned >= sum(attacker.sent.values()) + 300
+    # ... and nothing else: the daemon's own frames all reach the rover in the order they were signed.
+    assert run.rover.ports[0].rejected_unsigned == sum(attacker.sent.values()) + 300
     assert len(run.port.setpoints(start_s)) > 500  # and the patrol went on
     summary = run.finish()
     assert summary["input_dropped"]["unsigned or wrongly signed"] > 0

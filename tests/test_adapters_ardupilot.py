@@ -66,7 +66,9 @@ def test_ground_stations_and_other_companions_are_not_the_autopilot():
 
 def test_own_heartbeat_is_an_onboard_controller_on_component_191():
     codec, ap = found()
-    (hb,) = ap.parse(codec.heartbeat())
+    codec.take_output()
+    codec.heartbeat()
+    (hb,) = ap.parse(codec.take_output())
     assert (hb.type, hb.autopilot, hb.get_srcComponent()) == (
         mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 191)
 

@@ -230,8 +230,23 @@ def test_signed_link_drops_unsigned_and_wrongly_signed_input_and_signs_its_own()
     reader = mavlink2.MAVLink(file=None)
     reader.signing.secret_key = KEY
     reader.signing.allow_unsigned_callback = lambda _mav, _id: False
-    (hb,) = reader.parse_buffer(codec.heartbeat())
+    codec.take_output()
+    codec.heartbeat()
+    (hb,) = reader.parse_buffer(codec.take_output())
     assert hb.get_type() == "HEARTBEAT" and hb.get_signed()
+
+
+def test_frames_leave_in_the_order_they_were_signed_so_the_autopilot_refuses_none_as_a_replay():
+    signing = SigningSetup(KEY, True, wall_timestamp())
+    codec, ap = ArduPilotCodec(FRAME, signing=signing), Autopilot(KEY)
+    codec.receive(ap.heartbeat(), 0.0)  # queues stream requests and a parameter read ...
+    codec.heartbeat()  # ... and our heartbeat, signed after them, goes out after them
+    autopilot = mavlink2.MAVLink(file=None)
+    autopilot.signing.secret_key = KEY
+    autopilot.signing.allow_unsigned_callback = lambda _mav, _id: False
+    received = autopilot.parse_buffer(codec.take_output())
+    assert len(received) > 3 and received[-1].get_type() == "HEARTBEAT"
+    assert all(m.get_type() != "BAD_DATA" for m in received) and autopilot.signing.reject_count == 0
 
 
 def test_a_forged_frame_with_a_far_future_timestamp_does_not_lock_out_the_real_stream():

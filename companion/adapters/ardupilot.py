@@ -239,10 +239,11 @@ class ArduPilotCodec(AutopilotView):
     def _send(self, msg) -> None:
         self._out += msg.pack(self.mav)
 
-    def heartbeat(self) -> bytes:
-        msg = self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0,
-                                        mavlink2.MAV_STATE_ACTIVE)
-        return msg.pack(self.mav)
+    def heartbeat(self) -> None:
+        """Queue our HEARTBEAT behind what is queued already: on a signed link frames must leave in the order
+        they were signed, or the autopilot refuses the earlier ones as replays."""
+        self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0,
+                                             0, mavlink2.MAV_STATE_ACTIVE))
 
     def request_streams(self, now_s: float) -> None:
         self._last_request_s = now_s

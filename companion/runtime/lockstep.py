@@ -51,7 +51,7 @@ class Lockstep:
             d.on_events(codec.receive(data, t), t)
         if t >= self._next_heartbeat_s:
             self._next_heartbeat_s += HEARTBEAT_PERIOD_S
-            self._send(codec.heartbeat())
+            codec.heartbeat()
         if t >= self._next_tick_s - 1e-9:
             self._next_tick_s += self.tick_period_s
             d.on_tick(t)

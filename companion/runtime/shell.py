@@ -37,7 +37,8 @@ class MavlinkLink:
         self.transport.send(self.codec.take_output())
 
     def heartbeat(self) -> None:
-        self.transport.send(self.codec.heartbeat())
+        self.codec.heartbeat()
+        self.flush()
         if self._on_heartbeat is not None:
             self._on_heartbeat()
 
