@@ -10,7 +10,10 @@ turns left depends on its steering:
 - a car (Ackermann) cannot turn standing still: it drives a forward left arc of `turn_radius_m` when the arc
   is free, otherwise a three-point turn - back up with the wheels turned the other way (the nose still
   swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
-  sensor sees free space behind it. Without reverse (PX4) it has forward arcs only.
+  sensor sees free space behind it. Without reverse (PX4) it has forward arcs only. One that sees only
+  ahead cannot look: it moves on only along ground seen free where returns were seen about it.
+Moving on, the way is judged again every tick: returns and the memory along the heading chosen, and for a
+rover that sees only ahead unseen ground along where its nose points, which drifts from that heading.
 Every motion is checked against the obstacle memory with the whole body: no motion that brings the body
 closer than half its width plus the clearance to a remembered return is started or continued; nor one that
 leaves the fence (shrunk by its margin), which the safety gate would replace by a stop, so that near the
@@ -154,10 +157,12 @@ class Surroundings:
     fence: Fence | None = None
     # Every fresh beam: (body bearings clockwise from the nose, half-widths, distances), as ObstacleView has them.
     beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
-    # A skid-steer that sees only ahead: the ground its beams have shown free, which its body (a disc of
-    # seen_radius_m) keeps to. None for a rover that sees beside itself.
+    # A rover that sees only ahead: the ground its beams have shown free, which its body (a disc of
+    # seen_radius_m) keeps to; a car, which cannot look, only near returns: (within_m, within_s). None for a
+    # rover that sees beside itself.
     seen_ground: SeenGround | None = None
     seen_radius_m: float = 0.0
+    near_returns: tuple[float, float] | None = None
 
     def blocked(self, path: np.ndarray) -> bool:
         """The body moving along path (from where it is) comes too close to a remembered return, or ends up
@@ -183,6 +188,14 @@ class Surroundings:
         d = np.repeat(distance[near], count)
         along, aside = d * np.cos(bearing), d * np.sin(bearing)
         return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
+
+    def unseen(self, path: np.ndarray) -> np.ndarray | None:
+        """The nearest spot of ground the body moving along path comes closer to that no beam has shown free
+        (near returns only, where that is the rule), or None; None too for a rover that sees beside itself."""
+        if self.seen_ground is None:
+            return None
+        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, self.near_returns)
+        return None if found is None else found[1]
 
 
 
@@ -266,11 +279,13 @@ class Avoidance:
 
     def _heading_free(self, s: Surroundings, pose: _Pose, yaw_rad: float, loose: bool = False) -> bool:
         """The way along yaw_rad is open for the body: no fresh return and no remembered one within its
-        reach along clear_distance_m (or, loose, the move-on or trigger distance)."""
+        reach along clear_distance_m (or, loose, the move-on or trigger distance), and for a car no ground
+        it must keep to seen that is not (a skid-steer turns its beam there first instead)."""
         c = self.config
         length = c.clear_distance_m if not loose else max(c.move_on_m, c.trigger_distance_m)
-        return not s.beam_in_way(pose.yaw_rad, yaw_rad, length) and \
-            not s.blocked(straight_path(pose.east_m, pose.north_m, yaw_rad, length))
+        path = straight_path(pose.east_m, pose.north_m, yaw_rad, length)
+        return not s.beam_in_way(pose.yaw_rad, yaw_rad, length) and not s.blocked(path) and \
+            (c.steering is Steering.SKID or s.unseen(path) is None)
 
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
@@ -450,11 +465,7 @@ class Avoidance:
     def _unseen_ahead(self, s: Surroundings, pose: _Pose) -> np.ndarray | None:
         """Ground no beam has shown free that moving on from here would drive the body over (skid-steer
         seeing only ahead: its beam proves free only the thin cone along the nose)."""
-        if s.seen_ground is None:
-            return None
-        path = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.move_on_m)
-        found = s.seen_ground.first_unseen(s.t_s, path, s.seen_radius_m)
-        return None if found is None else found[1]
+        return s.unseen(straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.move_on_m))
 
     def _start_look(self, s: Surroundings, pose: _Pose, spot: np.ndarray):
         self._look = (spot, pose.yaw_rad, False)
@@ -530,6 +541,12 @@ class Avoidance:
         blocked = s.beam_in_way(pose.yaw_rad, self._heading_rad, length) or \
             s.blocked(straight_path(pose.east_m, pose.north_m, self._heading_rad, length))
         if blocked:
+            return self._stop_then(s, pose)
+        # The way was judged along the heading chosen; the body goes where the nose points, which drifts.
+        spot = s.unseen(straight_path(pose.east_m, pose.north_m, pose.yaw_rad, length))
+        if spot is not None:
+            self.notes.append(("avoid_unseen", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) ahead not seen free: "
+                                               f"stopping"))
             return self._stop_then(s, pose)
         if abs(pose.speed_m_s) >= STOPPED_SPEED_M_S:
             self._moving_s = s.t_s

@@ -624,10 +624,10 @@ class Patrol:
         self._tick_dt(t)
         pose = self._v.pose
         a = self.avoidance
-        looks = self._keeps_to_seen_ground and self.steering is Steering.SKID
+        near_returns = None if self.steering is Steering.SKID else (NEAR_RETURN_M, RETURNS_S)
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
-                            self.mission.fence, self.view.fresh_beams(t), self.seen if looks else None,
-                            self._seen_radius_m())
+                            self.mission.fence, self.view.fresh_beams(t),
+                            self.seen if self._keeps_to_seen_ground else None, self._seen_radius_m(), near_returns)
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:

@@ -297,3 +297,43 @@ def test_ground_a_look_did_not_show_is_an_obstacles_and_the_turn_goes_on():
     remembered = m.points(1.5)
     assert (np.abs(np.arctan2(remembered[:, 1], remembered[:, 0]) - gap) < 0.2).any()
     assert [k for k, _ in a.drain()[0]].count("avoid_unseen") == 1
+
+
+def ground_with_an_unseen_wedge(bearing_rad):
+    """Ground seen free all round the origin except a wedge 0.2 rad wide along bearing_rad beyond 0.8 m."""
+    ground = SeenGround(60.0)
+    ground_seen_from_the_origin(ground, 0.0, [b for b in np.radians(np.arange(-180, 180, 0.5))
+                                              if abs(b - bearing_rad) > 0.1])
+    ground.occupy(0.0, 0.0, 0.0, 0.8)
+    return ground
+
+
+def test_moving_on_stops_when_the_nose_drifts_towards_ground_no_beam_has_shown():
+    m, ground = memory_with([(1.6, 0.0)]), ground_with_an_unseen_wedge(0.3)
+    a = Avoidance(0.0, config())
+    s = lambda t, ahead=CLEAR: Surroundings(t, ahead, UNKNOWN, None, m, beams=nose_beam(ahead), seen_ground=ground,
+                                            seen_radius_m=0.4)
+    a.step(s(0.0, BLOCKED), 0.0, 0.0, 0.0, 0.0)
+    assert a.step(s(0.5), 0.0, 0.0, 1.0, 0.0) == Heading(1.0, 1.0)  # the way out lies on seen ground
+    assert a.step(s(1.0), 0.5 * math.cos(1.0), 0.5 * math.sin(1.0), 1.0, 1.0) == Heading(1.0, 1.0)
+    # Half a metre on the nose has drifted towards the wedge: stop (and look before going on).
+    assert a.step(s(1.1), 0.5 * math.cos(1.0), 0.5 * math.sin(1.0), 0.4, 1.0) == STOP
+    assert a.phase is Phase.STOPPING and "avoid_unseen" in [k for k, _ in a.drain()[0]]
+
+
+def car_arcing_to(yaw_rad, ground):
+    """What a car seeing only ahead is told once its left arc away from a post has brought its nose to
+    yaw_rad, on this ground (the post's return painted into it)."""
+    m = memory_with([(1.8, -0.3)])
+    ground.paint(Beams(0.0, np.array([math.atan2(0.3, 1.8)]), np.array([math.radians(1.0)]),
+                       np.array([math.hypot(1.8, 0.3)]), np.array([True])), 0.0, 0.0, 0.0)
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    s = lambda t, ahead=CLEAR: Surroundings(t, ahead, UNKNOWN, None, m, beams=nose_beam(ahead), seen_ground=ground,
+                                            seen_radius_m=0.4, near_returns=(2.0, 1800.0))
+    assert isinstance(a.step(s(0.0, BLOCKED), 0.0, 0.0, 0.0, 0.0), Drive) and a.phase is Phase.ARCING
+    return a.step(s(0.5), 0.0, 0.0, yaw_rad, 0.4)
+
+
+def test_a_car_seeing_only_ahead_moves_on_only_over_ground_seen_near_returns_and_else_arcs_on():
+    assert car_arcing_to(0.8, ground_with_an_unseen_wedge(math.pi)) == Heading(0.8, 1.0)
+    assert car_arcing_to(0.8, ground_with_an_unseen_wedge(0.8)) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
