@@ -90,6 +90,15 @@ class PositionDoubted:
 
 
 @dataclass(frozen=True)
+class MeasuredFrom:
+    """Where the rover was when a range message was measured, by the autopilot's stamps."""
+
+    east_m: float
+    north_m: float
+    yaw_rad: float  # ENU: from east, counter-clockwise
+
+
+@dataclass(frozen=True)
 class DistanceSensor:
     t_s: float
     sensor_id: int
@@ -98,6 +107,7 @@ class DistanceSensor:
     min_cm: int
     max_cm: int
     horizontal_fov_rad: float = 0.0
+    measured_from: MeasuredFrom | None = None  # None: from the last position
 
 
 @dataclass(frozen=True)
@@ -110,6 +120,7 @@ class ObstacleDistance:
     min_cm: int
     max_cm: int
     frame: int
+    measured_from: MeasuredFrom | None = None  # None: from the last position
 
 
 @dataclass(frozen=True)
@@ -331,12 +342,14 @@ class Patrol:
             case DistanceSensor():
                 self._remember(self.view.distance_sensor(event.t_s, event.sensor_id, event.orientation,
                                                          event.current_cm, event.min_cm, event.max_cm,
-                                                         event.horizontal_fov_rad))
+                                                         event.horizontal_fov_rad), event.measured_from)
             case ObstacleDistance():
-                heading = 0.0 if v.pose is None else math.pi / 2 - v.pose.yaw_rad
+                at = event.measured_from or v.pose
+                heading = 0.0 if at is None else math.pi / 2 - at.yaw_rad
                 self._remember(self.view.obstacle_distance(event.t_s, event.distances_cm, event.increment_deg,
                                                            event.increment_f_deg, event.angle_offset_deg,
-                                                           event.min_cm, event.max_cm, event.frame, heading))
+                                                           event.min_cm, event.max_cm, event.frame, heading),
+                               event.measured_from)
             case SteeringReport():
                 self._reported_steering = Steering(event.steering)
                 self._note(event.t_s, "steering", f"{event.steering} ({event.source}); in use: "
@@ -348,12 +361,15 @@ class Patrol:
                 if change:
                     self._note(event.t_s, "pilot", change)
 
-    def _remember(self, beams) -> None:
+    def _remember(self, beams, measured_from: MeasuredFrom | None) -> None:
+        """Beams placed from where they were measured, else from the last position (never without one)."""
         pose = self._v.pose
-        if beams is not None and pose is not None:
-            self.memory.record(beams, pose.east_m, pose.north_m, pose.yaw_rad)
-            if self._keeps_to_seen_ground:
-                self.seen.paint(beams, pose.east_m, pose.north_m, pose.yaw_rad)
+        if beams is None or pose is None:
+            return
+        at = measured_from or pose
+        self.memory.record(beams, at.east_m, at.north_m, at.yaw_rad)
+        if self._keeps_to_seen_ground:
+            self.seen.paint(beams, at.east_m, at.north_m, at.yaw_rad)
 
     @property
     def _keeps_to_seen_ground(self) -> bool:

@@ -76,7 +76,7 @@ def test_own_heartbeat_is_an_onboard_controller_on_component_191():
 def test_position_attitude_fix_origin_and_range_decode():
     codec, ap = found()
     lat, lon, _ = FRAME.to_geodetic(3.0, -4.0)
-    codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(1000, 0, 0, math.radians(30), 0, 0, 0)), 1.0)
+    codec.receive(ap.pack(mavlink2.MAVLink_attitude_message(1000, 0, 0, math.radians(30), 0, 0, 0.5)), 1.0)
     (pos,) = codec.receive(ap.pack(mavlink2.MAVLink_global_position_int_message(
         1100, round(lat * 1e7), round(lon * 1e7), 80000, 0, 100, 0, 0, 3000)), 1.1)
     assert isinstance(pos, Position)
@@ -89,7 +89,12 @@ def test_position_attitude_fix_origin_and_range_decode():
         NavStatus(1.3, True, True)]
     (ds,) = codec.receive(ap.pack(mavlink2.MAVLink_distance_sensor_message(
         1200, 20, 1000, 150, 0, 11, 1, 0, 0, 0, [0, 0, 0, 0], 0)), 1.4)
-    assert ds == DistanceSensor(1.4, 11, 1, 150, 20, 1000, 0.0)
+    # Measured from where the rover was at the range's stamp: the position carried 0.1 s north at 1 m/s, the
+    # yaw 0.2 s at 0.5 rad/s clockwise.
+    at = ds.measured_from
+    assert ds == DistanceSensor(1.4, 11, 1, 150, 20, 1000, 0.0, at)
+    assert (at.east_m, at.north_m) == (pytest.approx(3.0, abs=0.02), pytest.approx(-3.9, abs=0.02))
+    assert at.yaw_rad == pytest.approx(math.radians(60) - 0.1)
 
 
 def test_no_position_until_the_ekf_has_one():

@@ -8,9 +8,9 @@ import pytest
 from companion.avoidance import LOOK_S, Drive, Heading, Steering, TurnOnSpot
 from companion.config import load_mission
 from companion.obstacles import Beams
-from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, NavStatus, Note, Patrol,
-                              PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted, RequestControl,
-                              RequestHold, ShutdownRequested, State, SteeringReport, Tick)
+from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, MeasuredFrom, NavStatus,
+                              Note, Patrol, PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted,
+                              RequestControl, RequestHold, ShutdownRequested, State, SteeringReport, Tick)
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
 
@@ -503,3 +503,13 @@ def test_a_car_with_a_rangefinder_only_avoids_unseen_ground_beside_a_return_it_c
     assert r.p.state is State.AVOIDING and not looks(out)
     starts = [i.detail for i in out if isinstance(i, Note) and i.kind == "avoid_start"]
     assert any("near returns not seen free" in d for d in starts)
+
+
+def test_a_return_is_placed_from_where_it_was_measured_not_from_the_last_position():
+    r = engaged(steering="skid")
+    r.range_cm = 1201
+    r.tick()
+    # The rover has turned a quarter left since its last position report: the return lies north of it.
+    r.p.handle(DistanceSensor(r.t, 0, 0, 300, 20, 1200, measured_from=MeasuredFrom(r.e, r.n, r.yaw + math.pi / 2)))
+    points = r.p.memory.points(r.t)
+    assert len(points) and all(abs(e - r.e) < 0.5 and n - r.n > 2.9 for e, n in points)

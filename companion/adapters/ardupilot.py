@@ -107,6 +107,7 @@ class ArduPilotCodec(AutopilotView):
             if rejected is not None:
                 return events + rejected
             self._last_position_s = now_s
+            self._track.position(msg.time_boot_ms, float(east), float(north), msg.vy / 100.0, msg.vx / 100.0)
             if self._yaw_ned_rad is not None:
                 yaw_ned = self._yaw_ned_rad
             elif msg.hdg != 65535:
@@ -117,6 +118,7 @@ class ArduPilotCodec(AutopilotView):
             events.append(Position(now_s, float(east), float(north), enu_yaw_from_ned(yaw_ned), speed))
         elif kind == "ATTITUDE":
             self._yaw_ned_rad = msg.yaw
+            self._track.attitude(msg.time_boot_ms, msg.yaw, msg.yawspeed)
         elif kind == "GPS_RAW_INT":
             self._fix_ok = msg.fix_type >= 3
             events.append(NavStatus(now_s, self._fix_ok, self._origin_known))
@@ -126,10 +128,11 @@ class ArduPilotCodec(AutopilotView):
                 events.append(NavStatus(now_s, self._fix_ok, True))
         elif kind == "DISTANCE_SENSOR":
             events.append(DistanceSensor(now_s, msg.id, msg.orientation, msg.current_distance, msg.min_distance,
-                                         msg.max_distance, msg.horizontal_fov))
+                                         msg.max_distance, msg.horizontal_fov, self._track.at(msg.time_boot_ms)))
         elif kind == "OBSTACLE_DISTANCE":
             events.append(ObstacleDistance(now_s, tuple(msg.distances), msg.increment, msg.increment_f,
-                                           msg.angle_offset, msg.min_distance, msg.max_distance, msg.frame))
+                                           msg.angle_offset, msg.min_distance, msg.max_distance, msg.frame,
+                                           self._track.at_usec(msg.time_usec)))
         elif kind == "PARAM_VALUE":
             events.extend(self._param(msg, now_s))
             events.extend(self._servo_function(msg, now_s))

@@ -5,11 +5,13 @@ from __future__ import annotations
 from companion.adapters import LinkNote
 from companion.adapters.boot_clock import BootClock, BootVerdict
 from companion.adapters.plausibility import InputGuard
+from companion.adapters.pose_track import PoseTrack
 from companion.patrol import Rebooted
 
 
 class AutopilotView:
-    """The fix, whether the EKF origin is set, the last NED yaw heard, the input guard and the boot clock.
+    """The fix, whether the EKF origin is set, the last NED yaw heard, the pose track for range messages, the
+    input guard and the boot clock.
 
     A frame from another boot (time_boot_ms gone back for good) is a reboot: fix, origin and yaw are
     forgotten and the streams asked for again (`_request_streams_again`, per adapter)."""
@@ -20,6 +22,7 @@ class AutopilotView:
         self._fix_ok = False
         self._origin_known = False
         self._yaw_ned_rad: float | None = None
+        self._track = PoseTrack()
 
     def _request_streams_again(self, now_s: float) -> None:
         raise NotImplementedError
@@ -36,6 +39,7 @@ class AutopilotView:
             return self.guard.drop(now_s, "time_boot_ms off the autopilot's clock"), False
         self._fix_ok = self._origin_known = False
         self._yaw_ned_rad = None
+        self._track.forget()
         self.guard.forget_fix()
         self._request_streams_again(now_s)
         return [Rebooted(now_s), LinkNote(now_s, "reboot", "autopilot restarted: streams requested again")], True

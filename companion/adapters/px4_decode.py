@@ -64,11 +64,16 @@ class Px4Decoder(AutopilotView):
                                                                                    f"{main}.{sub}"), armed))
         elif name == "ATTITUDE":
             self._yaw_ned_rad = float(f["yaw"])
+            if "time_boot_ms" in f:
+                self._track.attitude(int(f["time_boot_ms"]), self._yaw_ned_rad, float(f.get("yawspeed", 0.0)))
         elif name == "GLOBAL_POSITION_INT" and (f["lat"] or f["lon"]) and self._yaw_ned_rad is not None:
             east, north, _ = self.frame.to_enu(f["lat"] * 1e-7, f["lon"] * 1e-7)
             rejected = self.guard.reject_position(now_s, float(east), float(north))
             if rejected is not None:
                 return events + rejected
+            if "time_boot_ms" in f:
+                self._track.position(int(f["time_boot_ms"]), float(east), float(north), f["vy"] / 100.0,
+                                     f["vx"] / 100.0)
             yaw = enu_yaw_from_ned(self._yaw_ned_rad)
             self.pose = Position(now_s, float(east), float(north), yaw, math.hypot(f["vx"], f["vy"]) / 100.0)
             events.append(self.pose)
@@ -85,14 +90,18 @@ class Px4Decoder(AutopilotView):
         elif name == "DISTANCE_SENSOR":
             events.append(DistanceSensor(now_s, int(f["id"]), int(f["orientation"]), int(f["current_distance"]),
                                          int(f["min_distance"]), int(f["max_distance"]),
-                                         float(f.get("horizontal_fov", 0.0))))
+                                         float(f.get("horizontal_fov", 0.0)), self._measured_at(f)))
         elif name == "OBSTACLE_DISTANCE":
             events.append(ObstacleDistance(now_s, tuple(int(d) for d in f["distances"]), float(f["increment"]),
                                            float(f.get("increment_f", 0.0)), float(f.get("angle_offset", 0.0)),
-                                           int(f["min_distance"]), int(f["max_distance"]), int(f.get("frame", 0))))
+                                           int(f["min_distance"]), int(f["max_distance"]), int(f.get("frame", 0)),
+                                           self._track.at_usec(int(f.get("time_usec", -1)))))
         elif name == "STATUSTEXT":
             events.append(LinkNote(now_s, "autopilot", str(f.get("text", ""))))
         return events
+
+    def _measured_at(self, f: dict):
+        return self._track.at(int(f["time_boot_ms"])) if "time_boot_ms" in f else None
 
     def _problem(self, name: str, f: dict) -> str | None:
         g = self.guard
