@@ -20,8 +20,10 @@ Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the pl
 knots (companion.metrics, the rule every command uses), ends a cell once both POIs were seen enough (with
 maxent, seen once while a POI outside the cell is overdue), tells the schedule where the rover is and how
 long each POI has waited, and steers zhat towards the POI a new cell starts away from until its first
-visit, then towards the other if the cell has not seen it. A cell entered far from both its POIs (a chain
-wrapping round) is steered for the same way, towards its centre. Steering is the fence's, below.
+visit, then towards the other if the cell has not seen it. With every schedule, a POI the cell has not
+shown for longer than the cell's bound of eq. (2.8) while the rover was re-seeded round obstacles, which
+can keep the flow off it for good, is steered for the same way until it is seen. A cell entered far from
+both its POIs (a chain wrapping round) is steered for towards its centre. Steering is the fence's, below.
 
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
@@ -41,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.cells import Cell, Handover, Schedule, overdue_s
+from companion.cells import Cell, Handover, Schedule, min_cell_time_s, overdue_s
 from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
@@ -84,6 +86,7 @@ ZHAT_RANGES = ((0.25, 1.75), (0.0, 6.0))
 # until the rover is within HOME_FACTOR * mu of one of them.
 FAR_FACTOR = 2.0
 HOME_FACTOR = 1.0
+DUE_CHECK_S = 1.0  # plan time between checks for a cell POI unseen past the cell's bound
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,16 @@ class PlanEvent:
     t_s: float
     kind: str  # segment, cell, trap, periodic_switch, periodic_detour, fence_steer, reseed
     detail: str
+
+
+@dataclass(frozen=True)
+class _Seek:
+    """The cell POI the flow is steered for (0: A, 1: B) until it has a visit past `visits_before`; then,
+    with then_other, the other one if the cell has not shown it yet."""
+
+    which: int
+    visits_before: int
+    then_other: bool
 
 
 class Planner:
@@ -139,11 +152,13 @@ class Planner:
         self._least_turn_zhat = 0.0
         self._switch_zhat: float | None = None  # found by the check that let a due switch go ahead
         self._homing = False
-        self._seek = None  # (0 for A or 1 for B, its local x): the POI a new cell steers for
+        self._seek: _Seek | None = None
         self._switched_at_s = -math.inf  # plan time of the last system or cell switch
-        needs_watch = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
-        self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois],
-                                   mission.visit_radius_m) if needs_watch else None
+        self._seeks_new_cell = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
+        self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        self._in_cell_since: dict[str, float] = {}  # since when each POI has been in the current cell
+        self._next_due_check_s = start_t_s
+        self._last_reseed_s = -math.inf
         self._watch_index = {p.name: i for i, p in enumerate(mission.pois)}
         self._overdue_s = overdue_s(mission)
         self._enter_cell(self._schedule.current)
@@ -208,6 +223,7 @@ class Planner:
         self._append_knot()
         self._detector.feed(self._t_s, east_m, north_m)
         self._event("reseed", f"at ({east_m:.2f}, {north_m:.2f}) in cell {self.cell.label}")
+        self._last_reseed_s = self._t_s
         self._watch_reseeds(east_m, north_m)
 
     def drain_events(self) -> list[PlanEvent]:
@@ -291,7 +307,7 @@ class Planner:
         f_min, speed_m_s, trap_speed = self._f_min, self._speed_m_s, 2.0 * self._f_min
         mu = self._system.mu_m
         dwell_radius, dwell_since = DWELL_RADIUS_FRACTION * mu, self._dwell_since_s
-        fence, watch, feed_detector = self._fence, self._watch, self._detector.feed
+        fence, feed_detector = self._fence, self._detector.feed
         # A knot closer to the last fence-tested knot than that knot's clearance is inside without a test.
         fence_e, fence_n, fence_clear = 0.0, 0.0, -1.0
         knots = self._knots
@@ -361,10 +377,10 @@ class Planner:
             add_z(z)
             add_system(system_name)
             add_cell(cell_index)
-            if watch is not None:
-                self._t_s = t
-                self._watch_visits(east, north)
-                end_s = min(self._cell_end_s, end_s)
+            self._t_s = t
+            self._watch_visits(east, north)
+            end_s = min(self._cell_end_s, end_s)
+            steering = self._homing or self._seek is not None
             if not (-dwell_radius < y < dwell_radius and -dwell_radius < abs(x) - mu < dwell_radius):
                 dwell_since = None
             elif dwell_since is None:
@@ -424,8 +440,9 @@ class Planner:
         self._reseeds.clear()
         self._fence_steers.clear()
         self._use_system(self._order[self._order_index])
-        if self._watch is not None:
-            self._cell_visits_from = [self._visits_before(p.name) for p in (cell.a, cell.b)]
+        self._cell_visits_from = [self._visits_before(p.name) for p in (cell.a, cell.b)]
+        self._in_cell_since = {p.name: self._in_cell_since.get(p.name, self._t_s) for p in (cell.a, cell.b)}
+        self._due_bound_s = min_cell_time_s(cell.a, cell.b, self._speed_m_s)
 
     def _next_cell(self) -> None:
         self._switched_at_s = self._t_s
@@ -451,8 +468,12 @@ class Planner:
         return None if k is None else self._watch.visit_count(k) - self._watch.watching(k)
 
     def _watch_visits(self, east: float, north: float) -> None:
-        """Feed the visit counter; with cell_end = "visits" end the cell once both POIs were seen enough."""
+        """Feed the visit counter; steer for a cell POI unseen past the cell's bound; with cell_end = "visits"
+        end the cell once both POIs were seen enough."""
         self._watch.feed_point(self._t_s, east, north)
+        if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
+            self._next_due_check_s = self._t_s + DUE_CHECK_S
+            self._seek_poi_unseen_past_bound()
         if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
             return
         seen = min(self._visits_of(p.name) - start for p, start in zip((self.cell.a, self.cell.b),
@@ -472,7 +493,7 @@ class Planner:
     def _handover(self) -> Handover | None:
         """The next cell keeps the cell POI that has waited longer: the one the cell saw least lately, or
         never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
-        if self._watch is None:
+        if not self._seeks_new_cell:
             return None
         idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
         kept = max((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
@@ -490,29 +511,54 @@ class Planner:
     def _start_seek(self, east: float, north: float) -> None:
         """Aim the new cell at its POI the rover is away from, until that POI's first visit in the cell."""
         self._seek = None
-        if self._watch is None or None in self._cell_visits_from:
+        if not self._seeks_new_cell or None in self._cell_visits_from:
             return
         a, b = self.cell.a, self.cell.b
-        away_a = math.hypot(east - a.east_m, north - a.north_m) > math.hypot(east - b.east_m, north - b.north_m)
-        self._seek = (0, -self._system.mu_m) if away_a else (1, self._system.mu_m)
+        which = 0 if math.hypot(east - a.east_m, north - a.north_m) > math.hypot(east - b.east_m,
+                                                                                   north - b.north_m) else 1
+        self._seek = _Seek(which, self._cell_visits_from[which], then_other=True)
+
+    def _seek_poi_unseen_past_bound(self) -> None:
+        """Steer for a POI of the cell that the cell has not shown for longer than its bound of eq. (2.8)
+        while the rover was re-seeded (section 4.2): re-seeds round an obstacle near a POI restart the flow
+        where it keeps missing it, and with one cell they can keep it out of sight for good. The flow's own
+        gaps, without re-seeds, are left to the schedule (maxent, cell_end = "visits"). The POIs of a
+        synthetic cell are steered for only if they are real."""
+        if self._last_reseed_s == -math.inf:
+            return
+        for which, poi in enumerate((self.cell.a, self.cell.b)):
+            k = self._watch_index.get(poi.name)
+            if k is None:
+                continue
+            unseen_s = min(self._watch.idle_s(k, self._t_s), self._t_s - self._in_cell_since[poi.name])
+            if unseen_s > self._due_bound_s and self._last_reseed_s > self._t_s - unseen_s:
+                self._seek = _Seek(which, self._watch.visit_count(k), then_other=False)
+                self._event("due_seek", f"{poi.name} unseen for {unseen_s:.0f} s in its cell (bound "
+                                        f"{self._due_bound_s:.0f} s): steering zhat towards it")
+                return
 
     def _steer_seek(self) -> None:
         """Re-draw zhat whenever the planar velocity points away from the sought POI, as _steer_home does."""
-        which, target_x = self._seek
-        if self._seen_in_cell(which):
-            self._seek = self._seek_after(which, target_x)
+        seek = self._seek
+        if self._seen_since(seek.which, seek.visits_before):
+            self._seek = self._seek_after(seek) if seek.then_other else None
             return
         x, y, _ = self._state
+        target_x = self._system.mu_m if seek.which else -self._system.mu_m
         self._steer_towards(x, y, target_x - x, -y, "seek_steer")
 
-    def _seek_after(self, which: int, target_x: float):
+    def _seek_after(self, seek: _Seek) -> _Seek | None:
         """Once the sought POI was seen: the cell's other POI if the cell has not seen it yet (a POI the last
         cell never saw is kept for this one, but the rover is not near it), else the flow runs free."""
-        return None if self._seen_in_cell(1 - which) else (1 - which, -target_x)
+        other = 1 - seek.which
+        if self._seen_since(other, self._cell_visits_from[other]):
+            return None
+        return _Seek(other, self._cell_visits_from[other], then_other=False)
 
-    def _seen_in_cell(self, which: int) -> bool:
+    def _seen_since(self, which: int, visits_before: int) -> bool:
+        """Whether the cell's POI `which` is in a visit now or had one more than `visits_before`."""
         k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
-        return self._watch.visit_count(k_poi) > self._cell_visits_from[which] or self._watch.watching(k_poi)
+        return self._watch.visit_count(k_poi) > visits_before or self._watch.watching(k_poi)
 
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's

@@ -49,6 +49,15 @@ def test_a_skid_steer_with_one_forward_rangefinder_looks_before_it_drives_beside
     assert r.longest_stall_s <= STALL_LIMIT_S and sum(r.visits.values()) >= 3, r
 
 
+def test_a_poi_that_re_seeds_keep_out_of_sight_is_steered_for(tmp_path):
+    # Seed 4 of the corridor, a car with one forward rangefinder: re-seeds at the corridor's mouth kept the
+    # path 2-3 m off A, just outside its visit radius, for the whole 30 minutes, and B went unseen for the
+    # first ten; the planner now steers for a cell POI that re-seeds kept unseen past the cell's bound.
+    r = run_world("corridor", "ackermann", "rangefinder", seed=4, duration_s=600.0, out=tmp_path)
+    assert all(v >= 1 for v in r.visits.values()), f"visits {r.visits}"
+    assert r.contacts == 0, f"{r.contacts} contact(s)"
+
+
 @pytest.mark.parametrize("world, frame, sensors, seed", SLOW)
 def test_world_seeds(tmp_path, world, frame, sensors, seed):
     check(run_world(world, frame, sensors, seed, duration_s=600.0, out=tmp_path))

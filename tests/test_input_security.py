@@ -288,7 +288,8 @@ def write_key(path, data, mode=0o600):
 
 
 def test_key_file_holds_raw_bytes_or_a_mavproxy_passphrase(tmp_path):
-    from MAVProxy.modules.mavproxy_signing import SigningModule
+    SigningModule = pytest.importorskip("MAVProxy.modules.mavproxy_signing",
+                                        reason="MAVProxy is the [gcs] extra").SigningModule
 
     assert load_key(write_key(tmp_path / "raw.key", KEY)) == KEY
     assert load_key(write_key(tmp_path / "pass.key", b"patrol secret\n")) == KEY

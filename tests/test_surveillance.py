@@ -1,4 +1,5 @@
-"""The planner's cell switches for surveillance: cells that end on visits, cells entered from far away."""
+"""The planner's cell switches for surveillance: cells that end on visits, cells entered from far away, POIs
+re-seeds keep out of sight."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,7 @@ from companion.cells import build_cells, distance_m, overdue_s
 from companion.commands.compare import sample_path
 from companion.metrics import VisitCounter, farthest_from_pois_m
 from companion.planner import SWITCH_SEARCH_S, Planner
-from helpers import five_poi_mission
+from helpers import five_poi_mission, two_poi_mission
 
 
 def cell_spans(planner):
@@ -144,7 +145,7 @@ def test_a_new_cell_sees_both_its_pois_even_the_one_the_rover_starts_near_but_no
         return float(np.mean(shares))
 
     steered = share_of_cells_seeing_both((1, 2, 3))
-    monkeypatch.setattr(Planner, "_seek_after", lambda self, which, target_x: None)
+    monkeypatch.setattr(Planner, "_seek_after", lambda self, seek: None)
     first_only = share_of_cells_seeing_both((1, 2, 3))
     assert steered > 0.98 and steered > first_only + 0.02
 
@@ -192,3 +193,43 @@ def test_maxent_keeps_the_cell_poi_that_has_waited_longer(cell_end):
             longer = counter.names[a if idle[a, 0] > idle[b, 0] else b]
             assert longer in next_label.split("-"), (label, next_label)
     assert judged >= 6
+
+
+def reseeded_every_30_s(planner, m, duration_s):
+    """The planner's visits (at 100 Hz) while it is re-seeded every 30 s where it is, as an avoidance that
+    moved the rover nowhere would; and the POIs it steered for as unseen past the bound."""
+    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
+    sought = []
+    for start in np.arange(0.0, duration_s, 30.0):
+        rows = planner.sample(start + np.arange(0.0, 30.0, 0.01))
+        counter.feed(rows["t_s"], rows["east_m"], rows["north_m"])
+        here = planner.setpoint_at(start + 30.0)
+        planner.reseed(start + 30.0, here.east_m, here.north_m)
+        sought += [e.detail.split()[0] for e in planner.drain_events() if e.kind == "due_seek"]
+    return counter, sought
+
+
+def test_a_cell_poi_unseen_past_the_bound_while_reseeded_is_steered_for(monkeypatch):
+    # One cell for good, as in the obstacle worlds: re-seeds round an obstacle near A kept the flow 2-3 m off
+    # A for 30 minutes (corridor, car, one rangefinder, seed 4), and nothing looked at how long A waited.
+    m = two_poi_mission()
+    bound_s = 15.0 * distance_m(*m.pois)
+    steered, sought = [], []
+    for seed in (1, 2, 3, 4):
+        counter, due = reseeded_every_30_s(Planner(m, np.random.default_rng(seed)), m, 1800.0)
+        steered.append(max(s.longest_gap_s for s in counter.stats()))
+        sought += due
+    monkeypatch.setattr(Planner, "_seek_poi_unseen_past_bound", lambda self: None)
+    free = [max(s.longest_gap_s for s in reseeded_every_30_s(Planner(m, np.random.default_rng(seed)), m,
+                                                             1800.0)[0].stats()) for seed in (1, 2, 3, 4)]
+    assert set(sought) == {"A", "B"}
+    assert max(steered) < bound_s + 60.0 < max(free), (steered, free)
+
+
+def test_without_reseeds_the_flow_is_left_to_the_schedule():
+    # The flow's own gaps are the schedule's to close (maxent, cell_end = "visits"): a plan never re-seeded
+    # is the same path as before the rule, which the measured surveillance figures describe.
+    m = two_poi_mission()
+    planner = Planner(m, np.random.default_rng(1))
+    sample_path(planner, 3600.0)
+    assert not [e for e in planner.drain_events() if e.kind == "due_seek"]
