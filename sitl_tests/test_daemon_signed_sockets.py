@@ -14,6 +14,8 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
+
 from companion.config import as_simulated, load_mission
 from companion.signing import TIMESTAMPS_FILE
 from sitl_tests.daemon_harness import events, read_track
@@ -80,6 +82,7 @@ def _free_udp_port():
 
 def test_signed_frames_pass_through_mavproxy_both_ways(tmp_path):
     """The deployment of the README: MAVProxy routes between the autopilot and the daemon without the key."""
+    pytest.importorskip("MAVProxy", reason="MAVProxy is the [gcs] extra")
     mission_file, logs, rover = signed_setup(tmp_path)
     daemon_port = _free_udp_port()
     with MockRoverServer(rover, urls=["udpin:127.0.0.1:0"]) as server:
