@@ -17,7 +17,7 @@ periodic motion, detected from the emitted path, first ends the segment early an
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
 Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses), ends a cell once both POIs were seen enough (with
+knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), ends a cell once both POIs were seen enough (with
 maxent, seen once while a POI outside the cell is overdue), tells the schedule where the rover is and how
 long each POI has waited, and steers zhat towards the POI a new cell starts away from until its first
 visit, then towards the other if the cell has not seen it. With every schedule, a POI the cell has not
@@ -308,6 +308,8 @@ class Planner:
         mu = self._system.mu_m
         dwell_radius, dwell_since = DWELL_RADIUS_FRACTION * mu, self._dwell_since_s
         fence, feed_detector = self._fence, self._detector.feed
+        # Visits are counted on the knots where a rule reads them: surveillance cells, or once re-seeded.
+        watch = self._seeks_new_cell or self._last_reseed_s > -math.inf
         # A knot closer to the last fence-tested knot than that knot's clearance is inside without a test.
         fence_e, fence_n, fence_clear = 0.0, 0.0, -1.0
         knots = self._knots
@@ -377,10 +379,11 @@ class Planner:
             add_z(z)
             add_system(system_name)
             add_cell(cell_index)
-            self._t_s = t
-            self._watch_visits(east, north)
-            end_s = min(self._cell_end_s, end_s)
-            steering = self._homing or self._seek is not None
+            if watch:
+                self._t_s = t
+                self._watch_visits(east, north)
+                end_s = min(self._cell_end_s, end_s)
+                steering = self._homing or self._seek is not None
             if not (-dwell_radius < y < dwell_radius and -dwell_radius < abs(x) - mu < dwell_radius):
                 dwell_since = None
             elif dwell_since is None:
