@@ -17,13 +17,14 @@ periodic motion, detected from the emitted path, first ends the segment early an
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
 Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), ends a cell once both POIs were seen enough (with
-maxent, seen once while a POI outside the cell is overdue), tells the schedule where the rover is and how
-long each POI has waited, and steers zhat towards the POI a new cell starts away from until its first
-visit, then towards the other if the cell has not seen it. With every schedule, a POI the cell has not
-shown for longer than the cell's bound of eq. (2.8) while the rover was re-seeded round obstacles, which
-can keep the flow off it for good, is steered for the same way until it is seen. A cell entered far from
-both its POIs (a chain wrapping round) is steered for towards its centre. Steering is the fence's, below.
+knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), ends a
+cell once both POIs were seen enough (with maxent, seen once while a POI outside the cell is overdue), tells
+the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new cell
+starts away from until its first visit, then towards the other if the cell has not seen it. With every
+schedule, a POI the cell has not shown for longer than the cell's bound of eq. (2.8) while the rover was
+re-seeded round obstacles, which can keep the flow off it for good, is steered for the same way until it is
+seen. A cell entered far from both its POIs (a chain wrapping round) is steered for towards its centre.
+Steering is the fence's, below.
 
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
