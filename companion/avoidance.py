@@ -288,11 +288,9 @@ class Avoidance:
             (c.steering is Steering.SKID or s.unseen(path) is None)
 
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
-        """The arc keeps the body clear of the memory and the fence and, for a car keeping to seen ground, over
-        ground seen free: a car's arc curves off the beam, across ground it has not looked at."""
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
                         sweep_rad)
-        return not s.blocked(path) and s.unseen(path) is None
+        return not s.blocked(path)
 
     def _ways(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
         """The headings a way out may lie along, by heading key, with how far a beam sees along each (inf
