@@ -528,8 +528,6 @@ class Planner:
         where it keeps missing it, and with one cell they can keep it out of sight for good. The flow's own
         gaps, without re-seeds, are left to the schedule (maxent, cell_end = "visits"). The POIs of a
         synthetic cell are steered for only if they are real."""
-        if self._last_reseed_s == -math.inf:
-            return
         for which, poi in enumerate((self.cell.a, self.cell.b)):
             k = self._watch_index.get(poi.name)
             if k is None:
