@@ -48,7 +48,8 @@ TURN_RATE_RAD_S = math.radians(45.0)
 ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
 ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
 REVERSE_SLOW_M_S = 0.2  # backing up blind ...
-REVERSE_BLIND_M = 0.5  # ... this far at most
+REVERSE_BLIND_M = 0.5  # ... this far at most, and only over ground it has come forward over since it last backed up
+MIN_REVERSE_M = 0.05  # less room than this behind: no backing up
 REVERSE_FAST_M_S = 0.4  # backing up into space a rear sensor sees free ...
 REVERSE_SEEN_MAX_M = 2.0  # ... up to this far
 BACK_UP_M = 1.5  # the ladder's second step backs up this far (or what the rear sensor allows)
@@ -189,6 +190,15 @@ class Surroundings:
         along, aside = d * np.cos(bearing), d * np.sin(bearing)
         return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
 
+    def seen_along_m(self, path: np.ndarray) -> float:
+        """How far along path the body keeps to ground seen free (the rule as for `unseen`); 0 for a rover
+        that keeps no record of seen ground."""
+        if self.seen_ground is None:
+            return 0.0
+        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, self.near_returns)
+        along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        return float(along[-1] if found is None else along[max(found[0] - 1, 0)])
+
     def unseen(self, path: np.ndarray) -> np.ndarray | None:
         """The nearest spot of ground the body moving along path comes closer to that no beam has shown free
         (near returns only, where that is the rule), or None; None too for a rover that sees beside itself."""
@@ -228,6 +238,9 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
+        # How far the rover may back up blind: the ground behind it that it has just come forward over (it came
+        # into the avoidance driving forward). Backing up uses it up; only going forward gives it back.
+        self._blind_m = REVERSE_BLIND_M
         # What each beam saw once the rover stood still in the hold: ENU yaw, half-width, distance.
         self._held_beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
         self._held_yaw_rad = 0.0
@@ -248,6 +261,11 @@ class Avoidance:
         return notes, messages
 
     def _enter(self, phase: Phase, now_s: float, pose: _Pose) -> None:
+        moved_m = math.hypot(pose.east_m - self._from[0], pose.north_m - self._from[1])
+        if self.phase is Phase.REVERSING:
+            self._blind_m = max(self._blind_m - moved_m, 0.0)
+        elif self.phase in (Phase.ARCING, Phase.MOVING_ON):
+            self._blind_m = min(self._blind_m + moved_m, REVERSE_BLIND_M)
         self.phase = phase
         self._phase_since_s = now_s
         self._from = (pose.east_m, pose.north_m)
@@ -274,6 +292,9 @@ class Avoidance:
         self._target_yaw_rad = None
         self._turn_sign = 1.0
         self._backed_up = False
+        # A way opened after a hold: the ladder starts again as at first, one short blind reverse included
+        # (without it a car standing at a wall with nothing seen behind it would hold there for good).
+        self._blind_m = REVERSE_BLIND_M
 
     # -- geometry -----------------------------------------------------------------------------------
 
@@ -327,14 +348,30 @@ class Avoidance:
                 return float(d), float(bearing)
         return None
 
-    def _reverse_allowance(self, s: Surroundings, wanted_m: float) -> tuple[float, float]:
-        """(distance, speed) the rover may back up: short and slow unless a rear sensor sees free space."""
+    def _reverse_path(self, pose: _Pose, length_m: float, turn: float) -> np.ndarray:
+        """Body centres backing up length_m, straight (turn 0) or with the wheels turned so that the nose
+        swings towards turn."""
+        if turn:
+            return arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, -1.0, turn,
+                            length_m / self.config.turn_radius_m)
+        return straight_path(pose.east_m, pose.north_m, pose.yaw_rad, -length_m)
+
+    def _reverse_allowance(self, s: Surroundings, pose: _Pose, wanted_m: float, turn: float) -> tuple[float, float]:
+        """(distance, speed) the rover may back up: fast and further where a rear sensor sees free space,
+        else short and slow, over ground it has just come forward over or (a rover that sees only ahead)
+        seen free. Blind reverses one after another would otherwise take it as far back as they like."""
         reach = s.memory.reach_m
         if s.behind.state in (Sector.CLEAR, Sector.NEAR) and s.behind.nearest_m is not None:
             room = s.behind.nearest_m - reach - 0.2
             if room > REVERSE_BLIND_M:
                 return min(wanted_m, REVERSE_SEEN_MAX_M, room), REVERSE_FAST_M_S
-        return min(wanted_m, REVERSE_BLIND_M), REVERSE_SLOW_M_S
+        seen_m = s.seen_along_m(self._reverse_path(pose, REVERSE_BLIND_M, turn))
+        return min(wanted_m, REVERSE_BLIND_M, max(self._blind_m, seen_m)), REVERSE_SLOW_M_S
+
+    def _may_reverse(self, s: Surroundings, pose: _Pose, straight: bool) -> bool:
+        turn = 0.0 if straight else self._turn_sign
+        return self.config.can_reverse and \
+            self._reverse_allowance(s, pose, REVERSE_SEEN_MAX_M, turn)[0] >= MIN_REVERSE_M
 
     # -- the state machine --------------------------------------------------------------------------
 
@@ -385,9 +422,10 @@ class Avoidance:
     def _choose(self, s: Surroundings, pose: _Pose):
         """Standing: pick the next motion for the current step of the ladder."""
         c, now = self.config, s.t_s
-        if self.rung is Rung.BACK_UP and c.can_reverse and not self._backed_up:
+        straight_back = c.steering is Steering.SKID
+        if self.rung is Rung.BACK_UP and self._may_reverse(s, pose, straight_back) and not self._backed_up:
             self._backed_up = True
-            self._start_reverse(s, pose, BACK_UP_M, straight=c.steering is Steering.SKID)
+            self._start_reverse(s, pose, BACK_UP_M, straight=straight_back)
             self.notes.append(("avoid_reverse", f"backing up {self._reverse_limit_m:.1f} m"))
             return self._reversing(s, pose)
         if self.rung is Rung.LONGEST_RANGE and self._target_yaw_rad is None:
@@ -395,13 +433,15 @@ class Avoidance:
         if c.steering is Steering.SKID:
             self._enter(Phase.TURNING, now, pose)
             return self._turning(s, pose)
+        if self._way_ahead_open(s, pose):  # a hold has just ended, say, or the last step aims straight ahead
+            return self._start_moving_on(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
             self._enter(Phase.ARCING, now, pose)
             return self._arcing(s, pose)
-        if c.can_reverse:
+        if self._may_reverse(s, pose, straight=False):
             self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
             return self._reversing(s, pose)
-        # No reverse and the arc is blocked: stand and let the ladder move on.
+        # No room behind and the arc is blocked: stand and let the ladder move on.
         return STOP
 
     def _aim_for_a_way(self, s: Surroundings, pose: _Pose) -> None:
@@ -426,9 +466,9 @@ class Avoidance:
                                             f"from the nose"))
 
     def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> None:
-        self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, wanted_m)
-        self._reverse_m = self._reverse_limit_m
         self._reverse_turn = 0.0 if straight else self._turn_sign
+        self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, pose, wanted_m, self._reverse_turn)
+        self._reverse_m = self._reverse_limit_m
         self._enter(Phase.REVERSING, s.t_s, pose)
 
     def _aligned_or_clear(self, s: Surroundings, pose: _Pose) -> bool:
@@ -441,6 +481,12 @@ class Avoidance:
             self._target_yaw_rad = None  # nothing that way after all: keep scanning
             return False
         return self._heading_free(s, pose, pose.yaw_rad)
+
+    def _way_ahead_open(self, s: Surroundings, pose: _Pose) -> bool:
+        """A car standing may drive straight on: the way ahead is free, by the looser measure if the last
+        step has aimed the nose at it (as `_aligned_or_clear` judges the end of a turn)."""
+        aimed = self._target_yaw_rad is not None and abs(wrap_pi(self._target_yaw_rad - pose.yaw_rad)) <= ALIGNED_RAD
+        return self._heading_free(s, pose, pose.yaw_rad, loose=aimed)
 
     def _start_moving_on(self, s: Surroundings, pose: _Pose) -> Heading:
         self._enter(Phase.MOVING_ON, s.t_s, pose)
@@ -502,11 +548,7 @@ class Avoidance:
         done = math.hypot(pose.east_m - self._from[0], pose.north_m - self._from[1])
         speed = self._reverse_speed_m_s
         yaw_rate = self._reverse_turn * speed / self.config.turn_radius_m
-        if self._reverse_turn:
-            path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, -1.0,
-                            self._reverse_turn, max(self._reverse_m - done, 0.1) / self.config.turn_radius_m)
-        else:
-            path = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, -max(self._reverse_m - done, 0.1))
+        path = self._reverse_path(pose, max(self._reverse_m - done, 0.1), self._reverse_turn)
         blocked = s.behind.state is Sector.BLOCKED and s.behind.nearest_m is not None \
             and s.behind.nearest_m < s.memory.reach_m + 0.2
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
@@ -523,6 +565,8 @@ class Avoidance:
         if self.config.steering is Steering.SKID:
             self._enter(Phase.TURNING, s.t_s, pose)
             return self._turning(s, pose)
+        if self._way_ahead_open(s, pose):
+            return self._start_moving_on(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
             self._enter(Phase.ARCING, s.t_s, pose)
             return self._arcing(s, pose)

@@ -73,7 +73,12 @@ class SeenGround:
     def occupy(self, t_s: float, east_m: float, north_m: float, radius_m: float) -> None:
         """The body stands here: the ground under it is free."""
         self._follow(east_m, north_m)
-        i, j, inside = self._cells(np.array([[east_m, north_m]]) + _disc(radius_m))
+        # Whole cells about the centre's: floored one by one, offsets a cell apart can skip a row.
+        i, j, _ = self._cells(np.array([[east_m, north_m]]))
+        k = np.round(_disc(radius_m) / CELL_M).astype(np.int64)
+        i, j = i[0] + k[:, 0], j[0] + k[:, 1]
+        n = self._seen_t.shape[0]
+        inside = (i >= 0) & (i < n) & (j >= 0) & (j < n)
         self._seen_t[i[inside], j[inside]] = t_s
 
     def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float,

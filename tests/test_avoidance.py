@@ -76,6 +76,71 @@ def test_ackermann_three_point_turn_backs_up_short_and_slow_without_a_rear_senso
     assert back == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
 
 
+def test_blind_reverses_one_after_another_never_back_up_further_than_one_short_reverse():
+    # The arc stays blocked wherever the car goes: each time it is refused, the car would back up blind
+    # again, and three of those took a car 1.6 m back onto a wall nothing had seen.
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    east, t, reversed_m = 0.0, 0.0, 0.0
+    while t < 50.0:  # all but the last step of the ladder
+        cmd = a.step(seen(t, BLOCKED, m), east, 0.0, 0.0, 0.0)
+        if isinstance(cmd, Drive) and cmd.speed_m_s < 0:
+            east -= 0.05  # it moves back as it is told; the post ahead stays in the way of the arc
+            reversed_m += 0.05
+        t += 0.1
+    assert REVERSE_BLIND_M <= reversed_m <= REVERSE_BLIND_M + 0.05
+
+
+def test_going_forward_gives_back_the_ground_to_back_up_over():
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.0)
+    assert a.phase is Phase.REVERSING
+    # Backed up all it may, then the arc is free and the car drives it 0.3 m forward before it is blocked.
+    empty = ObstacleMemory(15.0, 0.3, 0.5)
+    assert isinstance(a.step(seen(3.0, BLOCKED, empty), -REVERSE_BLIND_M, 0.0, 0.0, 0.0), Drive)
+    assert a.phase is Phase.ARCING
+    a.step(seen(4.0, BLOCKED, memory_with([(-0.2, 1.0), (-0.2, 0.6), (0.2, 0.9)], 4.0)), -0.2, 0.0, 0.3, 0.0)
+    assert a.phase is Phase.STOPPING
+    cmd = a.step(seen(4.1, BLOCKED, m), -0.2, 0.0, 0.3, 0.0)
+    assert isinstance(cmd, Drive) and cmd.speed_m_s == -REVERSE_SLOW_M_S
+    a.step(seen(9.0, BLOCKED, m), -0.2 - 0.3 * math.cos(0.3), -0.3 * math.sin(0.3), 0.3, 0.0)
+    assert a.phase is not Phase.REVERSING  # 0.3 m forward bought 0.3 m back, no more
+
+
+def test_a_car_that_sees_only_ahead_backs_up_again_only_over_ground_it_has_seen_free():
+    m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
+
+    def backs_up_twice(behind_seen: bool) -> bool:
+        ground = SeenGround(15.0)
+        if behind_seen:
+            for east in np.arange(-3.0, 0.01, 0.1):
+                ground.occupy(0.0, float(east), 0.0, 0.9)
+        else:
+            ground.occupy(0.0, 0.0, 0.0, 0.3)
+
+        def look(t):
+            return Surroundings(t, BLOCKED, UNKNOWN, None, m, beams=nose_beam(BLOCKED), seen_ground=ground,
+                                seen_radius_m=0.5)
+        a = Avoidance(0.0, config(Steering.ACKERMANN))
+        first = a.step(look(0.0), 0.0, 0.0, 0.0, 0.0)
+        assert isinstance(first, Drive) and first.speed_m_s < 0
+        assert a.step(look(3.0), -REVERSE_BLIND_M, 0.0, 0.0, 0.0) == STOP  # backed up its blind share
+        again = a.step(look(3.1), -REVERSE_BLIND_M, 0.0, 0.0, 0.0)
+        return isinstance(again, Drive) and again.speed_m_s < 0
+
+    assert backs_up_twice(behind_seen=True)
+    assert not backs_up_twice(behind_seen=False)
+
+
+def test_a_car_standing_with_the_way_ahead_open_drives_on_though_its_arc_is_blocked():
+    # As after a hold that ended because the way ahead opened, with a wall on the left and no room behind.
+    m = memory_with([(1.0, 1.2), (0.3, 1.2)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=False))
+    assert a.step(seen(0.0, CLEAR, m), 0.0, 0.0, 0.0, 0.0) == Heading(0.0, 1.0)
+    assert a.phase is Phase.MOVING_ON
+
+
 def test_ackermann_backs_up_faster_when_a_rear_sensor_sees_free_space():
     m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
     a = Avoidance(0.0, config(Steering.ACKERMANN))

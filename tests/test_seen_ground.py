@@ -51,6 +51,14 @@ def test_the_ground_under_the_body_is_free():
     assert seen(g, 1.0, 2.25, 2.0) and not seen(g, 1.0, 2.5, 2.0)
 
 
+def test_a_body_standing_on_cell_corners_leaves_no_row_under_it_unseen():
+    g = SeenGround(memory_s=30.0)
+    for east in np.arange(-3.0, 0.01, CELL_M):  # where the window starts, and then cell by cell
+        g.occupy(0.0, float(east), 0.0, 0.9)
+    e, n = np.meshgrid(np.arange(-3.0, 0.01, CELL_M / 2), np.arange(-0.8, 0.81, CELL_M / 2))
+    assert g.seen(1.0, np.column_stack([e.ravel(), n.ravel()])).all()
+
+
 def test_the_body_check_finds_the_first_position_whose_disc_leaves_seen_ground():
     g = SeenGround(memory_s=30.0)
     g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
