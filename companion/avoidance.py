@@ -239,7 +239,8 @@ class Avoidance:
         self._reverse_turn = 0.0
         self._backed_up = False
         # How far the rover may back up blind: the ground behind it that it has just come forward over (it came
-        # into the avoidance driving forward). Backing up uses it up; only going forward gives it back.
+        # into the avoidance driving forward). Backing up uses it up; going forward gives it back, and so does
+        # each new step of the ladder (the "back up further").
         self._blind_m = REVERSE_BLIND_M
         # What each beam saw once the rover stood still in the hold: ENU yaw, half-width, distance.
         self._held_beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
@@ -282,6 +283,7 @@ class Avoidance:
             self.rung = order[i + 1]
             self._rung_since_s = now_s
             self._target_yaw_rad = None
+            self._blind_m = REVERSE_BLIND_M  # each step of the ladder may back up once more, as far
             self.notes.append(("avoid_escalate", f"{self.rung.value} after {now_s - self.started_s:.0f} s"))
             return False
         return True

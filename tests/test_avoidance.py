@@ -76,19 +76,20 @@ def test_ackermann_three_point_turn_backs_up_short_and_slow_without_a_rear_senso
     assert back == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
 
 
-def test_blind_reverses_one_after_another_never_back_up_further_than_one_short_reverse():
+def test_blind_reverses_one_after_another_back_up_one_short_reverse_per_step_of_the_ladder():
     # The arc stays blocked wherever the car goes: each time it is refused, the car would back up blind
     # again, and three of those took a car 1.6 m back onto a wall nothing had seen.
     m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
     a = Avoidance(0.0, config(Steering.ACKERMANN))
-    east, t, reversed_m = 0.0, 0.0, 0.0
-    while t < 50.0:  # all but the last step of the ladder
+    east, t, reversed_m = 0.0, 0.0, {}
+    while t < 39.9:  # the first two steps of the ladder, 20 s each
         cmd = a.step(seen(t, BLOCKED, m), east, 0.0, 0.0, 0.0)
         if isinstance(cmd, Drive) and cmd.speed_m_s < 0:
             east -= 0.05  # it moves back as it is told; the post ahead stays in the way of the arc
-            reversed_m += 0.05
+            reversed_m[a.rung] = reversed_m.get(a.rung, 0.0) + 0.05
         t += 0.1
-    assert REVERSE_BLIND_M <= reversed_m <= REVERSE_BLIND_M + 0.05
+    assert set(reversed_m) == {Rung.MANOEUVRE, Rung.BACK_UP}
+    assert all(abs(m - REVERSE_BLIND_M) < 0.051 for m in reversed_m.values())  # one 0.05 m tick of slack
 
 
 def test_going_forward_gives_back_the_ground_to_back_up_over():
