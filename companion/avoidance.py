@@ -47,6 +47,9 @@ STUCK_S = 3.0  # moving without getting anywhere for this long (pushing against 
 TURN_RATE_RAD_S = math.radians(45.0)
 ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
 ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
+# A car that sees only ahead never sees the inside of its arc (the beam points along the tangent): after this
+# much turning without a clear way it backs up before it arcs on, which swings the beam across that ground.
+ARC_SWEEP_MAX_RAD = math.radians(90.0)
 REVERSE_SLOW_M_S = 0.2  # backing up blind ...
 REVERSE_BLIND_M = 0.5  # ... this far at most, and only over ground it has come forward over since it last backed up
 MIN_REVERSE_M = 0.05  # less room than this behind: no backing up
@@ -238,6 +241,8 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
+        self._arc_from_yaw_rad = 0.0
+        self._arc_spent = False  # the last arc turned ARC_SWEEP_MAX_RAD: back up before the next
         # How far the rover may back up blind: the ground behind it that it has just come forward over (it came
         # into the avoidance driving forward). Backing up uses it up; going forward gives it back, and so does
         # each new step of the ladder (the "back up further").
@@ -437,8 +442,11 @@ class Avoidance:
             return self._turning(s, pose)
         if self._way_ahead_open(s, pose):  # a hold has just ended, say, or the last step aims straight ahead
             return self._start_moving_on(s, pose)
+        if self._arc_spent and self._may_reverse(s, pose, straight=False):
+            self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
+            return self._reversing(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
-            self._enter(Phase.ARCING, now, pose)
+            self._start_arc(s, pose)
             return self._arcing(s, pose)
         if self._may_reverse(s, pose, straight=False):
             self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
@@ -467,7 +475,12 @@ class Avoidance:
         self.notes.append(("avoid_longest", f"{why}, {_off_nose_deg(pose, _heading_key(target)):.0f} deg "
                                             f"from the nose"))
 
+    def _start_arc(self, s: Surroundings, pose: _Pose) -> None:
+        self._arc_from_yaw_rad = pose.yaw_rad
+        self._enter(Phase.ARCING, s.t_s, pose)
+
     def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> None:
+        self._arc_spent = False
         self._reverse_turn = 0.0 if straight else self._turn_sign
         self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, pose, wanted_m, self._reverse_turn)
         self._reverse_m = self._reverse_limit_m
@@ -543,6 +556,10 @@ class Avoidance:
         if not self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD) or s.ahead.state is Sector.BLOCKED \
                 and s.ahead.nearest_m is not None and s.ahead.nearest_m < s.memory.reach_m + 0.2:
             return self._stop_then(s, pose)
+        if s.seen_ground is not None and \
+                self._turn_sign * wrap_pi(pose.yaw_rad - self._arc_from_yaw_rad) >= ARC_SWEEP_MAX_RAD:
+            self._arc_spent = True
+            return self._stop_then(s, pose)
         speed = min(ARC_SPEED_M_S, self.config.speed_m_s)
         return Drive(speed, self._turn_sign * speed / self.config.turn_radius_m)
 
@@ -570,7 +587,7 @@ class Avoidance:
         if self._way_ahead_open(s, pose):
             return self._start_moving_on(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
-            self._enter(Phase.ARCING, s.t_s, pose)
+            self._start_arc(s, pose)
             return self._arcing(s, pose)
         # Neither way free from here: stand; the ladder moves on within its time.
         self._enter(Phase.STOPPING, s.t_s, pose)

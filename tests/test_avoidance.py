@@ -134,6 +134,21 @@ def test_a_car_that_sees_only_ahead_backs_up_again_only_over_ground_it_has_seen_
     assert not backs_up_twice(behind_seen=False)
 
 
+def test_a_car_that_sees_only_ahead_backs_up_after_a_quarter_turn_of_arc_before_it_arcs_on():
+    empty = ObstacleMemory(15.0, 0.3, 0.5)
+    ground = SeenGround(15.0)
+
+    def look(t):  # something 3 m ahead whichever way the nose points: the way never clears
+        return Surroundings(t, NEAR, UNKNOWN, None, empty, beams=nose_beam(NEAR), seen_ground=ground,
+                            seen_radius_m=0.5)
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    assert a.step(look(0.0), 0.0, 0.0, 0.0, 0.0) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
+    assert a.step(look(2.0), 0.7, 0.3, 1.2, ARC_SPEED_M_S) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
+    assert a.step(look(4.0), 1.5, 1.5, math.radians(91.0), ARC_SPEED_M_S) == STOP
+    backing = a.step(look(5.0), 1.5, 1.5, math.radians(91.0), 0.0)
+    assert isinstance(backing, Drive) and backing.speed_m_s < 0 and backing.yaw_rate_rad_s > 0
+
+
 def test_a_car_standing_with_the_way_ahead_open_drives_on_though_its_arc_is_blocked():
     # As after a hold that ended because the way ahead opened, with a wall on the left and no room behind.
     m = memory_with([(1.0, 1.2), (0.3, 1.2)])
