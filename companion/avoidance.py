@@ -375,11 +375,6 @@ class Avoidance:
         seen_m = s.seen_along_m(self._reverse_path(pose, REVERSE_BLIND_M, turn))
         return min(wanted_m, REVERSE_BLIND_M, max(self._blind_m, seen_m)), REVERSE_SLOW_M_S
 
-    def _may_reverse(self, s: Surroundings, pose: _Pose, straight: bool) -> bool:
-        turn = 0.0 if straight else self._turn_sign
-        return self.config.can_reverse and \
-            self._reverse_allowance(s, pose, REVERSE_SEEN_MAX_M, turn)[0] >= MIN_REVERSE_M
-
     # -- the state machine --------------------------------------------------------------------------
 
     def step(self, s: Surroundings, east_m: float, north_m: float, yaw_rad: float,
@@ -429,10 +424,9 @@ class Avoidance:
     def _choose(self, s: Surroundings, pose: _Pose):
         """Standing: pick the next motion for the current step of the ladder."""
         c, now = self.config, s.t_s
-        straight_back = c.steering is Steering.SKID
-        if self.rung is Rung.BACK_UP and self._may_reverse(s, pose, straight_back) and not self._backed_up:
+        if self.rung is Rung.BACK_UP and not self._backed_up and \
+                self._start_reverse(s, pose, BACK_UP_M, straight=c.steering is Steering.SKID):
             self._backed_up = True
-            self._start_reverse(s, pose, BACK_UP_M, straight=straight_back)
             self.notes.append(("avoid_reverse", f"backing up {self._reverse_limit_m:.1f} m"))
             return self._reversing(s, pose)
         if self.rung is Rung.LONGEST_RANGE and self._target_yaw_rad is None:
@@ -442,14 +436,12 @@ class Avoidance:
             return self._turning(s, pose)
         if self._way_ahead_open(s, pose):  # a hold has just ended, say, or the last step aims straight ahead
             return self._start_moving_on(s, pose)
-        if self._arc_spent and self._may_reverse(s, pose, straight=False):
-            self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
+        if self._arc_spent and self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False):
             return self._reversing(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
             self._start_arc(s, pose)
             return self._arcing(s, pose)
-        if self._may_reverse(s, pose, straight=False):
-            self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False)
+        if self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False):
             return self._reversing(s, pose)
         # No room behind and the arc is blocked: stand and let the ladder move on.
         return STOP
@@ -479,17 +471,23 @@ class Avoidance:
         self._arc_from_yaw_rad = pose.yaw_rad
         self._enter(Phase.ARCING, s.t_s, pose)
 
-    def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> None:
+    def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> bool:
+        """Start backing up as far as allowed; False, and nothing started, if the rover cannot reverse or
+        has less than MIN_REVERSE_M of room."""
+        turn = 0.0 if straight else self._turn_sign
+        limit_m, speed_m_s = self._reverse_allowance(s, pose, wanted_m, turn)
+        if not self.config.can_reverse or limit_m < MIN_REVERSE_M:
+            return False
         self._arc_spent = False
-        self._reverse_turn = 0.0 if straight else self._turn_sign
-        self._reverse_limit_m, self._reverse_speed_m_s = self._reverse_allowance(s, pose, wanted_m, self._reverse_turn)
-        self._reverse_m = self._reverse_limit_m
+        self._reverse_turn, self._reverse_limit_m, self._reverse_speed_m_s = turn, limit_m, speed_m_s
+        self._reverse_m = limit_m
         self._enter(Phase.REVERSING, s.t_s, pose)
+        return True
 
     def _aligned_or_clear(self, s: Surroundings, pose: _Pose) -> bool:
         """The turn may end here: heading for the longest range (last step), or the paper's clear view."""
         if self._target_yaw_rad is not None:
-            if abs(wrap_pi(self._target_yaw_rad - pose.yaw_rad)) > ALIGNED_RAD:
+            if not self._aimed(pose):
                 return False
             if self._heading_free(s, pose, pose.yaw_rad, loose=True):
                 return True
@@ -500,8 +498,11 @@ class Avoidance:
     def _way_ahead_open(self, s: Surroundings, pose: _Pose) -> bool:
         """A car standing may drive straight on: the way ahead is free, by the looser measure if the last
         step has aimed the nose at it (as `_aligned_or_clear` judges the end of a turn)."""
-        aimed = self._target_yaw_rad is not None and abs(wrap_pi(self._target_yaw_rad - pose.yaw_rad)) <= ALIGNED_RAD
-        return self._heading_free(s, pose, pose.yaw_rad, loose=aimed)
+        return self._heading_free(s, pose, pose.yaw_rad, loose=self._aimed(pose))
+
+    def _aimed(self, pose: _Pose) -> bool:
+        """The nose points along the last step's target."""
+        return self._target_yaw_rad is not None and abs(wrap_pi(self._target_yaw_rad - pose.yaw_rad)) <= ALIGNED_RAD
 
     def _start_moving_on(self, s: Surroundings, pose: _Pose) -> Heading:
         self._enter(Phase.MOVING_ON, s.t_s, pose)

@@ -73,12 +73,11 @@ class SeenGround:
     def occupy(self, t_s: float, east_m: float, north_m: float, radius_m: float) -> None:
         """The body stands here: the ground under it is free."""
         self._follow(east_m, north_m)
-        # Whole cells about the centre's: floored one by one, offsets a cell apart can skip a row.
+        # The disc about the centre of the body's cell: offsets a cell apart from an arbitrary point, floored
+        # one by one, can skip a row.
         i, j, _ = self._cells(np.array([[east_m, north_m]]))
-        k = np.round(_disc(radius_m) / CELL_M).astype(np.int64)
-        i, j = i[0] + k[:, 0], j[0] + k[:, 1]
-        n = self._seen_t.shape[0]
-        inside = (i >= 0) & (i < n) & (j >= 0) & (j < n)
+        centre = np.asarray(self._corner) + (np.array([i[0], j[0]]) + 0.5) * CELL_M
+        i, j, inside = self._cells(centre + _disc(radius_m))
         self._seen_t[i[inside], j[inside]] = t_s
 
     def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float,
