@@ -10,8 +10,10 @@ turns left depends on its steering:
 - a car (Ackermann) cannot turn standing still: it drives a forward left arc of `turn_radius_m` when the arc
   is free, otherwise a three-point turn - back up with the wheels turned the other way (the nose still
   swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
-  sensor sees free space behind it. Without reverse (PX4) it has forward arcs only. One that sees only
-  ahead cannot look: it moves on only along ground seen free where returns were seen about it.
+  sensor sees free space behind it, or the ground behind is ground its beams and body have shown free
+  (slowly then, as far as that goes: the way it came into a pocket). Without reverse (PX4) it has forward
+  arcs only. One that sees only ahead cannot look: it moves on only along ground seen free where returns
+  were seen about it.
 Moving on, the way is judged again every tick: returns and the memory along the heading chosen, and for a
 rover that sees only ahead unseen ground along where its nose points, which drifts from that heading.
 Every motion is checked against the obstacle memory with the whole body: no motion that brings the body
@@ -193,14 +195,23 @@ class Surroundings:
         along, aside = d * np.cos(bearing), d * np.sin(bearing)
         return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
 
-    def seen_along_m(self, path: np.ndarray) -> float:
-        """How far along path the body keeps to ground seen free (the rule as for `unseen`); 0 for a rover
-        that keeps no record of seen ground."""
+    def seen_along_m(self, path: np.ndarray, everywhere: bool = False) -> float:
+        """How far along path the body keeps to ground seen free (the rule as for `unseen`, or everywhere:
+        ground far from returns too); 0 for a rover that keeps no record of seen ground."""
         if self.seen_ground is None:
             return 0.0
-        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, self.near_returns)
+        near_returns = None if everywhere else self.near_returns
+        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, near_returns)
         along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
         return float(along[-1] if found is None else along[max(found[0] - 1, 0)])
+
+    def standing_return(self, path: np.ndarray) -> bool:
+        """A car that sees only ahead: the body along path comes within the memory's reach of a return of
+        the last near_returns seconds that no beam has seen through since (an old wall end beside an arc,
+        or behind it after a hold)."""
+        if self.seen_ground is None or self.near_returns is None:
+            return False
+        return self.seen_ground.standing_return(self.t_s, path, self.memory.reach_m, self.near_returns[1])
 
     def unseen(self, path: np.ndarray) -> np.ndarray | None:
         """The nearest spot of ground the body moving along path comes closer to that no beam has shown free
@@ -318,7 +329,7 @@ class Avoidance:
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
                         sweep_rad)
-        return not s.blocked(path)
+        return not s.blocked(path) and not s.standing_return(path)
 
     def _ways(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
         """The headings a way out may lie along, by heading key, with how far a beam sees along each (inf
@@ -365,15 +376,18 @@ class Avoidance:
 
     def _reverse_allowance(self, s: Surroundings, pose: _Pose, wanted_m: float, turn: float) -> tuple[float, float]:
         """(distance, speed) the rover may back up: fast and further where a rear sensor sees free space,
-        else short and slow, over ground it has just come forward over or (a rover that sees only ahead)
-        seen free. Blind reverses one after another would otherwise take it as far back as they like."""
+        else slow: a short way over ground it has just come forward over or (a rover that sees only ahead)
+        seen free by the rule it drives by, and as far as the body keeps to ground seen free everywhere
+        (the way it came into a pocket, say). Blind reverses one after another would otherwise take it as
+        far back as they like."""
         reach = s.memory.reach_m
         if s.behind.state in (Sector.CLEAR, Sector.NEAR) and s.behind.nearest_m is not None:
             room = s.behind.nearest_m - reach - 0.2
             if room > REVERSE_BLIND_M:
                 return min(wanted_m, REVERSE_SEEN_MAX_M, room), REVERSE_FAST_M_S
-        seen_m = s.seen_along_m(self._reverse_path(pose, REVERSE_BLIND_M, turn))
-        return min(wanted_m, REVERSE_BLIND_M, max(self._blind_m, seen_m)), REVERSE_SLOW_M_S
+        near_m = s.seen_along_m(self._reverse_path(pose, REVERSE_BLIND_M, turn))
+        seen_m = s.seen_along_m(self._reverse_path(pose, min(wanted_m, REVERSE_SEEN_MAX_M), turn), everywhere=True)
+        return min(wanted_m, max(min(REVERSE_BLIND_M, max(self._blind_m, near_m)), seen_m)), REVERSE_SLOW_M_S
 
     # -- the state machine --------------------------------------------------------------------------
 
@@ -476,7 +490,8 @@ class Avoidance:
         has less than MIN_REVERSE_M of room."""
         turn = 0.0 if straight else self._turn_sign
         limit_m, speed_m_s = self._reverse_allowance(s, pose, wanted_m, turn)
-        if not self.config.can_reverse or limit_m < MIN_REVERSE_M:
+        if not self.config.can_reverse or limit_m < MIN_REVERSE_M or \
+                s.standing_return(self._reverse_path(pose, limit_m, turn)):
             return False
         self._arc_spent = False
         self._reverse_turn, self._reverse_limit_m, self._reverse_speed_m_s = turn, limit_m, speed_m_s
@@ -574,7 +589,7 @@ class Avoidance:
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
         if stuck:
             s.memory.bump(s.t_s, pose.east_m, pose.north_m, pose.yaw_rad + math.pi)
-        if done >= self._reverse_m or blocked or stuck or s.blocked(path):
+        if done >= self._reverse_m or blocked or stuck or s.blocked(path) or s.standing_return(path):
             return self._after_reverse(s, pose)
         return Drive(-speed, yaw_rate)
 

@@ -193,14 +193,15 @@ class Schedule:
         self._visits += 1
         return self.current
 
-    def insert_detour(self) -> Poi:
-        """Section 5: a synthetic POI S and the two cells (A, S), (S, B) come next, then the schedule goes on."""
+    def insert_detour(self, b_first: bool = False) -> Poi:
+        """Section 5: a synthetic POI S and the two cells (A, S), (S, B) come next, then the schedule goes on;
+        (S, B) first with b_first (B is overdue: a detour must not keep it waiting a cell longer)."""
         a, b = self.current.a, self.current.b
         self._detour_count += 1
         mid_e, mid_n = 0.5 * (a.east_m + b.east_m), 0.5 * (a.north_m + b.north_m)
         s = self._place_synthetic(f"{DETOUR_SYNTHETIC_PREFIX}{self._detour_count}", mid_e, mid_n,
                                   avoid=(a, b))
-        self._detours = [(a, s), (s, b)]
+        self._detours = [(s, b), (a, s)] if b_first else [(a, s), (s, b)]
         return s
 
     def _next_pair(self) -> tuple[Poi, Poi]:

@@ -132,6 +132,22 @@ class VisitCounter:
                 self._leave(k, t_s)
         self.last_t_s = t_s
 
+    def truncate_after(self, t_s: float) -> None:
+        """Forget what was fed after t_s (a planned path dropped before it was driven): the visits that began
+        later, and the ends of those going on at t_s, which go on again."""
+        if self.last_t_s is None or t_s >= self.last_t_s:
+            return
+        for k in range(len(self.names)):
+            while self.starts[k] and self.starts[k][-1] > t_s:
+                if len(self.ends[k]) == len(self.starts[k]):
+                    self.ends[k].pop()
+                self.starts[k].pop()
+            if self.ends[k] and self.ends[k][-1] > t_s:
+                self.ends[k].pop()
+            self._inside[k] = self._counted[k] = len(self.ends[k]) < len(self.starts[k])
+            self._gap_start_s[k] = self.ends[k][-1] if self.ends[k] else self.first_t_s
+        self.last_t_s = t_s
+
     def visit_count(self, k: int) -> int:
         return len(self.starts[k])
 

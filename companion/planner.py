@@ -211,13 +211,14 @@ class Planner:
 
         zhat, the coordinate the rover does not show, carries over unless given (say, restored from a log).
         The path planned after t_s was never driven: it is dropped, and so is what the periodicity
-        detector had seen of it."""
+        detector and the visit counter had seen of it (a POI the dropped path passed was not seen)."""
         if zhat is not None:
             z = zhat
         else:
             z = self.setpoint_at(t_s).zhat if self._knots.t[-1] >= t_s else self._state[2]
         self._knots.truncate_after(t_s)
         self._detector.truncate_after(t_s)
+        self._watch.truncate_after(t_s)
         self._t_s = max(t_s, self._knots.t[-1]) if self._knots.t else t_s
         x, y = self.cell.frame.to_local(east_m, north_m)
         self._set_state(x, y, self._off_equilibrium_z(x, y, z))
@@ -792,11 +793,16 @@ class Planner:
             self._event("periodic_switch", f"{what}: ending the {self._system.name} segment early")
             self._segment_end_s = min(self._segment_end_s, self._t_s)
         else:
-            s = self._schedule.insert_detour()
+            # A POI steered for as overdue keeps that steering, in the detour cell that holds it, taken first.
+            sought = None if self._seek is None else (self.cell.a, self.cell.b)[self._seek.which]
+            s = self._schedule.insert_detour(b_first=sought is self.cell.b)
             self._event("periodic_detour", f"{what}, again: synthetic POI {s.name} at "
                                            f"({s.east_m:.1f}, {s.north_m:.1f})")
             self._cell_end_s = self._t_s
             self._next_cell()
+            if sought is not None:
+                which = 0 if self.cell.a is sought else 1
+                self._seek = _Seek(which, self._watch.visit_count(self._watch_index[sought.name]), then_other=False)
 
     def _event(self, kind: str, detail: str) -> None:
         self._events.append(PlanEvent(self._t_s, kind, detail))

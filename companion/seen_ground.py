@@ -105,6 +105,24 @@ class SeenGround:
         nearest = candidates[np.argmin(np.hypot(*(candidates - path[0]).T))]
         return k, nearest
 
+    def standing_return(self, t_s: float, path: np.ndarray, radius_m: float, within_s: float) -> bool:
+        """Whether the body, a disc of radius_m moving along path (body centres from where the rover is),
+        comes closer to a return of the last within_s that no beam has seen through since: a wall a car
+        cannot look at again still stands once the obstacle memory has forgotten it. Moving away from one is
+        always allowed, as from a remembered return."""
+        if self._corner is None:
+            return False
+        disc = _disc(radius_m)
+        spots = (path[:, None, :] + disc[None, :, :]).reshape(-1, 2)
+        i, j, inside = self._cells(spots)
+        returned = np.full(len(spots), -np.inf)
+        seen = np.full(len(spots), -np.inf)
+        returned[inside], seen[inside] = self._return_t[i[inside], j[inside]], self._seen_t[i[inside], j[inside]]
+        standing = (t_s - returned <= within_s) & (seen < returned)
+        closer = np.tile(np.hypot(disc[:, 0], disc[:, 1]), len(path)) < \
+            np.hypot(spots[:, 0] - path[0, 0], spots[:, 1] - path[0, 1]) - APPROACH_TOLERANCE_M
+        return bool((standing & closer).any())
+
     # -- the raster ---------------------------------------------------------------------------------
 
     def _cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

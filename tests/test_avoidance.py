@@ -2,7 +2,8 @@ import math
 
 import numpy as np
 
-from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SLOW_M_S, STOP,
+from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SEEN_MAX_M,
+                                 REVERSE_SLOW_M_S, STOP,
                                  TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading, Phase, Rung,
                                  StatusText, Steering, Surroundings, TurnOnSpot)
 from companion.obstacle_memory import ObstacleMemory
@@ -109,29 +110,31 @@ def test_going_forward_gives_back_the_ground_to_back_up_over():
     assert a.phase is not Phase.REVERSING  # 0.3 m forward bought 0.3 m back, no more
 
 
-def test_a_car_that_sees_only_ahead_backs_up_again_only_over_ground_it_has_seen_free():
+def test_a_car_that_sees_only_ahead_backs_up_beyond_its_blind_share_only_over_ground_it_has_seen_free():
+    # Backing out of a pocket the way it came in: the ground behind was under its body and in its beam.
     m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
 
-    def backs_up_twice(behind_seen: bool) -> bool:
+    def backed_up_m(behind_seen: bool) -> float:
+        """How far the first reverse goes, the car moving back 0.05 m a tick as told."""
         ground = SeenGround(15.0)
         if behind_seen:
             for east in np.arange(-3.0, 0.01, 0.1):
-                ground.occupy(0.0, float(east), 0.0, 0.9)
+                ground.occupy(0.0, float(east), 0.0, 2.0)
         else:
             ground.occupy(0.0, 0.0, 0.0, 0.3)
-
-        def look(t):
-            return Surroundings(t, BLOCKED, UNKNOWN, None, m, beams=nose_beam(BLOCKED), seen_ground=ground,
-                                seen_radius_m=0.5)
         a = Avoidance(0.0, config(Steering.ACKERMANN))
-        first = a.step(look(0.0), 0.0, 0.0, 0.0, 0.0)
-        assert isinstance(first, Drive) and first.speed_m_s < 0
-        assert a.step(look(3.0), -REVERSE_BLIND_M, 0.0, 0.0, 0.0) == STOP  # backed up its blind share
-        again = a.step(look(3.1), -REVERSE_BLIND_M, 0.0, 0.0, 0.0)
-        return isinstance(again, Drive) and again.speed_m_s < 0
+        east, t = 0.0, 0.0
+        while True:
+            look = Surroundings(t, BLOCKED, UNKNOWN, None, m, beams=nose_beam(BLOCKED), seen_ground=ground,
+                                seen_radius_m=0.5)
+            cmd = a.step(look, east, 0.0, 0.0, 0.0)
+            if not (isinstance(cmd, Drive) and cmd.speed_m_s < 0):
+                return -east
+            assert cmd.speed_m_s == -REVERSE_SLOW_M_S  # nothing behind it looks: slowly
+            east, t = east - 0.05, t + 0.25
 
-    assert backs_up_twice(behind_seen=True)
-    assert not backs_up_twice(behind_seen=False)
+    assert abs(backed_up_m(behind_seen=True) - REVERSE_SEEN_MAX_M) < 0.051
+    assert abs(backed_up_m(behind_seen=False) - REVERSE_BLIND_M) < 0.051
 
 
 def test_a_car_that_sees_only_ahead_backs_up_after_a_quarter_turn_of_arc_before_it_arcs_on():
@@ -147,6 +150,37 @@ def test_a_car_that_sees_only_ahead_backs_up_after_a_quarter_turn_of_arc_before_
     assert a.step(look(4.0), 1.5, 1.5, math.radians(91.0), ARC_SPEED_M_S) == STOP
     backing = a.step(look(5.0), 1.5, 1.5, math.radians(91.0), 0.0)
     assert isinstance(backing, Drive) and backing.speed_m_s < 0 and backing.yaw_rate_rad_s > 0
+
+
+def test_a_car_that_sees_only_ahead_arcs_only_clear_of_old_returns_the_memory_has_forgotten():
+    # A wall end seen 100 s ago, up and to the left, where the left arc would take the body's corner.
+    def first_move(returns_for_s: float):
+        ground = SeenGround(30.0)
+        ground.paint(Beams(0.0, np.array([-math.pi / 4]), np.array([math.radians(5.0)]), np.array([1.4]),
+                           np.array([True])), 0.0, 0.0, 0.0)
+        look = Surroundings(100.0, BLOCKED, UNKNOWN, None, ObstacleMemory(15.0, 0.3, 0.5), beams=nose_beam(BLOCKED),
+                            seen_ground=ground, seen_radius_m=0.5, near_returns=(2.0, returns_for_s))
+        return Avoidance(100.0, config(Steering.ACKERMANN)).step(look, 0.0, 0.0, 0.0, 0.0)
+
+    assert first_move(returns_for_s=60.0) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)  # forgotten: it arcs
+    backing = first_move(returns_for_s=1800.0)
+    assert isinstance(backing, Drive) and backing.speed_m_s < 0  # still standing: a three-point turn instead
+
+
+def test_a_car_that_sees_only_ahead_does_not_back_up_blind_onto_an_old_return_behind_it():
+    # After a hold, a wall 0.6 m behind the car, seen 100 s ago when it faced the other way.
+    def first_move(returns_for_s: float):
+        ground = SeenGround(30.0)
+        ground.paint(Beams(0.0, np.zeros(1), np.array([math.radians(5.0)]), np.array([1.6]), np.array([True])),
+                     1.0, 0.0, math.pi)
+        look = Surroundings(100.0, BLOCKED, UNKNOWN, None, memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)], 100.0),
+                            beams=nose_beam(BLOCKED), seen_ground=ground, seen_radius_m=0.5,
+                            near_returns=(2.0, returns_for_s))
+        return Avoidance(100.0, config(Steering.ACKERMANN)).step(look, 0.0, 0.0, 0.0, 0.0)
+
+    backing = first_move(returns_for_s=60.0)
+    assert isinstance(backing, Drive) and backing.speed_m_s < 0  # forgotten: its blind share
+    assert first_move(returns_for_s=1800.0) == STOP  # the arc is blocked too: it stands, the ladder moves on
 
 
 def test_a_car_standing_with_the_way_ahead_open_drives_on_though_its_arc_is_blocked():

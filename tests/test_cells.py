@@ -89,6 +89,15 @@ def test_detour_brings_in_a_synthetic_poi_and_two_cells():
     assert back.label == "A-B"
 
 
+def test_a_detour_while_b_is_overdue_takes_its_cell_first():
+    s = Schedule(two_poi_mission(), np.random.default_rng(1))
+    poi = s.insert_detour(b_first=True)
+    first, second, back = s.advance(), s.advance(), s.advance()
+    assert (first.a.name, first.b.name) == (poi.name, "B")
+    assert (second.a.name, second.b.name) == ("A", poi.name)
+    assert back.label == "A-B"
+
+
 def test_auto_cell_time_of_maxent_and_of_cells_that_end_on_visits():
     maxent = five_poi_mission("maxent")
     visits = five_poi_mission("ring", schedule={"cell_end": "visits"})

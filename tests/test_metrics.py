@@ -22,6 +22,24 @@ def test_visits_count_entries_with_hysteresis_and_longest_gap():
     assert stats.longest_gap_s == pytest.approx(60.0 - 20.0)
 
 
+def test_what_was_fed_after_a_time_is_forgotten_as_if_it_had_never_been_fed():
+    # A planned path dropped before it was driven: the planner re-seeds from where the rover is.
+    t = np.arange(0.0, 30.0, 1.0)
+    d = np.full(t.size, 10.0)
+    d[5:8] = 0.5  # a visit from 5 to 8 s
+    d[10:20] = 0.5  # and one from 10 to 20 s
+    for cut_s, visits, watching in ((12.0, 2, True), (9.0, 1, False), (4.0, 0, False)):
+        counter = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0)
+        counter.feed(t, d, np.zeros(t.size))
+        counter.truncate_after(cut_s)
+        fresh = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0)
+        kept = t <= cut_s
+        fresh.feed(t[kept], d[kept], np.zeros(int(kept.sum())))
+        assert (counter.visit_count(0), counter.watching(0)) == (visits, watching)
+        assert (counter.starts, counter.ends) == (fresh.starts, fresh.ends)
+        assert counter.idle_s(0, cut_s) == fresh.idle_s(0, cut_s)
+
+
 def test_never_visited_poi_has_the_whole_run_as_gap():
     counter = VisitCounter([("P", 100.0, 0.0)], radius_m=2.0)
     counter.feed(np.arange(0.0, 50.0), np.zeros(50), np.zeros(50))

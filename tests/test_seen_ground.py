@@ -120,3 +120,16 @@ def test_ground_the_body_is_over_or_moves_away_from_does_not_count():
     assert k >= 1 and spot[0] > 0.0  # ahead of the rover, not behind it
     assert g.first_unseen(1.0, path[:1], 0.5) is None  # standing: nothing is in the way
 
+
+
+def test_a_return_stands_for_within_s_until_a_beam_sees_through_it():
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 3.0, hit=True), 0.0, 0.0, 0.0)  # a wall 3 m east
+    towards = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.5, 0.0]])
+    # Long after the obstacle memory (30 s) has forgotten it, the body still may not drive up to it ...
+    assert g.standing_return(600.0, towards, 0.8, 1800.0)
+    assert not g.standing_return(1802.0, towards, 0.8, 1800.0)  # ... for within_s
+    assert not g.standing_return(600.0, towards[::-1], 0.8, 1800.0)  # backing away from beside it is allowed
+    assert not g.standing_return(600.0, towards + [0.0, 3.0], 0.8, 1800.0)  # and passing 3 m beside it
+    g.paint(beam(700.0, 12.0, hit=False), 0.0, 0.0, 0.0)  # a beam sees through: it has gone
+    assert not g.standing_return(700.0, towards, 0.8, 1800.0)
