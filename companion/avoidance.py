@@ -488,10 +488,11 @@ class Avoidance:
     def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> bool:
         """Start backing up as far as allowed; False, and nothing started, if the rover cannot reverse or
         has less than MIN_REVERSE_M of room."""
+        if not self.config.can_reverse:
+            return False
         turn = 0.0 if straight else self._turn_sign
         limit_m, speed_m_s = self._reverse_allowance(s, pose, wanted_m, turn)
-        if not self.config.can_reverse or limit_m < MIN_REVERSE_M or \
-                s.standing_return(self._reverse_path(pose, limit_m, turn)):
+        if limit_m < MIN_REVERSE_M or s.standing_return(self._reverse_path(pose, limit_m, turn)):
             return False
         self._arc_spent = False
         self._reverse_turn, self._reverse_limit_m, self._reverse_speed_m_s = turn, limit_m, speed_m_s

@@ -61,10 +61,7 @@ class SeenGround:
         """Which points (N x 2) lie on ground seen free within memory_s."""
         if self._corner is None:
             return np.zeros(len(points), dtype=bool)
-        i, j, inside = self._cells(points)
-        seen = np.zeros(len(points), dtype=bool)
-        seen[inside] = t_s - self._seen_t[i[inside], j[inside]] <= self.memory_s
-        return seen
+        return t_s - self._at(self._seen_t, points) <= self.memory_s
 
     def shown(self, t_s: float, spot: np.ndarray) -> bool:
         """Whether one spot (east, north) lies on ground seen free within memory_s: what a look asks after."""
@@ -90,11 +87,8 @@ class SeenGround:
         within_m of a return of the last within_s counts."""
         if self._corner is None:
             return None
-        disc = _disc(radius_m)
-        spots = path[:, None, :] + disc[None, :, :]
-        unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(spots.shape[:2])
-        from_start = np.hypot(spots[..., 0] - path[0, 0], spots[..., 1] - path[0, 1])
-        unseen &= np.hypot(disc[:, 0], disc[:, 1])[None, :] < from_start - APPROACH_TOLERANCE_M
+        spots, closer = _approached(path, radius_m)
+        unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(closer.shape) & closer
         bad = np.flatnonzero(unseen.any(axis=1))
         if near_returns is not None:
             bad = [k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns)]
@@ -112,15 +106,10 @@ class SeenGround:
         always allowed, as from a remembered return."""
         if self._corner is None:
             return False
-        disc = _disc(radius_m)
-        spots = (path[:, None, :] + disc[None, :, :]).reshape(-1, 2)
-        i, j, inside = self._cells(spots)
-        returned = np.full(len(spots), -np.inf)
-        seen = np.full(len(spots), -np.inf)
-        returned[inside], seen[inside] = self._return_t[i[inside], j[inside]], self._seen_t[i[inside], j[inside]]
-        standing = (t_s - returned <= within_s) & (seen < returned)
-        closer = np.tile(np.hypot(disc[:, 0], disc[:, 1]), len(path)) < \
-            np.hypot(spots[:, 0] - path[0, 0], spots[:, 1] - path[0, 1]) - APPROACH_TOLERANCE_M
+        spots, closer = _approached(path, radius_m)
+        flat = spots.reshape(-1, 2)
+        returned, seen = self._at(self._return_t, flat), self._at(self._seen_t, flat)
+        standing = ((t_s - returned <= within_s) & (seen < returned)).reshape(closer.shape)
         return bool((standing & closer).any())
 
     # -- the raster ---------------------------------------------------------------------------------
@@ -130,6 +119,13 @@ class SeenGround:
         ij = np.floor((points - np.asarray(self._corner)) / CELL_M).astype(np.int64)
         inside = (ij >= 0).all(axis=1) & (ij < n).all(axis=1)
         return ij[:, 0], ij[:, 1], inside
+
+    def _at(self, grid: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """The grid's times at the points (N x 2); -inf off the window."""
+        i, j, inside = self._cells(points)
+        out = np.full(len(points), -np.inf)
+        out[inside] = grid[i[inside], j[inside]]
+        return out
 
     def _follow(self, east_m: float, north_m: float) -> None:
         """Keep the rover well inside the window: start it centred, shift it (forgetting what falls off)."""
@@ -179,6 +175,16 @@ def _cone_samples(half_rad: float) -> tuple[np.ndarray, np.ndarray]:
         xs.append(np.full(len(offsets), r))
         ys.append(offsets)
     return np.concatenate(xs), np.concatenate(ys)
+
+
+def _approached(path: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The spots (M x K x 2) a disc of radius_m covers at each body centre along path, and which of them it
+    comes closer to than it is from where the rover is (M x K): only those count, so that ground the body
+    is over already, or moves away from, never holds it."""
+    disc = _disc(radius_m)
+    spots = path[:, None, :] + disc[None, :, :]
+    from_start = np.hypot(spots[..., 0] - path[0, 0], spots[..., 1] - path[0, 1])
+    return spots, np.hypot(disc[:, 0], disc[:, 1])[None, :] < from_start - APPROACH_TOLERANCE_M
 
 
 @functools.cache
