@@ -17,7 +17,8 @@ periodic motion, detected from the emitted path, first ends the segment early an
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
 Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), ends a
+knots (companion.metrics, the rule every command uses, with an entry PLANNED_VISIT_MARGIN_M inside the
+radius; with other schedules only once re-seeded), ends a
 cell once both POIs were seen enough (with maxent, seen once while a POI outside the cell is overdue), tells
 the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new cell
 starts away from until its first visit, then towards the other if the cell has not seen it. With every
@@ -87,6 +88,9 @@ ZHAT_RANGES = ((0.25, 1.75), (0.0, 6.0))
 # until the rover is within HOME_FACTOR * mu of one of them.
 FAR_FACTOR = 2.0
 HOME_FACTOR = 1.0
+# The rover drives the plan only to within its tracking error (it lags a turn, a re-seed restarts the plan
+# where it stands), so the planner counts a visit only where its plan comes this much inside the radius.
+PLANNED_VISIT_MARGIN_M = 0.5
 DUE_CHECK_S = 1.0  # plan time between checks for a cell POI unseen past the cell's bound
 
 
@@ -156,7 +160,7 @@ class Planner:
         self._seek: _Seek | None = None
         self._switched_at_s = -math.inf  # plan time of the last system or cell switch
         self._seeks_new_cell = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
-        self._watch = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        self._watch = planned_visit_counter(mission)
         self._in_cell_since: dict[str, float] = {}  # since when each POI has been in the current cell
         self._next_due_check_s = start_t_s
         self._last_reseed_s = -math.inf
@@ -806,6 +810,12 @@ class Planner:
 
     def _event(self, kind: str, detail: str) -> None:
         self._events.append(PlanEvent(self._t_s, kind, detail))
+
+
+def planned_visit_counter(mission: Mission) -> VisitCounter:
+    """The visit counter the planner keeps on its plan: the mission's rule with the tracking margin."""
+    return VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m,
+                        min(PLANNED_VISIT_MARGIN_M, 0.5 * mission.visit_radius_m))
 
 
 class _Knots:

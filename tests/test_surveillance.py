@@ -7,7 +7,7 @@ import pytest
 from companion.cells import build_cells, distance_m, overdue_s
 from companion.commands.compare import sample_path
 from companion.metrics import VisitCounter, farthest_from_pois_m
-from companion.planner import SWITCH_SEARCH_S, Planner
+from companion.planner import SWITCH_SEARCH_S, Planner, planned_visit_counter
 from helpers import five_poi_mission, two_poi_mission
 
 
@@ -117,8 +117,8 @@ def test_a_new_cell_steers_for_the_poi_it_starts_away_from(monkeypatch):
     assert steered[1] < 0.5 * drifting[1]  # reached in a fraction of the time the free flow takes
 
 def densely_counted_visits(planner, m, duration_s):
-    """The planner's visits, counted at 100 Hz so that brushes it sees on its knots count too."""
-    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
+    """The planner's visits, by its rule, counted at 100 Hz so that brushes it sees on its knots count too."""
+    counter = planned_visit_counter(m)
     for start in np.arange(0.0, duration_s, 60.0):
         rows = planner.sample(start + np.arange(0.0, 60.0, 0.01))
         counter.feed(rows["t_s"], rows["east_m"], rows["north_m"])
