@@ -98,7 +98,7 @@ def test_driving_at_a_wall_distance_sensor_matches_geometry_and_contact_is_repor
     assert len(forward) > 100
     for msg, truth in forward:
         assert msg.orientation == M.MAV_SENSOR_ROTATION_NONE and msg.min_distance == 20 and msg.max_distance == 1200
-        assert msg.horizontal_fov == pytest.approx(math.radians(10))
+        assert msg.horizontal_fov == 0  # ArduPilot leaves it unset
         expected_m = 10.0 - truth.north_m  # heading north, perpendicular to the wall face
         if expected_m <= 12.0:
             # cm truncation and 1 cm noise

@@ -3,6 +3,8 @@ sensor layout: no contact, no long stall, every POI visited, and boxed in means 
 resumption once a way opens. A few short runs by default; the slow suite runs 20 seeds of every world and
 frame (the layout cycling with the seed) for ten simulated minutes each."""
 
+import math
+
 import pytest
 
 from sitl_tests.mock_rover import MockRover, RoverConfig
@@ -82,10 +84,16 @@ def test_a_detour_cell_the_fence_cramps_does_not_hold_the_rover_in_a_corner(tmp_
 def test_sensor_layouts_send_what_the_autopilots_send(layout, expected):
     rover = MockRover(RoverConfig(sensors=layout))
     readings = rover.range_sensors.sweep(0.0, 0.0, 0.0, 0.0)
-    msgs = layout_messages(layout, rover.config, readings, 0, 0, rover.range_sensors.dead)
+    msgs = layout_messages(layout, rover.config, readings, 0, 0, rover.range_sensors.dead, sends_fov=False)
     got = [(m.get_type(), m.id, m.orientation) if m.get_type() == "DISTANCE_SENSOR" else (m.get_type(), None, None)
            for m in msgs]
     assert got == expected
+    if layout.startswith("rangefinder"):
+        # ArduPilot leaves horizontal_fov 0; PX4 fills in the sensor's.
+        assert {m.horizontal_fov for m in msgs} == {0.0}
+        with_fov = layout_messages(layout, rover.config, readings, 0, 0, rover.range_sensors.dead, sends_fov=True)
+        fov_rad = math.radians(rover.config.rangefinder_fov_deg)
+        assert all(m.horizontal_fov == pytest.approx(fov_rad) for m in with_fov)
     if layout == "obstacle_distance":
         assert len(msgs[0].distances) == 72 and msgs[0].frame == 12  # MAV_FRAME_BODY_FRD
         # Nothing in range is max_distance + 1, never 0 (which means touching).

@@ -55,6 +55,8 @@ class Personality:
     params: tuple[Param, ...] = ()
     default_rates_hz: dict[str, float] = {}
     range_streams: tuple[str, ...] = ()
+    # ArduPilot's GCS_MAVLINK::send_distance_sensor leaves horizontal_fov 0; PX4 sends the sensor's h_fov.
+    sends_rangefinder_fov = False
     capabilities = 0
     flight_sw_version = 0
     result_unknown_message = FAILED
@@ -343,8 +345,7 @@ class ArduPilotRover(Personality):
             cur_cm = max_cm + 1 if not math.isfinite(cur) else int(cur * 100)
             out.append(M.MAVLink_distance_sensor_message(
                 t, int(c.rangefinder_min_m * 100), max_cm, min(cur_cm, 65535), M.MAV_DISTANCE_SENSOR_LASER,
-                0, M.MAV_SENSOR_ROTATION_NONE, 0, math.radians(c.rangefinder_fov_deg),
-                math.radians(c.rangefinder_fov_deg), [0, 0, 0, 0], 0))
+                0, M.MAV_SENSOR_ROTATION_NONE, 0, 0, 0, [0, 0, 0, 0], 0))
         if not sensors.dead["proximity"]:
             min_cm, max_cm = int(c.proximity_min_m * 100), int(c.proximity_max_m * 100)
             for i, d in enumerate(readings.sectors_45_m()):
@@ -397,6 +398,7 @@ class PX4Rover(Personality):
         "DISTANCE_SENSOR": 10.0, "OBSTACLE_DISTANCE": 10.0,
     }
     range_streams = ("DISTANCE_SENSOR", "OBSTACLE_DISTANCE")
+    sends_rangefinder_fov = True
     capabilities = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                     | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | M.MAV_PROTOCOL_CAPABILITY_FTP

@@ -348,7 +348,7 @@ class MockRover:
             readings = self.range_sensors.sweep(self.now_s, s.east_m, s.north_m, s.yaw_rad,
                                                 proximity=self.config.sensors != "rangefinder")
             return layout_messages(self.config.sensors, self.config, readings, self.time_boot_ms, self.time_usec,
-                                   self.range_sensors.dead)
+                                   self.range_sensors.dead, self.personality.sends_rangefinder_fov)
         if name in self.personality.range_streams:
             s = self.state
             # PX4's DISTANCE_SENSOR is the rangefinder alone; everything else needs the 360 degree ring.

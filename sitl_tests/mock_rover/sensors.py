@@ -136,15 +136,16 @@ def _within(distances_m: np.ndarray, max_range_m: float) -> np.ndarray:
 
 
 def layout_messages(layout: str, config: RoverConfig, readings: RangeReadings, time_boot_ms: int, time_usec: int,
-                    dead: dict[str, bool]) -> list:
+                    dead: dict[str, bool], sends_fov: bool) -> list:
     """The range messages of one sweep for a chosen sensor layout (RoverConfig.sensors), whoever the
     autopilot: "rangefinder" one forward DISTANCE_SENSOR; "rangefinders" four of them (forward, 45 degrees
     either side, back); "proximity" the 8 sectors as DISTANCE_SENSOR ids 10-17; "obstacle_distance" one
-    72 x 5 degree OBSTACLE_DISTANCE in the body frame. Out of range is max_distance + 1, as sent."""
+    72 x 5 degree OBSTACLE_DISTANCE in the body frame. Out of range is max_distance + 1, as sent. A
+    rangefinder's horizontal_fov is filled in only if the autopilot does (sends_fov: PX4, not ArduPilot)."""
     out = []
     if layout in ("rangefinder", "rangefinders") and not dead["rangefinder"]:
         max_cm = int(config.rangefinder_max_m * 100)
-        fov = math.radians(config.rangefinder_fov_deg)
+        fov = math.radians(config.rangefinder_fov_deg) if sends_fov else 0.0
         beams = [(0, 0, readings.forward_m)]
         if layout == "rangefinders":
             rays = readings.proximity_m
