@@ -4,8 +4,7 @@ One definition of a visit, used by `plan`, the `sim`/`run` summaries, `report` a
 (VISIT_RULE says it in words): a visit starts when the path comes within `radius_m` of the POI, and the
 next one counts only after the path has gone farther than `EXIT_FACTOR * radius_m`, so a path wobbling on
 the circle counts once. A path that starts inside the radius (a plan starts on its first POI) does not
-count a visit there: nothing arrived. A planner counting visits on its own plan asks for a margin: the
-rover drives the plan only to within its tracking error, so a plan that grazes the circle is no visit.
+count a visit there: nothing arrived.
 
 Idleness, as the patrolling literature uses it (Chevaleyre 2004): the time a POI goes unwatched. A POI is
 watched from the start of a visit to its end (leaving twice the radius); its idle gaps run from the start
@@ -42,17 +41,14 @@ class VisitCounter:
     """Fed with the path chunk by chunk (arrays) or point by point (`feed_point`, cheap enough for the
     planner's inner loop); keeps the start and end times of every visit."""
 
-    def __init__(self, pois: list[tuple[str, float, float]], radius_m: float, margin_m: float = 0.0):
-        """A visit starts within radius_m - margin_m; starting inside and leaving are judged at radius_m."""
+    def __init__(self, pois: list[tuple[str, float, float]], radius_m: float):
         self.names = [p[0] for p in pois]
         self._xy = np.array([(p[1], p[2]) for p in pois], dtype=float).reshape(-1, 2)
         self._x = [float(p[1]) for p in pois]
         self._y = [float(p[2]) for p in pois]
-        self._start_d2 = radius_m * radius_m
-        self._enter_m = radius_m - margin_m
-        self._enter_d2 = self._enter_m * self._enter_m
-        self._exit_m = EXIT_FACTOR * radius_m
-        self._exit_d2 = self._exit_m ** 2
+        self._radius_m = radius_m
+        self._enter_d2 = radius_m * radius_m
+        self._exit_d2 = (EXIT_FACTOR * radius_m) ** 2
         n = len(pois)
         self._inside = [False] * n
         self._counted = [False] * n  # inside because of a counted visit (not because the path began there)
@@ -66,7 +62,7 @@ class VisitCounter:
         self.first_t_s = t_s
         for k in range(len(self.names)):
             d2 = (east_m - self._x[k]) ** 2 + (north_m - self._y[k]) ** 2
-            self._inside[k] = d2 < self._start_d2
+            self._inside[k] = d2 < self._enter_d2
             self._gap_start_s[k] = t_s
 
     def _enter(self, k: int, t_s: float) -> None:
@@ -105,7 +101,7 @@ class VisitCounter:
             self._begin(float(t[0]), float(e[0]), float(n[0]))
         for k in range(len(self.names)):
             d = np.hypot(e - self._xy[k, 0], n - self._xy[k, 1])
-            label = np.where(d < self._enter_m, 1, np.where(d > self._exit_m, -1, 0))
+            label = np.where(d < self._radius_m, 1, np.where(d > EXIT_FACTOR * self._radius_m, -1, 0))
             # Between the two circles the state does not change: carry the last decided label forward.
             label = np.concatenate([[1 if self._inside[k] else -1], label])
             idx = np.where(label != 0, np.arange(label.size), 0)
@@ -124,9 +120,9 @@ class VisitCounter:
             self._begin(t_s, east_m, north_m)
         for k in range(len(self.names)):
             d = np.hypot(east_m - self._xy[k, 0], north_m - self._xy[k, 1])
-            if d < self._enter_m:
+            if d < self._radius_m:
                 inside = True
-            elif d > self._exit_m:
+            elif d > EXIT_FACTOR * self._radius_m:
                 inside = False
             else:
                 continue  # between the two circles the state does not change

@@ -13,7 +13,8 @@ The reference is tied to the rover's progress: the target sent is the planner's 
 the plan clock; the rover's progress is the plan time of the sent path point nearest to it, and the plan
 clock runs at full speed only while it is at most `lag_ok_s` ahead of that progress. It slows down and holds
 as the rover falls behind (blocked, slow in turns), so the target never runs away. A rover held back or off
-the path for `far_s` is re-seeded from where it is.
+the path for `far_s` is re-seeded from where it is. The planner is told where the rover is at its progress,
+so its rules count the visits the rover makes, not those the plan makes.
 """
 
 from __future__ import annotations
@@ -505,6 +506,7 @@ class Patrol:
         if self._link_lost(t) or self._nav_lost(t) or self._left_fence(t):
             return
         pose = self._v.pose
+        self.planner.rover_at(self._progress_t_s, pose.east_m, pose.north_m)
         ahead = self.view.ahead(t)
         dt = self._tick_dt(t)
         if self.view.has_sensors and ahead.state is Sector.UNKNOWN:
@@ -639,6 +641,7 @@ class Patrol:
             return
         self._tick_dt(t)
         pose = self._v.pose
+        self.planner.rover_at(self._progress_t_s, pose.east_m, pose.north_m)  # a pass while avoiding counts
         a = self.avoidance
         near_returns = None if self.steering is Steering.SKID else (NEAR_RETURN_M, RETURNS_S)
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,

@@ -17,8 +17,9 @@ periodic motion, detected from the emitted path, first ends the segment early an
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
 Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses, with an entry PLANNED_VISIT_MARGIN_M inside the
-radius; with other schedules only once re-seeded), ends a
+knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), or on the
+rover's real path once the patrol reports it (`rover_at`: a car passes wide of the plan's tight turns round
+a POI, an avoidance turns the rover away from a pass the plan made), ends a
 cell once both POIs were seen enough (with maxent, seen once while a POI outside the cell is overdue), tells
 the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new cell
 starts away from until its first visit, then towards the other if the cell has not seen it. With every
@@ -88,10 +89,11 @@ ZHAT_RANGES = ((0.25, 1.75), (0.0, 6.0))
 # until the rover is within HOME_FACTOR * mu of one of them.
 FAR_FACTOR = 2.0
 HOME_FACTOR = 1.0
-# The rover drives the plan only to within its tracking error (it lags a turn, a re-seed restarts the plan
-# where it stands), so the planner counts a visit only where its plan comes this much inside the radius.
-PLANNED_VISIT_MARGIN_M = 0.5
 DUE_CHECK_S = 1.0  # plan time between checks for a cell POI unseen past the cell's bound
+# Once the rover reports where it is, a visit the plan makes but the rover has not driven yet counts for
+# the seek steering until the rover's progress is this far past the visit's start: the plan runs the lead
+# plus the lag the plan clock allows (1.5 + 3 s) ahead of the rover.
+DRIVEN_GRACE_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -160,7 +162,10 @@ class Planner:
         self._seek: _Seek | None = None
         self._switched_at_s = -math.inf  # plan time of the last system or cell switch
         self._seeks_new_cell = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
-        self._watch = planned_visit_counter(mission)
+        pois = [(p.name, p.east_m, p.north_m) for p in mission.pois]
+        self._plan_visits = VisitCounter(pois, mission.visit_radius_m)  # visits on the plan
+        self._driven = VisitCounter(pois, mission.visit_radius_m)  # on the rover's real path, if it reports it
+        self._driven_t_s: float | None = None  # plan time the rover has reached, once it reports it
         self._in_cell_since: dict[str, float] = {}  # since when each POI has been in the current cell
         self._next_due_check_s = start_t_s
         self._last_reseed_s = -math.inf
@@ -222,7 +227,7 @@ class Planner:
             z = self.setpoint_at(t_s).zhat if self._knots.t[-1] >= t_s else self._state[2]
         self._knots.truncate_after(t_s)
         self._detector.truncate_after(t_s)
-        self._watch.truncate_after(t_s)
+        self._plan_visits.truncate_after(t_s)
         self._t_s = max(t_s, self._knots.t[-1]) if self._knots.t else t_s
         x, y = self.cell.frame.to_local(east_m, north_m)
         self._set_state(x, y, self._off_equilibrium_z(x, y, z))
@@ -231,6 +236,21 @@ class Planner:
         self._event("reseed", f"at ({east_m:.2f}, {north_m:.2f}) in cell {self.cell.label}")
         self._last_reseed_s = self._t_s
         self._watch_reseeds(east_m, north_m)
+
+    def rover_at(self, t_s: float, east_m: float, north_m: float) -> None:
+        """Where the rover really is at plan time t_s, the plan point it has reached (non-decreasing).
+
+        From the first report on, the rules that read visits (cells ending on visits, the seeks, the
+        overdue POIs, the handover) read them on the driven path, not the plan: a car cannot follow the
+        plan's tight turns round a POI and passes a metre wide of them, and an avoidance turns the rover
+        away from a pass the plan made."""
+        self._driven.feed_point(t_s, east_m, north_m)
+        self._driven_t_s = t_s
+
+    @property
+    def _visits(self) -> VisitCounter:
+        """The visits the rules read: on the driven path once the rover reports it, else on the plan."""
+        return self._plan_visits if self._driven_t_s is None else self._driven
 
     def drain_events(self) -> list[PlanEvent]:
         events, self._events = self._events, []
@@ -469,17 +489,17 @@ class Planner:
 
     def _visits_of(self, name: str) -> int | None:
         k = self._watch_index.get(name)
-        return None if k is None else self._watch.visit_count(k)
+        return None if k is None else self._visits.visit_count(k)
 
     def _visits_before(self, name: str) -> int | None:
         """Visits of a POI before the cell began; a visit going on as it begins counts for the cell."""
         k = self._watch_index.get(name)
-        return None if k is None else self._watch.visit_count(k) - self._watch.watching(k)
+        return None if k is None else self._visits.visit_count(k) - self._visits.watching(k)
 
     def _watch_visits(self, east: float, north: float) -> None:
         """Feed the visit counter; steer for a cell POI unseen past the cell's bound; with cell_end = "visits"
         end the cell once both POIs were seen enough."""
-        self._watch.feed_point(self._t_s, east, north)
+        self._plan_visits.feed_point(self._t_s, east, north)
         if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
             self._next_due_check_s = self._t_s + DUE_CHECK_S
             self._seek_poi_unseen_past_bound()
@@ -496,7 +516,7 @@ class Planner:
         if self._overdue_s is None:
             return False
         inside = (self.cell.a.name, self.cell.b.name)
-        return any(self._watch.idle_s(k, self._t_s) > self._overdue_s
+        return any(self._visits.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
 
     def _handover(self) -> Handover | None:
@@ -504,7 +524,7 @@ class Planner:
         never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
         if not self._seeks_new_cell:
             return None
-        idle = {name: self._watch.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
         kept = max((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
         return Handover(kept.name, idle)
 
@@ -537,9 +557,9 @@ class Planner:
             k = self._watch_index.get(poi.name)
             if k is None:
                 continue
-            unseen_s = min(self._watch.idle_s(k, self._t_s), self._t_s - self._in_cell_since[poi.name])
+            unseen_s = min(self._visits.idle_s(k, self._t_s), self._t_s - self._in_cell_since[poi.name])
             if unseen_s > self._due_bound_s and self._last_reseed_s > self._t_s - unseen_s:
-                self._seek = _Seek(which, self._watch.visit_count(k), then_other=False)
+                self._seek = _Seek(which, self._visits.visit_count(k), then_other=False)
                 self._event("due_seek", f"{poi.name} unseen for {unseen_s:.0f} s in its cell (bound "
                                         f"{self._due_bound_s:.0f} s): steering zhat towards it")
                 return
@@ -550,6 +570,8 @@ class Planner:
         if self._seen_since(seek.which, seek.visits_before):
             self._seek = self._seek_after(seek) if seek.then_other else None
             return
+        if self._plan_visit_ahead(seek.which):
+            return  # the plan is there: steering on would turn it back round the POI
         x, y, _ = self._state
         target_x = self._system.mu_m if seek.which else -self._system.mu_m
         self._steer_towards(x, y, target_x - x, -y, "seek_steer")
@@ -565,7 +587,15 @@ class Planner:
     def _seen_since(self, which: int, visits_before: int) -> bool:
         """Whether the cell's POI `which` is in a visit now or had one more than `visits_before`."""
         k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
-        return self._watch.visit_count(k_poi) > visits_before or self._watch.watching(k_poi)
+        return self._visits.visit_count(k_poi) > visits_before or self._visits.watching(k_poi)
+
+    def _plan_visit_ahead(self, which: int) -> bool:
+        """Whether the plan has just visited the cell's POI `which` and the reporting rover may still be
+        driving there (within DRIVEN_GRACE_S of its progress)."""
+        if self._driven_t_s is None:
+            return False
+        starts = self._plan_visits.starts[self._watch_index[(self.cell.a, self.cell.b)[which].name]]
+        return bool(starts) and starts[-1] >= self._driven_t_s - DRIVEN_GRACE_S
 
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's
@@ -806,16 +836,10 @@ class Planner:
             self._next_cell()
             if sought is not None:
                 which = 0 if self.cell.a is sought else 1
-                self._seek = _Seek(which, self._watch.visit_count(self._watch_index[sought.name]), then_other=False)
+                self._seek = _Seek(which, self._visits.visit_count(self._watch_index[sought.name]), then_other=False)
 
     def _event(self, kind: str, detail: str) -> None:
         self._events.append(PlanEvent(self._t_s, kind, detail))
-
-
-def planned_visit_counter(mission: Mission) -> VisitCounter:
-    """The visit counter the planner keeps on its plan: the mission's rule with the tracking margin."""
-    return VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m,
-                        min(PLANNED_VISIT_MARGIN_M, 0.5 * mission.visit_radius_m))
 
 
 class _Knots:

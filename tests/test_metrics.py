@@ -68,28 +68,6 @@ def test_a_visit_ends_only_beyond_twice_the_radius():
     assert counter.starts[0] == [1.0, 5.0] and counter.ends[0] == [4.0, 6.0]
 
 
-def test_with_a_margin_a_visit_needs_an_entry_that_much_inside_and_the_start_and_exit_keep_the_radius():
-    # 1.8 m grazes the circle: a visit without a margin, none with 0.5 m. Starting at 1.8 m is inside
-    # either way, so the entry at 1.2 m before leaving 4 m is still the start, not a visit.
-    grazing = np.array([10.0, 1.8, 10.0, 1.2, 3.9, 1.2, 4.1, 10.0])
-    starting = np.array([1.8, 1.2, 4.1, 1.2, 10.0])
-    for feed in ("feed", "feed_point"):
-        counters = {}
-        for name, d in (("grazing", grazing), ("starting", starting)):
-            for margin in (0.0, 0.5):
-                counter = VisitCounter([("P", 0.0, 0.0)], radius_m=2.0, margin_m=margin)
-                t = np.arange(d.size, dtype=float)
-                if feed == "feed":
-                    counter.feed(t, d, np.zeros(d.size))
-                else:
-                    for ti, di in zip(t, d):
-                        counter.feed_point(float(ti), float(di), 0.0)
-                counters[name, margin] = counter
-        assert counters["grazing", 0.0].starts[0] == [1.0, 3.0]
-        assert counters["grazing", 0.5].starts[0] == [3.0] and counters["grazing", 0.5].ends[0] == [6.0]
-        assert counters["starting", 0.0].starts[0] == counters["starting", 0.5].starts[0] == [3.0]
-
-
 def test_a_path_that_starts_on_the_poi_has_no_visit_at_the_start_and_is_idle_from_the_start():
     d = np.array([0.0, 1.0, 5.0, 8.0, 1.0, 5.0])
     for feed in ("feed", "feed_point"):

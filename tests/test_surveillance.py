@@ -7,7 +7,7 @@ import pytest
 from companion.cells import build_cells, distance_m, overdue_s
 from companion.commands.compare import sample_path
 from companion.metrics import VisitCounter, farthest_from_pois_m
-from companion.planner import SWITCH_SEARCH_S, Planner, planned_visit_counter
+from companion.planner import SWITCH_SEARCH_S, Planner
 from helpers import five_poi_mission, two_poi_mission
 
 
@@ -40,6 +40,22 @@ def test_a_visits_cell_ends_once_both_pois_were_seen_twice_or_at_its_time():
             early += 1
             assert min(seen) >= 2, (label, start, end, seen)
     assert early >= 2  # some cells do end on their visits
+
+
+def test_once_the_rover_reports_where_it_is_cells_end_on_its_visits_not_the_plans():
+    # One mission driven two ways: a rover on the plan ends cells on its visits, as a plan alone does; a rover
+    # that reports standing far from every POI makes no visit, however often the plan passes them, so every
+    # cell runs to its bound.
+    m = five_poi_mission("ring", schedule={"cell_end": "visits"})
+    bounds = {f"{a.name}-{b.name}": distance_m(a, b) * 15.0 for a, b in build_cells(m)}
+    early = {}
+    for rover in ("on the plan", "away"):
+        planner = Planner(m, np.random.default_rng(3))
+        for t in np.arange(0.0, 1800.0, 0.1):
+            sp = planner.setpoint_at(float(t))
+            planner.rover_at(float(t), *((sp.east_m, sp.north_m) if rover == "on the plan" else (100.0, 100.0)))
+        early[rover] = sum(end - start < bounds[label] - 1.0 for label, start, end in cell_spans(planner)[1:])
+    assert early["on the plan"] >= 2 and early["away"] == 0
 
 
 def test_time_cells_are_unchanged_by_the_visit_counting():
@@ -117,8 +133,8 @@ def test_a_new_cell_steers_for_the_poi_it_starts_away_from(monkeypatch):
     assert steered[1] < 0.5 * drifting[1]  # reached in a fraction of the time the free flow takes
 
 def densely_counted_visits(planner, m, duration_s):
-    """The planner's visits, by its rule, counted at 100 Hz so that brushes it sees on its knots count too."""
-    counter = planned_visit_counter(m)
+    """The planner's visits, counted at 100 Hz so that brushes it sees on its knots count too."""
+    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in m.pois], m.visit_radius_m)
     for start in np.arange(0.0, duration_s, 60.0):
         rows = planner.sample(start + np.arange(0.0, 60.0, 0.01))
         counter.feed(rows["t_s"], rows["east_m"], rows["north_m"])
