@@ -143,12 +143,19 @@ class SeenGround:
         self._corner = (self._corner[0] + di * CELL_M, self._corner[1] + dj * CELL_M)
 
     def _returns_near(self, t_s: float, points: np.ndarray, within_m: float, within_s: float) -> bool:
-        """A return of the last within_s fell within within_m of the points (their bounding box, widened)."""
+        """A return of the last within_s fell within within_m of one of the points (the cells of their
+        bounding box widened by within_m are the candidates; the distance is then measured, since the box's
+        corners reach 40 % further)."""
         n = self._return_t.shape[0]
         corner = np.asarray(self._corner)
         lo = np.floor((points.min(axis=0) - within_m - corner) / CELL_M).astype(int).clip(0, n)
         hi = np.ceil((points.max(axis=0) + within_m - corner) / CELL_M).astype(int).clip(0, n)
-        return bool((t_s - self._return_t[lo[0]:hi[0], lo[1]:hi[1]] <= within_s).any())
+        cells = np.argwhere(t_s - self._return_t[lo[0]:hi[0], lo[1]:hi[1]] <= within_s)
+        if not len(cells):
+            return False
+        centres = corner + (cells + lo + 0.5) * CELL_M
+        d = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
+        return bool((d <= within_m).any())
 
     def _paint_cone(self, grid: np.ndarray, t_s: float, east_m: float, north_m: float, bearing_rad: float,
                     half_rad: float, from_m: float, to_m: float) -> None:

@@ -103,6 +103,17 @@ def test_unseen_ground_may_be_asked_about_only_near_returns():
     assert g.first_unseen(400.0, near, 0.4, near_returns=(1.0, 300.0)) is None  # the return is too old
 
 
+def test_near_returns_is_a_distance_not_a_box():
+    # The return spans (6.05, -0.45)-(6.05, 0.55). Driving north at east 7.2 the body's disc gets about
+    # 1.2 m from it: inside the 1 m-widened box of the unseen spots, but not within 1 m; at east 7.0, 0.95 m.
+    g = SeenGround(memory_s=30.0)
+    g.paint(beam(1.0, 6.0, hit=True), 0.0, 0.0, 0.0)
+    wide, close = np.array([[7.2, -1.9], [7.2, -1.6]]), np.array([[7.0, -1.7], [7.0, -1.4]])
+    assert g.first_unseen(1.0, wide, 0.4) is not None
+    assert g.first_unseen(1.0, wide, 0.4, near_returns=(1.0, 300.0)) is None
+    assert g.first_unseen(1.0, close, 0.4, near_returns=(1.0, 300.0)) is not None
+
+
 def test_a_position_jump_further_than_the_window_forgets_everything_seen():
     g = SeenGround(memory_s=30.0)
     g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
