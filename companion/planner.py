@@ -220,7 +220,7 @@ class Planner:
 
         zhat, the coordinate the rover does not show, carries over unless given (say, restored from a log).
         The path planned after t_s was never driven: it is dropped, and so is what the periodicity
-        detector and the visit counter had seen of it (a POI the dropped path passed was not seen)."""
+        detector and the plan's visit counter had seen of it (a POI the dropped path passed was not seen)."""
         if zhat is not None:
             z = zhat
         else:
@@ -497,8 +497,8 @@ class Planner:
         return None if k is None else self._visits.visit_count(k) - self._visits.watching(k)
 
     def _watch_visits(self, east: float, north: float) -> None:
-        """Feed the visit counter; steer for a cell POI unseen past the cell's bound; with cell_end = "visits"
-        end the cell once both POIs were seen enough."""
+        """Feed the plan's visit counter; steer for a cell POI unseen past the cell's bound; with cell_end =
+        "visits" end the cell once both POIs were seen enough."""
         self._plan_visits.feed_point(self._t_s, east, north)
         if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
             self._next_due_check_s = self._t_s + DUE_CHECK_S
