@@ -15,12 +15,14 @@ from sitl_tests.obstacle_worlds import FRAMES, SENSORS, STALL_LIMIT_S, WORLDS, r
 QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"), ("wall", "skid", "rangefinders"),
          ("corridor", "ackermann", "obstacle_distance"), ("dead_end", "skid", "proximity"),
          ("boxed_in", "ackermann", "rangefinders")]
-# One narrow forward beam does not see the body's sides (README, "Obstacle worlds"): a skid-steer turns to
-# look, a car cannot, so for a car contacts are measured there, not ruled out.
-NARROW = pytest.mark.xfail(reason="a car with a single forward rangefinder cannot see its sides", strict=False)
+# One narrow forward beam does not see the body's sides (README, "Obstacle worlds"): a car cannot turn to
+# look, so it keeps off unseen ground near returns, and in the opened box all the ground it would turn over
+# is such; it may shuffle there for longer than these ten minutes (its 30-minute runs get out).
+NARROW_BOXED = pytest.mark.xfail(reason="boxed in, a car with a single forward rangefinder may not get out of "
+                                        "the opened box in ten minutes", strict=False)
 SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, id=f"{w}-{f}-{s}",
-                     marks=[pytest.mark.slow] + ([NARROW] if SENSORS[s % len(SENSORS)] == "rangefinder"
-                                                 and f == "ackermann" else []))
+                     marks=[pytest.mark.slow] + ([NARROW_BOXED] if SENSORS[s % len(SENSORS)] == "rangefinder"
+                                                 and f == "ackermann" and w == "boxed_in" else []))
         for w in WORLDS for f in FRAMES for s in range(1, 21)]
 
 
