@@ -586,7 +586,7 @@ class Planner:
 
     def _seen_since(self, which: int, visits_before: int) -> bool:
         """Whether the cell's POI `which` is in a visit now or had one more than `visits_before`."""
-        k_poi = self._watch_index[(self.cell.a, self.cell.b)[which].name]
+        k_poi = self._cell_poi_index(which)
         return self._visits.visit_count(k_poi) > visits_before or self._visits.watching(k_poi)
 
     def _plan_visit_ahead(self, which: int) -> bool:
@@ -594,8 +594,12 @@ class Planner:
         driving there (within DRIVEN_GRACE_S of its progress)."""
         if self._driven_t_s is None:
             return False
-        starts = self._plan_visits.starts[self._watch_index[(self.cell.a, self.cell.b)[which].name]]
+        starts = self._plan_visits.starts[self._cell_poi_index(which)]
         return bool(starts) and starts[-1] >= self._driven_t_s - DRIVEN_GRACE_S
+
+    def _cell_poi_index(self, which: int) -> int:
+        """The visit counters' index of the cell's POI `which` (0: A, 1: B)."""
+        return self._watch_index[(self.cell.a, self.cell.b)[which].name]
 
     def _steer_home(self) -> None:
         """While far from the cell, re-draw zhat whenever the planar velocity points away from the cell's

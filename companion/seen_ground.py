@@ -89,12 +89,13 @@ class SeenGround:
             return None
         spots, closer = _approached(path, radius_m)
         unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(closer.shape) & closer
-        bad = np.flatnonzero(unseen.any(axis=1))
-        if near_returns is not None:
-            bad = [k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns)]
-        if not len(bad):
+        bad = iter(np.flatnonzero(unseen.any(axis=1)))
+        if near_returns is not None:  # lazily: only the first body position that counts is wanted
+            bad = (k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns))
+        k = next(bad, None)
+        if k is None:
             return None
-        k = int(bad[0])
+        k = int(k)
         candidates = spots[k][unseen[k]]
         nearest = candidates[np.argmin(np.hypot(*(candidates - path[0]).T))]
         return k, nearest
