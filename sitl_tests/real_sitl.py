@@ -1,0 +1,395 @@
+"""Real autopilots for the test tier: ArduPilot Rover SITL and PX4 SITL (SIH rover) from prebuilt bundles.
+
+`CHAOS_PATROL_SITL_DIR` names the folder holding `ardupilot-rover/` and `px4-rover/` (each started by its
+`start` script); by default the `shared/sitl` beside the checkout. Every SITL is started in its own process
+group, on an instance no other SITL of ours holds (a lock file per instance) and whose ports nothing else
+listens on, and stopped by killing that group: nothing is left running or listening.
+
+A `Sitl` keeps a second MAVLink link of its own (the watcher), on which it reads the vehicle's ground truth:
+position, mode and arming, range readings. A SITL that dies or stops answering raises `SitlDied` within
+`SILENCE_LIMIT_S`, with the tail of its log.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import signal
+import socket
+import subprocess
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from sitl_tests.courses import POSTS_ORIGIN  # noqa: E402
+
+M = mavutil.mavlink
+SITL_DIR_ENV = "CHAOS_PATROL_SITL_DIR"
+DEFAULT_SITL_DIR = Path(__file__).resolve().parents[2] / "shared" / "sitl"
+SILENCE_LIMIT_S = 10.0  # no HEARTBEAT on the watcher for this long: the SITL has stopped answering
+BOOT_SPEEDUP = 10  # ArduPilot boots (EKF, arming checks: ~45 s of its clock) at this speedup ...
+BOOTED_S = 60.0  # ... until its clock reads this, then runs at real time
+BOOT_TIMEOUT_S = 60.0
+INSTANCES = range(1, 40)  # instance 0 is left to a user's own SITL
+LOCK_DIR = Path(tempfile.gettempdir())
+LOG_TAIL_LINES = 30
+
+# Range sensors, as parameter sets: one forward SITL rangefinder; or a 360 degree lidar (proximity sectors).
+FORWARD_RANGEFINDER = {"RNGFND1_TYPE": 100, "RNGFND1_ORIENT": 0, "RNGFND1_MIN": 0.2, "RNGFND1_MAX": 10,
+                       "SIM_SONAR_ROT": 0}
+LIDAR_360 = {"SERIAL4_PROTOCOL": 11, "PRX1_TYPE": 5}
+LIDAR_ARGS = ("--serial4", "sim:rplidara2")
+
+
+class SitlUnavailable(Exception):
+    """The bundle is missing or unusable: one line naming what."""
+
+
+class SitlDied(AssertionError):
+    """The SITL exited or stopped answering mid-test."""
+
+
+def sitl_dir() -> Path:
+    return Path(os.environ.get(SITL_DIR_ENV) or DEFAULT_SITL_DIR)
+
+
+def bundle(name: str) -> Path:
+    """The bundle's folder, or SitlUnavailable naming what is missing."""
+    root = sitl_dir()
+    binary = {"ardupilot-rover": "bin/ardurover", "px4-rover": "bin/px4"}[name]
+    folder = root / name
+    for path in (folder / "start", folder / binary):
+        if not path.is_file():
+            raise SitlUnavailable(f"no {path} (set {SITL_DIR_ENV} to a folder with {name}/)")
+        if not os.access(path, os.X_OK):
+            raise SitlUnavailable(f"{path} is not executable")
+    if name == "ardupilot-rover" and not (folder / "ardupilot/Tools/autotest/default_params/rover.parm").is_file():
+        raise SitlUnavailable(f"no rover.parm under {folder}/ardupilot/Tools/autotest/default_params")
+    return folder
+
+
+def _port_free(kind: int, port: int) -> bool:
+    with socket.socket(socket.AF_INET, kind) as s:
+        try:
+            s.bind(("0.0.0.0", port))
+        except OSError:
+            return False
+    return True
+
+
+class _InstanceLock:
+    """An instance number held by this process until released (a lock file, so parallel test workers and
+    other checkouts on the machine never share one), whose ports were free when it was taken."""
+
+    def __init__(self, family: str, ports_of, busy_extra=lambda n: False):
+        for n in INSTANCES:
+            fh = open(LOCK_DIR / f"chaos-patrol-sitl-{family}-{n}.lock", "w")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            if busy_extra(n) or not all(_port_free(k, p) for k, p in ports_of(n)):
+                fh.close()
+                continue
+            self.number, self._fh = n, fh
+            return
+        raise SitlUnavailable(f"no free {family} SITL instance among {INSTANCES.start}-{INSTANCES.stop - 1}")
+
+    def release(self) -> None:
+        self._fh.close()
+
+
+@dataclass
+class Watch:
+    """What the watcher link has seen of the vehicle."""
+
+    track: list[tuple[float, float, float, float, int]] = field(default_factory=list)  # (t_s, lat, lon, yaw_deg, boot_ms)
+    mode: int | None = None
+    armed: bool = False
+    last_heartbeat_s: float = 0.0
+    texts: list[str] = field(default_factory=list)
+    ranges: dict[int, float] = field(default_factory=dict)  # sensor id -> last distance, m
+    boots: int = 0  # how often time_boot_ms went back
+
+
+class Sitl:
+    """A started SITL: its process group, its links and the watcher."""
+
+    def __init__(self, personality: str, process: subprocess.Popen | None, pgid: int, run_dir: Path,
+                 log_path: Path, lock: _InstanceLock, daemon_url: str, watch_url: str, ports: list[tuple[int, int]],
+                 system_id: int = 1):
+        self.personality, self.process, self.pgid = personality, process, pgid
+        self.system_id = system_id
+        self.run_dir, self.log_path, self._lock = run_dir, log_path, lock
+        self.instance = lock.number
+        self.daemon_url, self.watch_url, self.ports = daemon_url, watch_url, ports
+        self.watch = Watch()
+        self.link = None
+        self._stop = threading.Event()
+        self._reader: threading.Thread | None = None
+        self.lock = threading.Lock()  # held by the watcher while it updates self.watch
+
+    # -- lifetime ------------------------------------------------------------------------------------------
+    def log_tail(self, lines: int = LOG_TAIL_LINES) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return "(no log)"
+        return "\n".join(text[-lines:])
+
+    def alive(self) -> bool:
+        if self.process is not None and self.process.poll() is not None:
+            return False
+        return _group_alive(self.pgid)
+
+    def check(self) -> None:
+        """SitlDied unless the SITL runs and has answered within SILENCE_LIMIT_S."""
+        if not self.alive():
+            raise SitlDied(f"{self.personality} SITL (instance {self.instance}) exited; its log:\n{self.log_tail()}")
+        silent_s = time.monotonic() - self.watch.last_heartbeat_s
+        if self.watch.last_heartbeat_s and silent_s > SILENCE_LIMIT_S:
+            raise SitlDied(f"{self.personality} SITL (instance {self.instance}) silent for {silent_s:.0f} s; "
+                           f"its log:\n{self.log_tail()}")
+
+    def wait(self, cond, timeout_s: float, what: str, poll_s: float = 0.2):
+        """Wait for cond() to be truthy, checking the SITL is alive; AssertionError naming `what` on timeout."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self.lock:
+                got = cond()
+            if got:
+                return got
+            self.check()
+            if time.monotonic() > deadline:
+                raise AssertionError(f"{what}: not within {timeout_s:.0f} s; the {self.personality} SITL's log:\n"
+                                     f"{self.log_tail(12)}")
+            time.sleep(poll_s)
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._reader is not None:
+            self._reader.join(5.0)
+        if self.link is not None:
+            self.link.close()
+        for sig, wait_s in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            try:
+                os.killpg(self.pgid, sig)
+            except ProcessLookupError:
+                break
+            deadline = time.monotonic() + wait_s
+            while time.monotonic() < deadline and _group_alive(self.pgid):
+                if self.process is not None:
+                    self.process.poll()
+                time.sleep(0.05)
+            if not _group_alive(self.pgid):
+                break
+        if self.process is not None:
+            try:
+                self.process.wait(5.0)
+            except subprocess.TimeoutExpired:
+                pass
+        self._lock.release()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    # -- the watcher ---------------------------------------------------------------------------------------
+    def open_watch(self, timeout_s: float = 20.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                self.link = mavutil.mavlink_connection(self.watch_url, source_system=254, source_component=190,
+                                                       autoreconnect=True)
+                break
+            except (ConnectionRefusedError, OSError):
+                self.check()
+                if time.monotonic() > deadline:
+                    raise SitlDied(f"cannot connect to {self.watch_url}; the SITL's log:\n{self.log_tail()}")
+                time.sleep(0.2)
+        self._reader = threading.Thread(target=self._read, name=f"watch-{self.personality}", daemon=True)
+        self._reader.start()
+        self.wait(lambda: self.watch.last_heartbeat_s, timeout_s, "a HEARTBEAT on the watcher link")
+        self.request_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0)
+
+    def send(self, fn, *args) -> None:
+        with self.lock:
+            fn(*args)
+
+    def request_interval(self, msg_id: int, hz: float) -> None:
+        self.send(self.link.mav.command_long_send, self.system_id, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz,
+                  0, 0, 0, 0, 0)
+
+    def command(self, cmd: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send(self.link.mav.command_long_send, self.system_id, 1, cmd, 0, *p)
+
+    def set_param(self, name: str, value: float) -> None:
+        self.send(self.link.mav.param_set_send, self.system_id, 1, name.encode(), float(value), M.MAV_PARAM_TYPE_REAL32)
+
+    def _read(self) -> None:
+        last_hb_sent, last_boot_ms = 0.0, None
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now - last_hb_sent > 1.0:
+                try:
+                    self.send(self.link.mav.heartbeat_send, M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                except OSError:
+                    pass
+                last_hb_sent = now
+            try:
+                msg = self.link.recv_match(blocking=True, timeout=0.2)
+            except (OSError, ValueError):
+                time.sleep(0.1)
+                continue
+            if msg is None or msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != 1:
+                continue
+            kind = msg.get_type()
+            with self.lock:
+                w = self.watch
+                if kind == "HEARTBEAT":
+                    w.last_heartbeat_s = now
+                    w.mode = msg.custom_mode
+                    armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+                    w.armed = armed
+                elif kind == "GLOBAL_POSITION_INT":
+                    if last_boot_ms is not None and msg.time_boot_ms + 2000 < last_boot_ms:
+                        w.boots += 1
+                    last_boot_ms = msg.time_boot_ms
+                    w.track.append((now, msg.lat * 1e-7, msg.lon * 1e-7, msg.hdg / 100.0, msg.time_boot_ms))
+                elif kind == "STATUSTEXT":
+                    w.texts.append(msg.text)
+                elif kind == "DISTANCE_SENSOR":
+                    w.ranges[msg.id] = msg.current_distance / 100.0
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie group leader still counts until reaped; ps tells us whether anything runs.
+    out = subprocess.run(["ps", "-o", "stat=", "-g", str(pgid)], capture_output=True, text=True).stdout.split()
+    return any(not s.startswith("Z") for s in out)
+
+
+def _ardupilot_ports(n: int) -> list[tuple[int, int]]:
+    base = 5760 + 10 * n
+    return [(socket.SOCK_STREAM, base), (socket.SOCK_STREAM, base + 2), (socket.SOCK_STREAM, base + 3),
+            (socket.SOCK_DGRAM, 5501 + 10 * n)]
+
+
+def start_ardupilot(work: Path, model: str = "rover", params: dict | None = None, args: tuple[str, ...] = (),
+                    home: tuple[float, float] = POSTS_ORIGIN, alt_m: float = 50.0, heading_deg: float = 0.0) -> Sitl:
+    """ArduPilot Rover SITL (`model` rover: Ackermann; rover-skid: skid steer, with rover-skid.parm), booted
+    until its arming checks pass and then running at real time. SERIAL0 is the daemon's, SERIAL1 the watcher's."""
+    folder = bundle("ardupilot-rover")
+    lock = _InstanceLock("ardupilot", _ardupilot_ports)
+    run_dir = Path(tempfile.mkdtemp(prefix=f"ardupilot-{lock.number}-", dir=work))
+    extra = []
+    if model == "rover-skid":
+        extra.append(str(folder / "ardupilot/Tools/autotest/default_params/rover-skid.parm"))
+    if params:
+        parm = run_dir / "extra.parm"
+        parm.write_text("".join(f"{k} {v}\n" for k, v in params.items()), encoding="ascii")
+        extra.append(str(parm))
+    env = {**os.environ, "SITL_RUNDIR": str(run_dir / "sitl"), "SITL_MODEL": model, "SITL_NOWAIT": "1",
+           "SITL_SPEEDUP": str(BOOT_SPEEDUP), "SITL_INSTANCE": str(lock.number), "SITL_EXTRA_PARM": ",".join(extra),
+           "SITL_ARGS": " ".join(args)}
+    log_path = run_dir / "sitl.log"
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen([str(folder / "start"), f"{home[0]},{home[1]},{alt_m},{heading_deg}"], env=env,
+                                stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+    base = 5760 + 10 * lock.number
+    sitl = Sitl("ardupilot", proc, proc.pid, run_dir, log_path, lock, f"tcp:127.0.0.1:{base}",
+                f"tcp:127.0.0.1:{base + 2}", _ardupilot_ports(lock.number))
+    try:
+        sitl.open_watch()
+        _wait_booted(sitl)
+        sitl.set_param("SIM_SPEEDUP", 1)
+        sitl.wait(lambda: _real_time(sitl), 15.0, "SIM_SPEEDUP 1 taking effect")
+    except BaseException:
+        sitl.stop()
+        raise
+    return sitl
+
+
+def _wait_booted(sitl: Sitl) -> None:
+    """Until the autopilot's clock reads BOOTED_S: its EKF then uses GPS and it accepts arming at once.
+    (SYS_STATUS's pre-arm bit is set seconds before "AHRS: not using configured AHRS type" stops refusing,
+    and an arm-and-disarm probe at the boot speedup upsets the EKF for a while.)"""
+    sitl.wait(lambda: sitl.watch.track and sitl.watch.track[-1][4] >= BOOTED_S * 1000, BOOT_TIMEOUT_S,
+              f"ArduPilot's clock reaching {BOOTED_S:.0f} s")
+
+
+def _real_time(sitl: Sitl) -> bool:
+    """The autopilot's clock runs at about wall speed over the last second of fixes."""
+    track = sitl.watch.track
+    recent = [t for t in track if t[0] > time.monotonic() - 1.5]
+    if len(recent) < 5:
+        return False
+    (t0, *_, b0), (t1, *_, b1) = recent[0], recent[-1]
+    return t1 - t0 > 0.8 and 0.7 < (b1 - b0) / 1000.0 / (t1 - t0) < 1.3
+
+
+def _px4_ports(n: int) -> list[tuple[int, int]]:
+    return [(socket.SOCK_DGRAM, p) for p in (14540 + n, 14580 + n, 18570 + n)]
+
+
+def start_px4(work: Path, home: tuple[float, float] = POSTS_ORIGIN, alt_m: float = 50.0,
+              params: dict | None = None) -> Sitl:
+    """PX4 SITL with the SIH Ackermann rover. The daemon's link is the offboard one (udp 14540+N, PX4 sends
+    there), the watcher talks to the GCS link's own port (18570+N), which answers whoever wrote to it first. PX4's
+    system id is N+1."""
+    folder = bundle("px4-rover")
+    lock = _InstanceLock("px4", _px4_ports, busy_extra=lambda n: _px4_lock_held(n))
+    run_dir = Path(tempfile.mkdtemp(prefix=f"px4-{lock.number}-", dir=work))
+    log_path = run_dir / "px4.log"
+    env = {**os.environ, "PX4_INSTANCE": str(lock.number), "PX4_HOME_LAT": repr(home[0]),
+           "PX4_HOME_LON": repr(home[1]), "PX4_HOME_ALT": repr(alt_m), "PX4_NO_LOG": "1",
+           "PX4_WORKDIR": str(run_dir / "px4"), "PX4_LOG": str(log_path),
+           **{f"PX4_PARAM_{k}": str(v) for k, v in (params or {}).items()}}
+    done = subprocess.run([str(folder / "start")], env=env, capture_output=True, text=True, timeout=90)
+    if done.returncode != 0:
+        lock.release()
+        raise SitlDied(f"PX4 did not start: {done.stderr.strip()[-2000:]}")
+    pgid = int(done.stdout.strip().split("=")[1])
+    n = lock.number
+    sitl = Sitl("px4", None, pgid, run_dir, log_path, lock, f"udpin://127.0.0.1:{14540 + n}",
+                f"udpout:127.0.0.1:{18570 + n}", _px4_ports(n), system_id=n + 1)
+    try:
+        sitl.open_watch()
+        sitl.wait(lambda: sitl.watch.track and abs(sitl.watch.track[-1][1]) > 1e-6, 30.0, "a position from PX4")
+    except BaseException:
+        sitl.stop()
+        raise
+    return sitl
+
+
+def _px4_lock_held(n: int) -> bool:
+    """PX4's own per-instance lock (/tmp/px4_lock-N): held while a PX4 of that instance runs."""
+    path = Path(f"/tmp/px4_lock-{n}")
+    if not path.exists():
+        return False
+    try:
+        with open(path, "r+") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fh, fcntl.LOCK_UN)
+    except OSError:
+        return True
+    return False
+
+
+def listening(ports: list[tuple[int, int]]) -> list[int]:
+    """Those of the ports something still binds."""
+    return [p for k, p in ports if not _port_free(k, p)]
+
