@@ -101,6 +101,16 @@ class SimSpec:
     circles_enu: tuple[tuple[float, float, float], ...] = ()
     frame: str = fmt.SIM.default_of("frame")
     sensors: str | None = None  # the mock's range-sensor layout; None = the personality's usual one
+    # The kind of each obstacle in the order of the [sim] obstacles list, "polygon" or "circle": the k-th
+    # "polygon" is polygons_enu[k], the k-th "circle" circles_enu[k]. Empty: the polygons, then the circles.
+    kinds: tuple[str, ...] = ()
+
+    def obstacles(self) -> list[tuple[str, tuple]]:
+        """(kind, shape) of every obstacle in the order of the [sim] list, so that its index there names it: the
+        polygon's vertices, or the circle's (east_m, north_m, radius_m)."""
+        kinds = self.kinds or ("polygon",) * len(self.polygons_enu) + ("circle",) * len(self.circles_enu)
+        shapes = {"polygon": iter(self.polygons_enu), "circle": iter(self.circles_enu)}
+        return [(kind, next(shapes[kind])) for kind in kinds]
 
 
 @dataclass(frozen=True)
@@ -395,15 +405,17 @@ def _read_obstacles(t: _Table, given: bool) -> ObstacleSpec:
 def _read_sim_table(t: _Table, origin: GeoPoint) -> SimSpec:
     home = _geo_point(t.table("home"), origin.alt_m) if t.has("home") else origin
     frame = t.get("frame")
-    polygons, circles = [], []
+    polygons, circles, kinds = [], [], []
     for o in t.tables("obstacles"):
         (key,) = o.alternative()
         if key == "circle_enu":
             circles.append(o.get("circle_enu"))
+            kinds.append("circle")
         else:
             polygons.append(_read_points(o, key, LocalFrame(origin)))
+            kinds.append("polygon")
     sensors = t.get("sensors")
-    return SimSpec(home, tuple(polygons), tuple(circles), frame, sensors)
+    return SimSpec(home, tuple(polygons), tuple(circles), frame, sensors, tuple(kinds))
 
 
 def load_sim_world(path: str | Path, default_home: GeoPoint) -> tuple[SimSpec, GeoPoint]:

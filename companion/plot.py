@@ -21,6 +21,7 @@ SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e", "tour": "#2ca02c", "ra
 SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen", "tour": "shortest tour", "random": "random next POI",
                 "maxent-walk": "maximum-entropy walk"}
 OBSTACLE_COLOUR = "#555555"
+CONTACT_COLOUR = "#ffd700"
 # A piece of the driven track shorter than this is hidden under the others (the rover barely moves while
 # it engages): it gets no legend entry.
 MIN_DRAWN_M = 1.0
@@ -82,8 +83,36 @@ def _finish(fig, ax, path: Path, title: str, fontsize: int) -> None:
     plt.close(fig)
 
 
+def draw_contacts(ax, mission: Mission, contacts: list[dict]) -> None:
+    """Where the body touched an obstacle (the rover's position then), each obstacle touched outlined and named
+    once by its index in the [sim] obstacles list and its kind, with how often it was touched."""
+    if not contacts:
+        return
+    ax.plot([c["east_m"] for c in contacts], [c["north_m"] for c in contacts], ls="none", marker="o", ms=11,
+            mfc=CONTACT_COLOUR, mec="black", mew=1.2, zorder=5.5,
+            label="contact: the rover where its body touched an obstacle\n(outlined, named by its [sim] "
+                  "obstacles index and kind)")
+    listed = mission.sim.obstacles() if mission.sim else []
+    touched: dict[tuple[int, str], list[dict]] = {}
+    for c in contacts:
+        touched.setdefault((c["obstacle"], c["kind"]), []).append(c)
+    for (index, kind), cs in touched.items():
+        if 0 <= index < len(listed) and listed[index][0] == kind:  # a world changed during the run is not drawn
+            shape = listed[index][1]
+            if kind == "circle":
+                ax.add_patch(plt.Circle(shape[:2], shape[2], fill=False, ec=CONTACT_COLOUR, lw=2.5, zorder=4))
+            else:
+                ax.add_patch(plt.Polygon(shape, closed=True, fill=False, ec=CONTACT_COLOUR, lw=2.5, zorder=4))
+        first = cs[0].get("t_s")
+        detail = f", {len(cs)} contacts" if len(cs) > 1 else "" if first is None else f", at {first:.0f} s"
+        ax.annotate(f"obstacle {index} ({kind}){detail}", (cs[0]["east_m"], cs[0]["north_m"]), xytext=(9, -14),
+                    textcoords="offset points", fontsize=8, fontweight="bold", zorder=8,
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": CONTACT_COLOUR, "alpha": 0.9})
+
+
 def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> None:
-    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events."""
+    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events and
+    the contacts of a simulation (summary's `contacts_at`)."""
     path_rows, avoid, sp = [], [], []
     with open(track_csv, newline="", encoding="utf-8") as fh:
         for r in csv.DictReader(fh):
@@ -114,6 +143,7 @@ def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> 
     if avoid:
         ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
     draw_map(ax, mission)
+    draw_contacts(ax, mission, summary.get("contacts_at") or [])
     visits = ", ".join(f"{k}: {v['visits']}" for k, v in summary["pois"].items())
     _finish(fig, ax, path, f"{mission.name}: {summary['duration_s']:.0f} s, {summary['distance_m']:.0f} m driven; "
             f"visits {visits}; {summary['avoidance_events']} avoidances, contacts {summary['contacts']}", fontsize=9)

@@ -2,6 +2,10 @@
 of the caller's clock, and a JSON summary at exit (companion.run_stats: per-POI visits and longest gap, time
 avoiding, events; plus contacts and what the caller reports).
 
+A simulation also tells the log where its body touched an obstacle (`contacts_at`: the mock's record of
+each contact): every contact becomes a `contact:` event row, at the first row after it, saying which
+obstacle of the [sim] list it was and where the rover stood (mission ENU), and the summary lists them all.
+
 A recorder fed the caller's t_s: it reads no clock. A crash (even kill -9) loses at most the last
 FLUSH_EVERY_S of rows: flushed rows are the kernel's, not the process's. The log is bounded: past
 `max_bytes` track.csv becomes track.1.csv (track.1 becomes track.2 ..., the oldest beyond `keep` is
@@ -15,7 +19,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Protocol, Sequence
 
 from companion.config import Mission
 from companion.patrol import Position, PositionTarget, State
@@ -28,15 +32,32 @@ MAX_BYTES = 64 * 2**20  # about 60 hours of 10 Hz rows per file
 KEEP = 3  # rotated files kept beside track.csv
 
 
+class ContactReport(Protocol):
+    """One contact of a simulated body with an obstacle, as the simulation records it."""
+
+    lat_deg: float  # where the rover stood
+    lon_deg: float
+    obstacle: int  # the obstacle's index in the world's list ([sim] obstacles)
+    kind: str  # "polygon" or "circle"
+
+
+def contact_text(place: dict) -> str:
+    """The detail of a contact's event row: `obstacle 2 (polygon) at (4.01, -0.62)`."""
+    return f"obstacle {place['obstacle']} ({place['kind']}) at ({place['east_m']:.2f}, {place['north_m']:.2f})"
+
+
 class TrackLog:
     def __init__(self, directory: str | Path, mission: Mission, contacts: Callable[[], int] | None = None,
-                 name: str = "track.csv", max_bytes: int = MAX_BYTES, keep: int = KEEP):
+                 name: str = "track.csv", max_bytes: int = MAX_BYTES, keep: int = KEEP,
+                 contacts_at: Callable[[], Sequence[ContactReport]] | None = None):
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.path = self.directory / name
         self.mission = mission
         self._frame = mission.frame
         self._contacts = contacts
+        self._contact_reports = contacts_at
+        self.contacts_at: list[dict] = []  # {t_s, east_m, north_m, obstacle, kind} of each contact logged
         self._max_bytes = max_bytes
         self._keep = keep
         self._last_flush_t_s: float | None = None
@@ -47,6 +68,10 @@ class TrackLog:
 
     def row(self, t_s: float, pose: Position | None, mode: str, armed: bool, state: State, cell: str, system: str,
             target: PositionTarget | None, event: str = "") -> None:
+        if self._contact_reports is not None:
+            reports = self._contact_reports()
+            while len(self.contacts_at) < len(reports):
+                self._log_contact(reports[len(self.contacts_at)], t_s, pose, mode, armed, state, cell, system, target)
         self.stats.feed(t_s, pose, state, event)
         lat = lon = e = n = yaw = speed = ""
         if pose is not None:
@@ -68,6 +93,17 @@ class TrackLog:
         if self._last_flush_t_s is None or t_s - self._last_flush_t_s >= FLUSH_EVERY_S:
             self.flush()
             self._last_flush_t_s = t_s
+
+    def _place(self, report: ContactReport, t_s: float | None) -> dict:
+        e, n, _ = self._frame.to_enu(report.lat_deg, report.lon_deg)
+        return {"t_s": None if t_s is None else round(t_s, 2), "east_m": round(float(e), 3),
+                "north_m": round(float(n), 3), "obstacle": int(report.obstacle), "kind": str(report.kind)}
+
+    def _log_contact(self, report: ContactReport, t_s: float, *row) -> None:
+        place = self._place(report, t_s)
+        self.contacts_at.append(place)
+        self.stats.count_event("contact")
+        self.row(t_s, *row, event=f"contact: {contact_text(place)}")
 
     def flush(self) -> None:
         self._fh.flush()
@@ -102,6 +138,10 @@ class TrackLog:
     def summary(self, extra: dict | None = None) -> dict:
         out = self.stats.summary()
         out["contacts"] = None if self._contacts is None else self._contacts()
+        if self._contact_reports is not None:
+            # A contact after the last row has no row, and no time on this log's clock.
+            pending = self._contact_reports()[len(self.contacts_at):]
+            out["contacts_at"] = self.contacts_at + [self._place(r, None) for r in pending]
         out.update({name: report() for name, report in self.reports.items()})
         if extra:
             out.update(extra)

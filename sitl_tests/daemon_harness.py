@@ -73,7 +73,8 @@ class LockstepRun:
         self._start_daemon("track.csv")
 
     def _start_daemon(self, log_name: str) -> None:
-        self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name)
+        self.log = TrackLog(self.out, self.mission, contacts=lambda: self.rover.truth.contacts, name=log_name,
+                            contacts_at=lambda: self.rover.contact_log)
         signing = None
         if self._signing_key is not None:  # a restart signs on from where the last daemon stopped
             own = self.codec.mav.timestamps()[0] + 1 if self.codec is not None else 0

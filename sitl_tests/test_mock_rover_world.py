@@ -56,7 +56,8 @@ def test_world_files_and_their_errors(tmp_path):
                           'obstacles = [ { circle_enu = [3.0, 4.0, 0.5] }, { polygon_enu = [[0, 0], [1, 0], [1, 1]] } ]\n')
     world, sim = load_world(world_file)
     assert world.home.lat_deg == 45.0 and sim.frame == "skid"
-    assert world.obstacles[1] == Circle(3.0, 4.0, 0.5) and isinstance(world.obstacles[0], Polygon)
+    # In the order of the list, so that a contact's obstacle index is its index there.
+    assert world.obstacles[0] == Circle(3.0, 4.0, 0.5) and isinstance(world.obstacles[1], Polygon)
     bare = tmp_path / "bare.toml"
     bare.write_text('obstacles = [ { polygon_enu = [[0, 0], [2, 0], [2, 2]] } ]\n')
     world, sim = load_world(bare)

@@ -1,8 +1,9 @@
 """`chaos-patrol sim MISSION --duration S [--seed N] [--realtime [--speedup K]] [--personality P] --out DIR`.
 
 Runs the real daemon against the mock rover in the mission's [sim] world; then writes DIR/track.csv,
-DIR/track.png and DIR/summary.json. There is no pilot in a simulation, so the daemon selects GUIDED/Offboard
-and arms by itself.
+DIR/track.png and DIR/summary.json, where each contact of the mock's body with an obstacle is a `contact:`
+event row, an entry of summary.json's `contacts_at` and a mark on the map. There is no pilot in a
+simulation, so the daemon selects GUIDED/Offboard and arms by itself.
 
 By default (ArduPilot) the daemon and the mock advance in lockstep on the mock's simulated clock through a
 memory port: as fast as the CPU allows, and the same seed gives the same track.csv byte for byte whatever
@@ -130,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     mission = as_simulated(mission, personality, out)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
     rover = _mock().rover_for(mission, personality, seed)
-    log = TrackLog(out, mission, contacts=lambda: rover.kinematics.contacts)
+    log = TrackLog(out, mission, contacts=lambda: rover.kinematics.contacts, contacts_at=lambda: rover.contact_log)
     pace = f"at x{args.speedup:g} over loopback UDP" if realtime else "in lockstep"
     print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} "
           f"({rover.config.frame}) rover {pace}, seed {seed}", file=sys.stderr)

@@ -20,6 +20,9 @@ Interface (stable; the daemon's integration tests build against it)::
     rover.truth                       # Truth(east_m, north_m, yaw_rad (ENU, from east, CCW), speed_m_s,
                                       #       mode (name), armed, contacts, in_contact, lat_deg, lon_deg)
     rover.statustexts                 # [(now_s, severity, text)] every STATUSTEXT sent
+    rover.contact_log                 # [Contact(t_s, east_m, north_m, lat_deg, lon_deg, obstacle, kind)]: each
+                                      # contact as it began, the obstacle by its index in world.obstacles
+                                      # (a [sim] world keeps the order of its list) and kind "polygon"/"circle"
     rover.faults.packet_loss(p[, port]) / .packet_delay(s[, port]) / .cut_link(s[, port])
                 .clear_link_faults() / .reboot(silent_s=2) / .gps_loss(s) / .gps_restore()
                 .pilot_mode_change("HOLD") / .range_sensor_stuck("rangefinder"|"proximity")
@@ -47,8 +50,8 @@ about `RoverConfig.home`; `World.from_sim(spec, origin)` builds it from `compani
 
 from .config import RoverConfig
 from .from_mission import rover_for
-from .rover import MockRover, Truth
+from .rover import Contact, MockRover, Truth
 from .server import MockRoverServer
 from .world import Circle, Polygon, World
 
-__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth", "rover_for"]
+__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth", "Contact", "rover_for"]

@@ -52,6 +52,21 @@ class Truth:
     lon_deg: float
 
 
+@dataclass(frozen=True)
+class Contact:
+    """The body touching an obstacle: when (now_s), where the rover was (ENU about home, and geodetic), and
+    what it touched: the obstacle's index in the world's obstacles (for a [sim] world, its index in the
+    [sim] obstacles list; after faults.replace_obstacles, in the list given there) and its kind."""
+
+    t_s: float
+    east_m: float
+    north_m: float
+    lat_deg: float
+    lon_deg: float
+    obstacle: int
+    kind: str
+
+
 class Guided:
     """The guided/offboard target and its timing (ArduPilot ModeGuided's submodes, simplified)."""
 
@@ -150,6 +165,7 @@ class MockRover:
         self.ports: list[Port] = []
         self.now_s = 0.0
         self.statustexts: list[tuple[float, int, str]] = []  # (now_s, severity, text): a log for tests
+        self.contact_log: list[Contact] = []  # every contact, as it began
         self.silent_until_s = -math.inf
         self._boot(0.0)
 
@@ -315,7 +331,16 @@ class MockRover:
         else:
             speed, yaw_rate = 0.0, 0.0
         if self.kinematics.step(dt, speed, yaw_rate, self.world):
-            self.statustext(M.MAV_SEVERITY_CRITICAL, f"Collision: contact {self.kinematics.contacts} with obstacle")
+            self._record_contact()
+
+    def _record_contact(self) -> None:
+        s = self.state
+        index = self.world.nearest(s.east_m, s.north_m)
+        kind = self.world.obstacles[index].kind
+        lat, lon, _ = self.frame.to_geodetic(s.east_m, s.north_m)
+        self.contact_log.append(Contact(self.now_s, s.east_m, s.north_m, float(lat), float(lon), index, kind))
+        self.statustext(M.MAV_SEVERITY_CRITICAL,
+                        f"Collision: contact {self.kinematics.contacts} with obstacle {index} ({kind})")
 
     # -- output ---------------------------------------------------------------------------------------
     def _emit(self, port: Port, msg) -> None:

@@ -7,6 +7,7 @@ of rays many times a simulated second and a one-hour lockstep run must stay fast
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import shapely
@@ -18,6 +19,7 @@ from geo.enu import GeoPoint, LocalFrame
 @dataclass(frozen=True)
 class Polygon:
     vertices_enu: tuple[tuple[float, float], ...]
+    kind: ClassVar[str] = "polygon"
 
     def __init__(self, vertices_enu):
         vertices = tuple((float(e), float(n)) for e, n in vertices_enu)
@@ -33,6 +35,7 @@ class Circle:
     east_m: float
     north_m: float
     radius_m: float
+    kind: ClassVar[str] = "circle"
 
     def __post_init__(self):
         if not self.radius_m > 0:
@@ -68,9 +71,10 @@ class World:
         """The world of a mission's [sim] section, whose obstacles are ENU about `origin`, moved to be ENU
         about the mock's home."""
         he, hn, _ = LocalFrame(origin).to_enu(sim.home.lat_deg, sim.home.lon_deg)
-        polygons = [Polygon([(e - he, n - hn) for e, n in p]) for p in sim.polygons_enu]
-        circles = [Circle(e - he, n - hn, r) for e, n, r in sim.circles_enu]
-        return cls(polygons + circles, home=sim.home)
+        # In the order of the [sim] list, so that an obstacle's index here is its index there.
+        return cls([Circle(shape[0] - he, shape[1] - hn, shape[2]) if kind == "circle"
+                    else Polygon([(e - he, n - hn) for e, n in shape]) for kind, shape in sim.obstacles()],
+                   home=sim.home)
 
     def raycast(self, east_m: float, north_m: float, angles_rad, max_range_m: float) -> np.ndarray:
         """Distance along each ENU angle (from east, CCW) to the first obstacle; inf beyond max_range_m."""
@@ -116,6 +120,19 @@ class World:
             dist = np.sqrt(((self._circle_c - p) ** 2).sum(axis=1)) - self._circle_r
             best = min(best, max(0.0, float(dist.min())))
         return best
+
+    def nearest(self, east_m: float, north_m: float) -> int:
+        """The index in `obstacles` of the obstacle nearest to a point (the one a body there touches)."""
+        if not self.obstacles:
+            raise ValueError("an empty world has no nearest obstacle")
+        point = shapely.Point(east_m, north_m)
+
+        def distance(o) -> float:
+            if isinstance(o, Circle):
+                return max(0.0, float(np.hypot(east_m - o.east_m, north_m - o.north_m)) - o.radius_m)
+            return float(shapely.Polygon(o.vertices_enu).distance(point))
+
+        return min(range(len(self.obstacles)), key=lambda i: distance(self.obstacles[i]))
 
     def touches(self, east_m: float, north_m: float, radius_m: float) -> bool:
         return self.clearance_m(east_m, north_m) < radius_m
