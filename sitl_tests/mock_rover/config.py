@@ -42,10 +42,10 @@ class RoverConfig:
     gps_raw_noise_m: float = 0.3
     gps_dropout_every_s: float | None = None  # mean time between random dropouts; None = never
     gps_dropout_duration_s: float = 5.0
-    # Range sensors (ray cast against the world).
-    rangefinder_max_m: float = 12.0
+    # Range sensors (ray cast against the world). None: the personality's simulator's (personality.py).
+    rangefinder_max_m: float | None = None
     rangefinder_min_m: float = 0.2
-    rangefinder_fov_deg: float = 10.0
+    rangefinder_fov_deg: float | None = None
     proximity_max_m: float = 10.0
     proximity_min_m: float = 0.2
     range_noise_m: float = 0.02

@@ -65,9 +65,10 @@ class Personality:
     # takes the daemon's velocity feed-forward.
     position_feed_forward = True
     heading_p_1_s = 3.0  # heading error -> turn rate demand
-    # The car the autopilot's simulator drives, tuned so that the mock's cross-track error on the setpoint
-    # paths of real SITL runs matches what those runs measured (bench/bench_mock_tracking.py).
-    steering: dict[str, float] = {}
+    # The car and range sensors of the autopilot's own simulator, for the RoverConfig fields left None: the
+    # car tuned so that the mock's cross-track error on the setpoint paths of real SITL runs matches what
+    # those runs measured (bench/bench_mock_tracking.py).
+    simulator: dict[str, float] = {}
     # PX4 answers DO_SET_MODE with COMMAND_ACK ACCEPTED at once, then again with the real result.
     acks_mode_command_first = False
 
@@ -93,7 +94,9 @@ class ArduPilotRover(Personality):
     position_feed_forward = False
     # SITL's rover takes curves late and settles slowly: 0.15 m median, 0.65 m p95 cross-track at 1 m/s.
     heading_p_1_s = 0.7
-    steering = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0}
+    # SITL's forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
+    simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0,
+                 "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
     numbers = {v: k for k, v in modes.items()}
@@ -367,7 +370,8 @@ class PX4Rover(Personality):
     autopilot = M.MAV_AUTOPILOT_PX4
     # SIH's Ackermann rover under PX4's pure pursuit is tight: 0.04 m median, 0.16 m p95.
     heading_p_1_s = 5.0
-    steering = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0}
+    simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0,
+                 "rangefinder_fov_deg": 10.0, "rangefinder_max_m": 12.0}
     set_mode_ack_command = M.MAV_CMD_DO_SET_MODE  # SET_MODE becomes a DO_SET_MODE vehicle command
     result_unknown_message = DENIED
     # (main, sub) -> name, custom_mode = main << 16 | sub << 24

@@ -141,8 +141,8 @@ class _Motion(NamedTuple):
 
 class MockRover:
     def __init__(self, config: RoverConfig = RoverConfig(), world: World | None = None):
-        steering = PERSONALITIES[config.personality].steering
-        config = dataclasses.replace(config, **{k: v for k, v in steering.items() if getattr(config, k) is None})
+        simulator = PERSONALITIES[config.personality].simulator
+        config = dataclasses.replace(config, **{k: v for k, v in simulator.items() if getattr(config, k) is None})
         self.config = config
         self.world = world if world is not None else World()
         self.frame = LocalFrame(config.home)
