@@ -6,15 +6,18 @@ the A-B line; a 2 m box at the midpoint; a wall across the line; a corridor alon
 open towards A, its back wall 2.7 m short of B); and "boxed in", where walls close round the rover a while
 after the start and one side opens again once it has held for a while. Shared by the tests
 (sitl_tests/test_obstacle_worlds.py) and the benchmark (bench/bench_obstacle_worlds.py).
+
+The ArduPilot mock runs in lockstep; the PX4 mock runs over loopback UDP through mavsdk (as `sim` runs
+it), paced at a speedup of the wall clock, since mavsdk streams its setpoints on the wall clock.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from sitl_tests.daemon_harness import LockstepRun, events, read_track
+from sitl_tests.daemon_harness import LockstepRun, SocketRun, events, read_track
 from sitl_tests.mock_rover import Circle, Polygon, World
 
 
@@ -31,7 +34,15 @@ WORLDS: dict[str, list] = {
     "boxed_in": [],
 }
 FRAMES = ("skid", "ackermann")
+PERSONALITIES = ("ardupilot", "px4")
 SENSORS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
+# What a PX4 rover would carry: PX4 streams every distance sensor as DISTANCE_SENSOR with its orientation
+# and field of view, and its fused obstacle map as a 72 x 5 degree OBSTACLE_DISTANCE; the proximity layout
+# (ids 10-17, one 45 degree sector each) is ArduPilot's AP_Proximity alone. "default" is the PX4 mock's own:
+# a forward DISTANCE_SENSOR and the OBSTACLE_DISTANCE.
+PX4_SENSORS = ("rangefinder", "rangefinders", "default", "obstacle_distance")
+LAYOUTS = {"ardupilot": SENSORS, "px4": PX4_SENSORS}
+PX4_SPEEDUP = 10.0  # simulated seconds per wall second: the most `sim` allows PX4 (README, Simulating)
 BOX_CLOSES_S = 90.0  # boxed_in: the walls close round the rover this long after the start ...
 BOX_HALF_M = 2.0  # ... as a square this far from it on each side (inside face) ...
 OPEN_AFTER_HOLD_S = 20.0  # ... and the side it faces opens this long after it started holding ...
@@ -74,9 +85,14 @@ engage = "switch"
 boxed_in_s = {boxed_in_s}
 
 [sim]
-sensors = "{sensors}"
-obstacles = [{obstacles}]
+{sensors}obstacles = [{obstacles}]
 """
+
+
+def layout_for(personality: str, seed: int) -> str:
+    """The sensor layout seed `seed` carries: the personality's layouts in turn."""
+    layouts = LAYOUTS[personality]
+    return layouts[seed % len(layouts)]
 
 
 def _toml_obstacle(o) -> str:
@@ -87,7 +103,8 @@ def _toml_obstacle(o) -> str:
 
 
 def write_mission(path: Path, world: str, seed: int, sensors: str, boxed_in_s: float = 60.0) -> Path:
-    path.write_text(MISSION.format(world=world, seed=seed, sensors=sensors, boxed_in_s=boxed_in_s,
+    sensors_line = "" if sensors == "default" else f'sensors = "{sensors}"\n'
+    path.write_text(MISSION.format(world=world, seed=seed, sensors=sensors_line, boxed_in_s=boxed_in_s,
                                    obstacles=", ".join(_toml_obstacle(o) for o in WORLDS[world])),
                     encoding="utf-8")
     return path
@@ -130,36 +147,53 @@ class WorldResult:
     resumed: int  # ... and ways found open again
     boxed_in_texts: int  # STATUSTEXT lines saying so, as sent to the autopilot
     held_still: bool  # the rover stood still while it held
+    personality: str = "ardupilot"
+    contacts_at: list = field(default_factory=list)  # summary.json's: where, which obstacle (index, kind)
+    out_of_control_s: float = 0.0  # time paused or with the link lost (PX4: an Offboard-loss failsafe, say)
 
     @property
     def share_avoiding(self) -> float:
         return self.time_avoiding_s / self.duration_s
 
 
-def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
-              boxed_in_s: float = 60.0) -> WorldResult:
-    out.mkdir(parents=True, exist_ok=True)
-    run = LockstepRun(write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s), out, frame=frame)
+def script(run, world: str, duration_s: float):
+    """What happens in a world, as a script for LockstepRun.drive or SocketRun.drive: it yields the waits
+    (seconds, until) and acts on the rover between them; returns whether the rover held still."""
     held_still = True
     if world == "boxed_in":
-        run.run(BOX_CLOSES_S)
+        yield BOX_CLOSES_S, None
         truth = run.rover.truth
         walls = box_round(truth.east_m, truth.north_m)
         run.rover.faults.replace_obstacles(walls)
-        run.run(duration_s - BOX_CLOSES_S, until=lambda: run.log.summary()["events"].get("boxed_in", 0) > 0)
+        yield duration_s - BOX_CLOSES_S, lambda: run.log.summary()["events"].get("boxed_in", 0) > 0
         if run.log.summary()["events"].get("boxed_in", 0):
             start = (run.rover.truth.east_m, run.rover.truth.north_m)
-            run.run(min(OPEN_AFTER_HOLD_S, duration_s - run.rover.now_s))
+            yield min(OPEN_AFTER_HOLD_S, duration_s - run.rover.now_s), None
             held_still = math.dist(start, (run.rover.truth.east_m, run.rover.truth.north_m)) < 0.1
             run.rover.faults.replace_obstacles(open_ahead(walls, run.rover.truth))
-    run.run(max(duration_s - run.rover.now_s, 0.0))
+    yield max(duration_s - run.rover.now_s, 0.0), None
+    return held_still
+
+
+def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
+              boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float = PX4_SPEEDUP) -> WorldResult:
+    """One run of the daemon in a world: in lockstep against the ArduPilot mock, or for PX4 over loopback
+    UDP through mavsdk at `speedup` times the wall clock."""
+    out.mkdir(parents=True, exist_ok=True)
+    mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s)
+    if personality == "ardupilot":
+        run = LockstepRun(mission, out, frame=frame)
+    else:
+        run = SocketRun(mission, out, duration_s, personality=personality, frame=frame, speedup=speedup)
+    held_still = run.drive(script(run, world, duration_s))
     summary = run.finish()
-    texts = sum(1 for s in run.port.sent if s.type == "STATUSTEXT" and "boxed in" in s.msg.text)
+    texts = sum(1 for _, _, text in run.rover.statustexts_heard if "boxed in" in text)
     rows = read_track(out / "track.csv")
     return WorldResult(world, frame, sensors, seed, duration_s, summary["contacts"],
                        {name: p["visits"] for name, p in summary["pois"].items()}, summary["time_avoiding_s"],
                        longest_stall_s(rows, boxed_in_s), len(events(rows, "boxed_in:")), len(events(rows, "boxed_in_clear")),
-                       texts, held_still)
+                       texts, held_still, personality, summary.get("contacts_at", []),
+                       sum(summary["time_in_state_s"].get(state, 0.0) for state in ("paused", "link_lost")))
 
 
 def longest_stall_s(rows: list[dict], boxed_in_s: float) -> float:

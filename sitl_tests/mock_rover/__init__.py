@@ -20,6 +20,7 @@ Interface (stable; the daemon's integration tests build against it)::
     rover.truth                       # Truth(east_m, north_m, yaw_rad (ENU, from east, CCW), speed_m_s,
                                       #       mode (name), armed, contacts, in_contact, lat_deg, lon_deg)
     rover.statustexts                 # [(now_s, severity, text)] every STATUSTEXT sent
+    rover.statustexts_heard           # [(now_s, severity, text)] every STATUSTEXT received (a companion's)
     rover.contact_log                 # [Contact(t_s, east_m, north_m, lat_deg, lon_deg, obstacle, kind)]: each
                                       # contact as it began, the obstacle by its index in world.obstacles
                                       # (a [sim] world keeps the order of its list) and kind "polygon"/"circle"

@@ -166,6 +166,7 @@ class MockRover:
         self.now_s = 0.0
         self.statustexts: list[tuple[float, int, str]] = []  # (now_s, severity, text): a log for tests
         self.contact_log: list[Contact] = []  # every contact, as it began
+        self.statustexts_heard: list[tuple[float, int, str]] = []  # (now_s, severity, text) every STATUSTEXT received
         self.silent_until_s = -math.inf
         self._boot(0.0)
 
@@ -584,6 +585,8 @@ class MockRover:
             if self._for_me(msg.target_system):
                 self._emit(port, M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
                                                                  msg.mission_type))
+        elif kind == "STATUSTEXT":
+            self.statustexts_heard.append((self.now_s, msg.severity, msg.text))
 
     def _mode_from_set_mode(self, custom_mode: int) -> str | None:
         if isinstance(self.personality, PX4Rover):
