@@ -2,19 +2,52 @@ import os
 
 import pytest
 
-from sitl_tests.contract import mock_vehicle, real_vehicle
-
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink.mavutil import: MAVLink 2 for ids > 255
 
+from sitl_tests import real_sitl  # noqa: E402
+from sitl_tests.contract import RealVehicle, mock_vehicle  # noqa: E402
 
-@pytest.fixture(params=["ardupilot", "px4", pytest.param("real", marks=pytest.mark.real_sitl)])
-def vehicle(request):
-    """The contract suite's vehicle: the mock in each personality, or a real SITL when asked for."""
-    if request.param == "real":
-        v = real_vehicle()
-        if v is None:
-            pytest.skip("set CHAOS_PATROL_SITL_URL (and CHAOS_PATROL_SITL_PERSONALITY) to run against a SITL")
-        yield v
+# The real autopilots the contract suite meets: (personality, how to start it).
+REAL_VEHICLES = {
+    "real-ardupilot": ("ardupilot", lambda work: real_sitl.start_ardupilot(work, model="rover")),
+    "real-ardupilot-skid": ("ardupilot", lambda work: real_sitl.start_ardupilot(work, model="rover-skid")),
+    "real-px4": ("px4", lambda work: real_sitl.start_px4(work)),
+}
+
+
+@pytest.fixture
+def start_sitl(tmp_path):
+    """start_sitl(real_sitl.start_ardupilot, **kwargs) -> a started Sitl, stopped at the test's end (and checked
+    to leave nothing listening). A missing or broken bundle skips the test with SitlUnavailable's one line; a
+    SITL that dies or falls silent mid-test fails it (SitlDied, with its log's tail) wherever the test waits."""
+    started: list[real_sitl.Sitl] = []
+
+    def start(fn, **kwargs):
+        try:
+            sitl = fn(tmp_path, **kwargs)
+        except real_sitl.SitlUnavailable as exc:
+            pytest.skip(str(exc))
+        started.append(sitl)
+        sitl.fail_fast()
+        return sitl
+
+    yield start
+    for sitl in started:
+        sitl.stop()
+    for sitl in started:
+        assert not sitl.alive(), f"{sitl.personality} SITL (instance {sitl.instance}) still runs after stop()"
+        assert real_sitl.listening(sitl.ports) == [], f"{sitl.personality} SITL's ports still bound after stop()"
+
+
+@pytest.fixture(params=["ardupilot", "px4",
+                        *(pytest.param(name, marks=pytest.mark.real_sitl) for name in REAL_VEHICLES)])
+def vehicle(request, tmp_path):
+    """The contract suite's vehicle: the mock in each personality, or a real SITL of its own (started when the
+    test first asks for its address)."""
+    if request.param in REAL_VEHICLES:
+        personality, fn = REAL_VEHICLES[request.param]
+        start = request.getfixturevalue("start_sitl")
+        yield RealVehicle(personality, lambda: start(lambda work, **_: fn(work)))
         return
     v = mock_vehicle(request.param)
     try:

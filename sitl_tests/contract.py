@@ -1,19 +1,17 @@
-"""Shared plumbing for the contract suite: a vehicle endpoint that is the mock rover on real sockets or,
-with CHAOS_PATROL_SITL_URL set, a real SITL (CHAOS_PATROL_SITL_PERSONALITY = ardupilot | px4).
+"""Shared plumbing for the contract suite: a vehicle endpoint that is the mock rover on real sockets or a
+real SITL (sitl_tests.real_sitl) started for the test.
 
 `Vehicle.url` is in pymavlink form, the address a client opens: udpout:HOST:PORT (the mock listens),
-udpin:HOST:PORT (the vehicle sends there, e.g. a real SITL's --out) or tcp:HOST:PORT.
+udpin:HOST:PORT (the vehicle sends there: PX4's offboard link) or tcp:HOST:PORT (ArduPilot's SERIAL0).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
+from typing import Callable
 
 from sitl_tests.mock_rover import MockRover, MockRoverServer, RoverConfig
 
-SITL_URL_ENV = "CHAOS_PATROL_SITL_URL"
-SITL_PERSONALITY_ENV = "CHAOS_PATROL_SITL_PERSONALITY"
 MOCK_SPEEDUP = 3.0
 SOCKET_OFFBOARD_LOSS_S = 5.0  # simulated seconds: what socket tests give PX4's COM_OF_LOSS_T
 
@@ -45,8 +43,27 @@ def mock_vehicle(personality: str, speedup: float = MOCK_SPEEDUP, **config) -> V
     return Vehicle(personality, f"udpout:{host}:{port}", rover, server, speedup)
 
 
-def real_vehicle() -> Vehicle | None:
-    url = os.environ.get(SITL_URL_ENV)
-    if not url:
-        return None
-    return Vehicle(os.environ.get(SITL_PERSONALITY_ENV, "ardupilot"), url)
+class RealVehicle:
+    """A real SITL, started when a test first asks for its address: a test that skips on the personality
+    starts none. Tests may only look at MAVLink (`rover` is None)."""
+
+    rover: MockRover | None = None
+    server: MockRoverServer | None = None
+    speedup = 1.0
+
+    def __init__(self, personality: str, start: Callable):
+        self.personality = personality
+        self._start = start
+        self.sitl = None
+
+    @property
+    def url(self) -> str:
+        if self.sitl is None:
+            self.sitl = self._start()
+        if self.personality == "px4":  # PX4's offboard link sends to this port and answers whoever replies
+            return f"udpin:127.0.0.1:{14540 + self.sitl.instance}"
+        return self.sitl.daemon_url  # ArduPilot's SERIAL0 (tcp)
+
+    @property
+    def mavsdk_url(self) -> str:
+        return Vehicle.mavsdk_url.fget(self)

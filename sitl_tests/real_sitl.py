@@ -13,9 +13,11 @@ position, mode and arming, range readings. A SITL that dies or stops answering r
 from __future__ import annotations
 
 import fcntl
+import math
 import os
 import signal
 import socket
+import struct
 import subprocess
 import tempfile
 import threading
@@ -38,6 +40,8 @@ BOOT_TIMEOUT_S = 60.0
 INSTANCES = range(1, 40)  # instance 0 is left to a user's own SITL
 LOCK_DIR = Path(tempfile.gettempdir())
 LOG_TAIL_LINES = 30
+GUARD_SIGNAL = signal.SIGUSR1  # how fail_fast() interrupts the main thread
+FORCE_REBOOT = 20190226  # ArduPilot's param6 that lets a reboot through while armed (GCS_Common.cpp)
 
 # Range sensors, as parameter sets: one forward SITL rangefinder; or a 360 degree lidar (proximity sectors).
 FORWARD_RANGEFINDER = {"RNGFND1_TYPE": 100, "RNGFND1_ORIENT": 0, "RNGFND1_MIN": 0.2, "RNGFND1_MAX": 10,
@@ -59,8 +63,11 @@ def sitl_dir() -> Path:
 
 
 def bundle(name: str) -> Path:
-    """The bundle's folder, or SitlUnavailable naming what is missing."""
+    """The bundle's folder, or SitlUnavailable naming in one line what is missing, truncated or not executable."""
     root = sitl_dir()
+    if not root.is_dir():
+        raise SitlUnavailable(f"no SITL bundles at {root} (set {SITL_DIR_ENV} to a folder with ardupilot-rover/ "
+                              f"and px4-rover/)")
     binary = {"ardupilot-rover": "bin/ardurover", "px4-rover": "bin/px4"}[name]
     folder = root / name
     for path in (folder / "start", folder / binary):
@@ -68,13 +75,42 @@ def bundle(name: str) -> Path:
             raise SitlUnavailable(f"no {path} (set {SITL_DIR_ENV} to a folder with {name}/)")
         if not os.access(path, os.X_OK):
             raise SitlUnavailable(f"{path} is not executable")
+    if problem := _elf_problem(folder / binary):
+        raise SitlUnavailable(f"{folder / binary} {problem}")
+    if subprocess.run(["bash", "-n", str(folder / "start")], capture_output=True).returncode != 0:
+        raise SitlUnavailable(f"{folder / 'start'} is not a complete shell script")
     if name == "ardupilot-rover" and not (folder / "ardupilot/Tools/autotest/default_params/rover.parm").is_file():
         raise SitlUnavailable(f"no rover.parm under {folder}/ardupilot/Tools/autotest/default_params")
     return folder
 
 
+def _elf_problem(path: Path) -> str | None:
+    """Why the file is no whole x86-64 ELF executable (a copy cut short ends before its segments or its section
+    header table), or None."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+        if len(head) < 64 or head[:4] != b"\x7fELF" or head[4] != 2 or head[5] != 1:
+            return "is not a 64-bit little-endian ELF file"
+        phoff, shoff = struct.unpack_from("<QQ", head, 32)
+        phentsize, phnum, shentsize, shnum = struct.unpack_from("<HHHH", head, 54)
+        if shoff + shentsize * shnum > size or phoff + phentsize * phnum > size:
+            return f"is truncated ({size} bytes, its headers reach beyond)"
+        fh.seek(phoff)
+        table = fh.read(phentsize * phnum)
+    for i in range(phnum):
+        _, _, offset, _, _, filesz = struct.unpack_from("<IIQQQQ", table, i * phentsize)
+        if offset + filesz > size:
+            return f"is truncated ({size} bytes, a segment ends at {offset + filesz})"
+    return None
+
+
 def _port_free(kind: int, port: int) -> bool:
+    """Nothing binds the port. TCP binds with SO_REUSEADDR, so that connections of a stopped SITL still in
+    TIME_WAIT do not count; without it, as UDP binds, any socket on the port does."""
     with socket.socket(socket.AF_INET, kind) as s:
+        if kind == socket.SOCK_STREAM:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("0.0.0.0", port))
         except OSError:
@@ -86,8 +122,8 @@ class _InstanceLock:
     """An instance number held by this process until released (a lock file, so parallel test workers and
     other checkouts on the machine never share one), whose ports were free when it was taken."""
 
-    def __init__(self, family: str, ports_of, busy_extra=lambda n: False):
-        for n in INSTANCES:
+    def __init__(self, family: str, ports_of, busy_extra=lambda n: False, instances=INSTANCES):
+        for n in instances:
             fh = open(LOCK_DIR / f"chaos-patrol-sitl-{family}-{n}.lock", "w")
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -99,7 +135,7 @@ class _InstanceLock:
                 continue
             self.number, self._fh = n, fh
             return
-        raise SitlUnavailable(f"no free {family} SITL instance among {INSTANCES.start}-{INSTANCES.stop - 1}")
+        raise SitlUnavailable(f"no free {family} SITL instance among {min(instances)}-{max(instances)}")
 
     def release(self) -> None:
         self._fh.close()
@@ -110,6 +146,8 @@ class Watch:
     """What the watcher link has seen of the vehicle."""
 
     track: list[tuple[float, float, float, float, int]] = field(default_factory=list)  # (t_s, lat, lon, yaw_deg, boot_ms)
+    truth: list[tuple[float, float, float]] = field(default_factory=list)  # ArduPilot's SIMSTATE: (t_s, lat, lon)
+    modes: list[tuple[float, int, bool]] = field(default_factory=list)  # (t_s, custom_mode, armed) at each change
     mode: int | None = None
     armed: bool = False
     last_heartbeat_s: float = 0.0
@@ -134,6 +172,8 @@ class Sitl:
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
         self.lock = threading.Lock()  # held by the watcher while it updates self.watch
+        self._guard: tuple | None = None
+        self._guard_failure: SitlDied | None = None
 
     # -- lifetime ------------------------------------------------------------------------------------------
     def log_tail(self, lines: int = LOG_TAIL_LINES) -> str:
@@ -144,8 +184,8 @@ class Sitl:
         return "\n".join(text[-lines:])
 
     def alive(self) -> bool:
-        if self.process is not None and self.process.poll() is not None:
-            return False
+        if self.process is not None:  # ArduPilot: the script execs the binary, so the child is the SITL
+            return self.process.poll() is None
         return _group_alive(self.pgid)
 
     def check(self) -> None:
@@ -171,7 +211,51 @@ class Sitl:
                                      f"{self.log_tail(12)}")
             time.sleep(poll_s)
 
+    def fail_fast(self, poll_s: float = 0.5) -> None:
+        """From now on a SITL that dies or falls silent raises SitlDied (with its log's tail) in the main thread,
+        wherever the test is waiting - a socket read, a sleep, an event loop - within poll_s of check() seeing
+        it, not when the test's own timeout runs out. Ends at stop(). Only from the main thread (a signal)."""
+        if threading.current_thread() is not threading.main_thread() or self._guard is not None:
+            return
+        previous = signal.getsignal(GUARD_SIGNAL)
+
+        def raise_failure(signum, frame):
+            if self._guard_failure is not None:
+                failure, self._guard_failure = self._guard_failure, None
+                raise failure
+            if callable(previous):
+                previous(signum, frame)
+
+        signal.signal(GUARD_SIGNAL, raise_failure)
+        done = threading.Event()
+        main = threading.main_thread().ident
+
+        def guard():
+            while not done.wait(poll_s):
+                try:
+                    self.check()
+                except SitlDied as exc:
+                    self._guard_failure = exc
+                    signal.pthread_kill(main, GUARD_SIGNAL)
+                    return
+
+        thread = threading.Thread(target=guard, name=f"guard-{self.personality}", daemon=True)
+        thread.start()
+        self._guard = (thread, done, previous)
+
+    def _end_guard(self) -> None:
+        if self._guard is None:
+            return
+        thread, done, previous = self._guard
+        self._guard = None
+        done.set()
+        thread.join(5.0)
+        self._guard_failure = None  # a failure not delivered yet is moot: the SITL is being stopped
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(GUARD_SIGNAL, previous if previous is not None else signal.SIG_DFL)
+
     def stop(self) -> None:
+        self._end_guard()
         self._stop.set()
         if self._reader is not None:
             self._reader.join(5.0)
@@ -218,7 +302,13 @@ class Sitl:
         self._reader = threading.Thread(target=self._read, name=f"watch-{self.personality}", daemon=True)
         self._reader.start()
         self.wait(lambda: self.watch.last_heartbeat_s, timeout_s, "a HEARTBEAT on the watcher link")
+        self.request_streams()
+
+    def request_streams(self) -> None:
+        """The watcher's streams at 10 Hz: the position and, from ArduPilot's simulator, the true one."""
         self.request_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0)
+        if self.personality == "ardupilot":
+            self.request_interval(M.MAVLINK_MSG_ID_SIMSTATE, 10.0)
 
     def send(self, fn, *args) -> None:
         with self.lock:
@@ -235,50 +325,103 @@ class Sitl:
     def set_param(self, name: str, value: float) -> None:
         self.send(self.link.mav.param_set_send, self.system_id, 1, name.encode(), float(value), M.MAV_PARAM_TYPE_REAL32)
 
+    # -- what a pilot or a ground station does, from the watcher link ---------------------------------------
+    def set_mode(self, custom_mode: int, sub_mode: int = 0) -> None:
+        """MAV_CMD_DO_SET_MODE with a custom mode: ArduPilot's mode number; PX4's main mode (and sub mode)."""
+        self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode, sub_mode)
+
+    def arm(self) -> None:
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def reboot(self, timeout_s: float = 30.0) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN 1, forced (ArduPilot refuses a reboot while armed unless param6 is
+        20190226), then what start_ardupilot does: ArduPilot SITL re-execs itself with its command line, so it
+        boots at BOOT_SPEEDUP again (SIM_SPEEDUP 1 does not survive the reboot) until its clock reads BOOTED_S,
+        and is then put back to real time."""
+        boots = self.watch.boots
+        self.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, 0, 0, 0, 0, FORCE_REBOOT)
+        self.wait(lambda: self.watch.boots > boots, timeout_s, "the autopilot rebooting")
+        _wait_booted(self)
+        self.set_param("SIM_SPEEDUP", 1)
+        self.wait(lambda: _real_time(self), 15.0, "SIM_SPEEDUP 1 taking effect after the reboot")
+
+    def moved_m(self, since_s: float, truth: bool = True) -> float:
+        """How far the vehicle got from where it was at since_s (monotonic), by the simulator's own position
+        where there is one (ArduPilot's SIMSTATE), else the autopilot's."""
+        rows = self.watch.truth if truth and self.watch.truth else self.watch.track
+        rows = [r for r in rows if r[0] >= since_s]
+        if not rows:
+            return 0.0
+        lat0, lon0 = rows[0][1], rows[0][2]
+        return max(_flat_m(lat0, lon0, r[1], r[2]) for r in rows)
+
     def _read(self) -> None:
         last_hb_sent, last_boot_ms = 0.0, None
         while not self._stop.is_set():
-            now = time.monotonic()
-            if now - last_hb_sent > 1.0:
+            if time.monotonic() - last_hb_sent > 1.0:
                 try:
                     self.send(self.link.mav.heartbeat_send, M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
                 except OSError:
                     pass
-                last_hb_sent = now
+                last_hb_sent = time.monotonic()
             try:
                 msg = self.link.recv_match(blocking=True, timeout=0.2)
             except (OSError, ValueError):
                 time.sleep(0.1)
                 continue
+            now = time.monotonic()
             if msg is None or msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != 1:
                 continue
             kind = msg.get_type()
+            rebooted = False
             with self.lock:
                 w = self.watch
                 if kind == "HEARTBEAT":
                     w.last_heartbeat_s = now
-                    w.mode = msg.custom_mode
                     armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
-                    w.armed = armed
+                    if (msg.custom_mode, armed) != (w.mode, w.armed) or not w.modes:
+                        w.modes.append((now, msg.custom_mode, armed))
+                    w.mode, w.armed = msg.custom_mode, armed
                 elif kind == "GLOBAL_POSITION_INT":
                     if last_boot_ms is not None and msg.time_boot_ms + 2000 < last_boot_ms:
                         w.boots += 1
+                        rebooted = True
                     last_boot_ms = msg.time_boot_ms
                     w.track.append((now, msg.lat * 1e-7, msg.lon * 1e-7, msg.hdg / 100.0, msg.time_boot_ms))
+                elif kind == "SIMSTATE":
+                    w.truth.append((now, msg.lat * 1e-7, msg.lng * 1e-7))
                 elif kind == "STATUSTEXT":
                     w.texts.append(msg.text)
                 elif kind == "DISTANCE_SENSOR":
                     w.ranges[msg.id] = msg.current_distance / 100.0
+            if rebooted:  # a new boot streams its defaults again
+                try:
+                    self.request_streams()
+                except OSError:
+                    pass
+
+
+def _flat_m(lat0: float, lon0: float, lat1: float, lon1: float) -> float:
+    """Distance in metres between two nearby points (equirectangular: ample over a test course)."""
+    north = math.radians(lat1 - lat0) * 6_371_000.0
+    east = math.radians(lon1 - lon0) * 6_371_000.0 * math.cos(math.radians(lat0))
+    return math.hypot(north, east)
 
 
 def _group_alive(pgid: int) -> bool:
+    """Some process of the group runs (a zombie left to be reaped does not count)."""
     try:
         os.killpg(pgid, 0)
     except ProcessLookupError:
         return False
-    # A zombie group leader still counts until reaped; ps tells us whether anything runs.
-    out = subprocess.run(["ps", "-o", "stat=", "-g", str(pgid)], capture_output=True, text=True).stdout.split()
-    return any(not s.startswith("Z") for s in out)
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            return True
+    return False
 
 
 def _ardupilot_ports(n: int) -> list[tuple[int, int]]:
@@ -288,11 +431,13 @@ def _ardupilot_ports(n: int) -> list[tuple[int, int]]:
 
 
 def start_ardupilot(work: Path, model: str = "rover", params: dict | None = None, args: tuple[str, ...] = (),
-                    home: tuple[float, float] = POSTS_ORIGIN, alt_m: float = 50.0, heading_deg: float = 0.0) -> Sitl:
+                    home: tuple[float, float] = POSTS_ORIGIN, alt_m: float = 50.0, heading_deg: float = 0.0,
+                    instances=INSTANCES) -> Sitl:
     """ArduPilot Rover SITL (`model` rover: Ackermann; rover-skid: skid steer, with rover-skid.parm), booted
-    until its arming checks pass and then running at real time. SERIAL0 is the daemon's, SERIAL1 the watcher's."""
+    until its arming checks pass and then running at real time. SERIAL0 is the daemon's, SERIAL1 the watcher's.
+    `args` may name "{instance}" (replaced by the instance number), e.g. for a serial port of its own."""
     folder = bundle("ardupilot-rover")
-    lock = _InstanceLock("ardupilot", _ardupilot_ports)
+    lock = _InstanceLock("ardupilot", _ardupilot_ports, instances=instances)
     run_dir = Path(tempfile.mkdtemp(prefix=f"ardupilot-{lock.number}-", dir=work))
     extra = []
     if model == "rover-skid":
@@ -303,7 +448,7 @@ def start_ardupilot(work: Path, model: str = "rover", params: dict | None = None
         extra.append(str(parm))
     env = {**os.environ, "SITL_RUNDIR": str(run_dir / "sitl"), "SITL_MODEL": model, "SITL_NOWAIT": "1",
            "SITL_SPEEDUP": str(BOOT_SPEEDUP), "SITL_INSTANCE": str(lock.number), "SITL_EXTRA_PARM": ",".join(extra),
-           "SITL_ARGS": " ".join(args)}
+           "SITL_ARGS": " ".join(a.replace("{instance}", str(lock.number)) for a in args)}
     log_path = run_dir / "sitl.log"
     with open(log_path, "wb") as log:
         proc = subprocess.Popen([str(folder / "start"), f"{home[0]},{home[1]},{alt_m},{heading_deg}"], env=env,
@@ -342,16 +487,18 @@ def _real_time(sitl: Sitl) -> bool:
 
 
 def _px4_ports(n: int) -> list[tuple[int, int]]:
-    return [(socket.SOCK_DGRAM, p) for p in (14540 + n, 14580 + n, 18570 + n)]
+    """The ports PX4 instance n binds (offboard 14580, GCS 18570, payload 14280, gimbal 13030, SIH display
+    19450, each + n) and the one its offboard link sends to (14540 + n, the daemon's)."""
+    return [(socket.SOCK_DGRAM, p + n) for p in (14540, 14580, 18570, 14280, 13030, 19450)]
 
 
 def start_px4(work: Path, home: tuple[float, float] = POSTS_ORIGIN, alt_m: float = 50.0,
-              params: dict | None = None) -> Sitl:
+              params: dict | None = None, instances=INSTANCES) -> Sitl:
     """PX4 SITL with the SIH Ackermann rover. The daemon's link is the offboard one (udp 14540+N, PX4 sends
     there), the watcher talks to the GCS link's own port (18570+N), which answers whoever wrote to it first. PX4's
     system id is N+1."""
     folder = bundle("px4-rover")
-    lock = _InstanceLock("px4", _px4_ports, busy_extra=lambda n: _px4_lock_held(n))
+    lock = _InstanceLock("px4", _px4_ports, busy_extra=lambda n: _px4_lock_held(n), instances=instances)
     run_dir = Path(tempfile.mkdtemp(prefix=f"px4-{lock.number}-", dir=work))
     log_path = run_dir / "px4.log"
     env = {**os.environ, "PX4_INSTANCE": str(lock.number), "PX4_HOME_LAT": repr(home[0]),

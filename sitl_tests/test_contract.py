@@ -1,8 +1,9 @@
 """The contract suite: real clients (pymavlink mavutil, mavsdk, MAVProxy) against the vehicle fixture.
 
-Each test runs against the mock in both personalities over real UDP sockets, and against a real SITL
-when CHAOS_PATROL_SITL_URL is set (`pytest -m real_sitl`). Tests only look at MAVLink, never at the
-mock's internals, except where an extra ground-truth check is made `if vehicle.rover`.
+Each test runs against the mock in both personalities over real UDP sockets and, with `pytest -m real_sitl`,
+against real ArduPilot Rover SITL (car and skid steer) and PX4 SITL, each test with a SITL of its own. Tests
+only look at MAVLink, never at the mock's internals, except where an extra ground-truth check is made
+`if vehicle.rover`.
 """
 
 from __future__ import annotations
@@ -78,8 +79,8 @@ def guided_and_armed(m, timeout_s=40.0):
     """DO_SET_MODE GUIDED is refused until the EKF has a position: retry, as docs/autopilot-facts.md says."""
     deadline = time.monotonic() + timeout_s
     while True:
-        m.set_mode("GUIDED")
-        ack = recv(m, "COMMAND_ACK", 5.0, lambda a: a.command in (M.MAV_CMD_DO_SET_MODE, 11))
+        m.set_mode("GUIDED")  # COMMAND_LONG DO_SET_MODE, which Rover acks (a SET_MODE message it does not)
+        ack = recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == M.MAV_CMD_DO_SET_MODE)
         if ack.result == M.MAV_RESULT_ACCEPTED:
             break
         assert time.monotonic() < deadline, "GUIDED never accepted"
@@ -152,7 +153,8 @@ def param_value(m, name, send, timeout_s=PARAM_TIMEOUT_S, cond=lambda p: True):
 
 def test_parameters(vehicle):
     m = connect(vehicle)
-    name = "GUID_TIMEOUT" if vehicle.personality == "ardupilot" else "COM_OF_LOSS_T"
+    # Rover has no GUID_TIMEOUT (Copter's; Rover's GUIDED turn and heading targets stop after a fixed 3 s).
+    name = "CRUISE_SPEED" if vehicle.personality == "ardupilot" else "COM_OF_LOSS_T"
     try:
         got = param_value(m, name, lambda: m.param_fetch_one(name))
         assert got.param_type == M.MAV_PARAM_TYPE_REAL32 and got.param_value > 0
