@@ -3,7 +3,8 @@
 Each run is the daemon against the mock rover (sitl_tests/obstacle_worlds.py) for DURATION simulated
 seconds: the ArduPilot mock in lockstep, the PX4 mock over loopback UDP through mavsdk at --speedup times
 the wall clock (mavsdk paces its setpoint stream on the wall clock, so a PX4 run takes DURATION / SPEEDUP
-wall seconds whatever the CPU). The seeds cycle through the personality's four sensor layouts (seed i
+wall seconds whatever the CPU; x5 by default, as at x10 a loaded machine's gaps stopped the rover for a
+stale position several times a run). The seeds cycle through the personality's four sensor layouts (seed i
 carries layout i mod 4), so every layout is in every world and frame. Runs go to a pool of JOBS processes.
 
     python bench/bench_obstacle_worlds.py [--personality ardupilot|px4|both] [--frames skid,ackermann]
@@ -115,7 +116,7 @@ def main() -> None:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--worlds", default=",".join(WORLDS))
     p.add_argument("--speedup", type=float, default=PX4_SPEEDUP,
-                   help=f"PX4: simulated seconds per wall second (default {PX4_SPEEDUP:g}, the most `sim` allows)")
+                   help=f"PX4: simulated seconds per wall second (default {PX4_SPEEDUP:g}; `sim` allows up to 10)")
     p.add_argument("--results", help="JSON-lines file of runs: appended to, and runs already in it are kept")
     p.add_argument("--keep", metavar="DIR", help="keep each run's directory under DIR (track.png for a contact)")
     args = p.parse_args()
@@ -136,7 +137,8 @@ def main() -> None:
             if args.results:
                 with open(args.results, "a", encoding="utf-8") as f:
                     f.write(json.dumps(dataclasses.asdict(r)) + "\n")
-            lost = f", {r.out_of_control_s:.0f} s out of control" if r.out_of_control_s else ""
+            lost = f", {r.out_of_control_s:.0f} s paused or without a link" if r.out_of_control_s >= 0.5 else ""
+            lost += f", {r.stale_positions} stop(s) for a stale position" if r.stale_positions else ""
             print(f"# {r.personality} {r.world} {r.frame} {r.sensors} seed {r.seed}: {r.contacts} contact(s), visits "
                   f"{r.visits}, {100 * r.share_avoiding:.0f} % avoiding, longest stall {r.longest_stall_s:.0f} s{lost}",
                   flush=True)
@@ -148,6 +150,10 @@ def main() -> None:
                                           if pers == "px4" else "; in lockstep"))
     print()
     print(table(results, args.seeds, args.duration))
+    stale = [r for r in results if r.stale_positions]
+    if stale:
+        print(f"\n{len(stale)} run(s) stopped {sum(r.stale_positions for r in stale)} time(s) for a position stream "
+              f"gone stale (a gap in the wall clock over sockets, not the avoidance): a lower --speedup avoids them")
     lines = contact_lines(results)
     if lines:
         print()

@@ -42,7 +42,11 @@ SENSORS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
 # a forward DISTANCE_SENSOR and the OBSTACLE_DISTANCE.
 PX4_SENSORS = ("rangefinder", "rangefinders", "default", "obstacle_distance")
 LAYOUTS = {"ardupilot": SENSORS, "px4": PX4_SENSORS}
-PX4_SPEEDUP = 10.0  # simulated seconds per wall second: the most `sim` allows PX4 (README, Simulating)
+# Simulated seconds per wall second for PX4. At x10 (the most `sim` allows) on two cores shared with other
+# work, 100 ms of wall time without a position message - a simulated second, the daemon's limit - came 1-10
+# times in every ten-minute run, and each time the patrol stopped as for a stale position and dropped the
+# avoidance it was in; at x5 and x3, none.
+PX4_SPEEDUP = 5.0
 BOX_CLOSES_S = 90.0  # boxed_in: the walls close round the rover this long after the start ...
 BOX_HALF_M = 2.0  # ... as a square this far from it on each side (inside face) ...
 OPEN_AFTER_HOLD_S = 20.0  # ... and the side it faces opens this long after it started holding ...
@@ -150,6 +154,7 @@ class WorldResult:
     personality: str = "ardupilot"
     contacts_at: list = field(default_factory=list)  # summary.json's: where, which obstacle (index, kind)
     out_of_control_s: float = 0.0  # time paused or with the link lost (PX4: an Offboard-loss failsafe, say)
+    stale_positions: int = 0  # stops for a position stream gone stale: the wall clock's gaps over sockets
 
     @property
     def share_avoiding(self) -> float:
@@ -193,7 +198,8 @@ def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float
                        {name: p["visits"] for name, p in summary["pois"].items()}, summary["time_avoiding_s"],
                        longest_stall_s(rows, boxed_in_s), len(events(rows, "boxed_in:")), len(events(rows, "boxed_in_clear")),
                        texts, held_still, personality, summary.get("contacts_at", []),
-                       sum(summary["time_in_state_s"].get(state, 0.0) for state in ("paused", "link_lost")))
+                       sum(summary["time_in_state_s"].get(state, 0.0) for state in ("paused", "link_lost")),
+                       sum(1 for r in events(rows, "state: ") if "position stream stale" in r["event"]))
 
 
 def longest_stall_s(rows: list[dict], boxed_in_s: float) -> float:
