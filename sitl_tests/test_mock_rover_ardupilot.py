@@ -39,22 +39,23 @@ def test_guided_refused_until_ekf_has_position():
     assert client.last("HEARTBEAT").base_mode & M.MAV_MODE_FLAG_GUIDED_ENABLED
 
 
-def test_set_mode_message_is_acked_with_command_11():
+def test_set_mode_message_is_not_acked_the_mode_shows_in_heartbeat():
+    """Rover SITL (2025-07) changes the mode for a SET_MODE message and sends no COMMAND_ACK for it."""
     rover, client = booted()
-    client.send(client.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD))
-    client.run(0.1)
-    ack = client.last("COMMAND_ACK")
-    assert ack.command == 11 and ack.result == M.MAV_RESULT_ACCEPTED
-    assert rover.truth.mode == "HOLD"
-
-
-def test_builds_without_a_set_mode_ack_are_watched_through_heartbeat():
-    rover, client = booted(ack_set_mode=False)
     seen = len(client.log)
     client.send(client.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD))
     client.run(1.1)
     assert not any(m.get_type() == "COMMAND_ACK" for _, m in client.log[seen:])
     assert client.last("HEARTBEAT").custom_mode == HOLD
+
+
+def test_builds_that_ack_set_mode_ack_it_as_command_11():
+    rover, client = booted(ack_set_mode=True)
+    client.send(client.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD))
+    client.run(0.1)
+    ack = client.last("COMMAND_ACK")
+    assert ack.command == 11 and ack.result == M.MAV_RESULT_ACCEPTED
+    assert rover.truth.mode == "HOLD"
 
 
 def test_arming_needs_a_gps_fix():
@@ -73,7 +74,7 @@ def test_arming_needs_a_gps_fix():
 def test_position_target_drives_there_and_never_times_out():
     rover, client = guided_armed()
     client.goto(8.0, 6.0)
-    client.run(20.0)  # far beyond GUID_TIMEOUT: position targets do not expire
+    client.run(20.0)  # far beyond the 3 s of turn and heading targets: position targets do not expire
     t = rover.truth
     assert math.hypot(t.east_m - 8.0, t.north_m - 6.0) < 0.6
     assert abs(t.speed_m_s) < 0.05
@@ -107,7 +108,7 @@ def test_local_ned_dropped_until_ekf_origin_set():
     assert rover.guided.kind == "stop"
 
 
-def test_velocity_target_stops_after_guid_timeout():
+def test_velocity_target_stops_after_3_s():
     rover, client = guided_armed()
     vel_only = 0x0DC7  # velocity used, position/accel/yaw ignored
     client.send(client.mav.set_position_target_global_int_encode(0, 1, 1, M.MAV_FRAME_GLOBAL_INT, vel_only,

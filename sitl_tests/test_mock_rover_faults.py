@@ -70,6 +70,18 @@ def test_reboot_command_acks_then_reboots():
     assert client.last("HEARTBEAT").custom_mode == 0 and rover.since_boot_s < 3.0
 
 
+def test_reboot_while_armed_fails_unless_forced():
+    """GCS_Common.cpp (handle_preflight_reboot): FAILED while armed, unless param6 is 20190226."""
+    rover, client = guided_armed()
+    assert client.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == M.MAV_RESULT_FAILED
+    client.run(1.0)
+    assert rover.truth.armed and rover.since_boot_s > 4.0
+    ack = client.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1, 0, 0, 0, 0, 20190226)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    client.run(4.0)
+    assert not rover.truth.armed and rover.since_boot_s < 3.0
+
+
 def test_gps_loss_triggers_the_ekf_failsafe_and_blocks_arming():
     rover, client = guided_armed()
     rover.faults.gps_loss(10.0)

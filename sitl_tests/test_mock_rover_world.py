@@ -98,10 +98,11 @@ def test_driving_at_a_wall_distance_sensor_matches_geometry_and_contact_is_repor
     forward = [(m, t) for m, t in readings if m.id == 0]
     assert len(forward) > 100
     for msg, truth in forward:
-        assert msg.orientation == M.MAV_SENSOR_ROTATION_NONE and msg.min_distance == 20 and msg.max_distance == 1200
+        # SITL's forward rangefinder (RNGFND1_MAX 10), which the ArduPilot personality's simulator copies
+        assert msg.orientation == M.MAV_SENSOR_ROTATION_NONE and msg.min_distance == 20 and msg.max_distance == 1000
         assert msg.horizontal_fov == 0  # ArduPilot leaves it unset
         expected_m = 10.0 - truth.north_m  # heading north, perpendicular to the wall face
-        if expected_m <= 12.0:
+        if expected_m <= 10.0:
             # cm truncation and 1 cm noise
             assert msg.current_distance / 100 == pytest.approx(max(expected_m, 0.2), abs=0.05)
         else:

@@ -21,8 +21,11 @@ class RoverConfig:
     system_id: int = 1
     # Vehicle limits (a small field rover, roughly the ArduPilot SITL "rover" model).
     speed_max_m_s: float = 3.0
-    accel_max_m_s2: float = 1.5
-    decel_max_m_s2: float = 3.0
+    # Speed response: demands act after response_delay_s and within these limits. None: the personality's
+    # simulator's (personality.py).
+    accel_max_m_s2: float | None = None
+    decel_max_m_s2: float | None = None
+    response_delay_s: float | None = None
     turn_rate_max_rad_s: float = 2.0
     yaw_accel_max_rad_s2: float = 6.0
     # Ackermann steering: wheelbase, wheel lock, the servo's first-order lag and slew rate. None: the car of
@@ -55,8 +58,9 @@ class RoverConfig:
     battery_full_v: float = 12.6
     battery_empty_v: float = 10.5
     battery_hours: float = 4.0
-    # ArduPilot acknowledges SET_MODE with COMMAND_ACK command 11; mid-2025 builds sent no ack at all.
-    ack_set_mode: bool = True
+    # ArduPilot builds of mid-2025 (the SITL this mock is checked against) send no COMMAND_ACK for a SET_MODE
+    # message (GCS_MAVLINK::handle_set_mode); later ones ack it as command 11. PX4 always acks it as 176.
+    ack_set_mode: bool = False
     # MAVLink 2 signing: with a 32-byte key, unsigned input is refused and output is signed.
     signing_key: bytes | None = None
     physics_dt_s: float = 0.02

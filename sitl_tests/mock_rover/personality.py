@@ -94,8 +94,11 @@ class ArduPilotRover(Personality):
     position_feed_forward = False
     # SITL's rover takes curves late and settles slowly: 0.15 m median, 0.65 m p95 cross-track at 1 m/s.
     heading_p_1_s = 0.7
-    # SITL's forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
+    # SITL's rover (car and skid alike) answers a speed step after about 0.3 s and reaches 1 m/s, or stops
+    # from it, about 1.5 s after the command; it starts turning within 0.2 s (bench/bench_mock_response.py). Its forward rangefinder is one
+    # ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0,
+                 "accel_max_m_s2": 1.0, "decel_max_m_s2": 1.0, "response_delay_s": 0.35,
                  "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
@@ -103,15 +106,16 @@ class ArduPilotRover(Personality):
     manual_modes = frozenset({"MANUAL", "ACRO", "STEERING"})
     autopilot_modes = frozenset({"AUTO", "GUIDED", "RTL", "SMART_RTL", "LOITER", "FOLLOW"})
     position_modes = frozenset({"AUTO", "GUIDED", "RTL", "SMART_RTL", "LOITER", "FOLLOW"})
+    # Names and defaults as real Rover SITL (2025-07 master) lists them, which has no GUID_TIMEOUT (Copter's):
+    # GUIDED's turn and heading targets stop after a fixed 3 s (GUIDED_TARGET_TIMEOUT_S below).
     params = (
-        Param("SYSID_THISMAV", 1, M.MAV_PARAM_TYPE_INT16),
+        Param("MAV_SYSID", 1, M.MAV_PARAM_TYPE_INT16),
         Param("FRAME_CLASS", 1, M.MAV_PARAM_TYPE_INT8),
         Param("SERVO1_FUNCTION", 73, M.MAV_PARAM_TYPE_INT16),
         Param("SERVO2_FUNCTION", 0, M.MAV_PARAM_TYPE_INT16),
         Param("SERVO3_FUNCTION", 74, M.MAV_PARAM_TYPE_INT16),
         Param("SERVO4_FUNCTION", 0, M.MAV_PARAM_TYPE_INT16),
         Param("INITIAL_MODE", 0, M.MAV_PARAM_TYPE_INT8),
-        Param("GUID_TIMEOUT", 3.0),
         Param("GUID_OPTIONS", 0, M.MAV_PARAM_TYPE_INT32),
         Param("CRUISE_SPEED", 2.0),
         Param("CRUISE_THROTTLE", 50, M.MAV_PARAM_TYPE_INT8),
@@ -121,11 +125,15 @@ class ArduPilotRover(Personality):
         Param("WP_PIVOT_RATE", 60, M.MAV_PARAM_TYPE_INT16),
         Param("ATC_TURN_MAX_G", 0.6),
         Param("FS_EKF_ACTION", 1, M.MAV_PARAM_TYPE_INT8),
+        Param("FS_ACTION", 2, M.MAV_PARAM_TYPE_INT8),  # Hold
+        Param("FS_TIMEOUT", 1.5),
+        Param("FS_GCS_ENABLE", 0, M.MAV_PARAM_TYPE_INT8),
+        Param("FS_GCS_TIMEOUT", 5.0),
         Param("ARMING_CHECK", 1, M.MAV_PARAM_TYPE_INT32),
         Param("RNGFND1_TYPE", 100, M.MAV_PARAM_TYPE_INT8),
         Param("RNGFND1_ORIENT", 0, M.MAV_PARAM_TYPE_INT8),
-        Param("RNGFND1_MIN_CM", 20, M.MAV_PARAM_TYPE_INT16),
-        Param("RNGFND1_MAX_CM", 1200, M.MAV_PARAM_TYPE_INT16),
+        Param("RNGFND1_MIN", 0.2),
+        Param("RNGFND1_MAX", 12.0),
         Param("PRX1_TYPE", 10, M.MAV_PARAM_TYPE_INT8),
     )
     # SRn_* defaults are 1 Hz for every group (Rover/GCS_Mavlink.cpp); DISTANCE_SENSOR is in EXTRA3.
@@ -144,6 +152,8 @@ class ArduPilotRover(Personality):
                     | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST)
     flight_sw_version = (4 << 24) | (6 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
     BOOT_INIT_S = 1.0  # INITIALISING until the scheduler is up
+    GUIDED_TARGET_TIMEOUT_S = 3.0  # Rover/mode_guided.cpp: turn-rate and heading targets stop after 3 s
+    FORCE_REBOOT = 20190226  # PREFLIGHT_REBOOT_SHUTDOWN's param6 that lets a reboot through while armed
 
     def __init__(self, rover: "MockRover"):
         self.rover = rover
@@ -307,10 +317,9 @@ class ArduPilotRover(Personality):
             rover.guided.set_turn_rate_speed(-msg.body_yaw_rate, speed, rover.now_s)
 
     def update(self, rover: "MockRover") -> None:
-        """Per-step rules: GUID_TIMEOUT on velocity/heading targets, the EKF failsafe."""
-        timeout_s = max(float(rover.params["GUID_TIMEOUT"]), 0.1)
-        if rover.mode == "GUIDED" and rover.guided.expire_attitude(rover.now_s, timeout_s):
-            rover.statustext(M.MAV_SEVERITY_WARNING, f"target not received last {timeout_s:.1f} secs, stopping")
+        """Per-step rules: the 3 s timeout of velocity/heading targets, the EKF failsafe."""
+        if rover.mode == "GUIDED" and rover.guided.expire_attitude(rover.now_s, self.GUIDED_TARGET_TIMEOUT_S):
+            rover.statustext(M.MAV_SEVERITY_WARNING, "target not received last 3secs, stopping")
         if rover.mode in self.position_modes and rover.ekf_failsafe and int(rover.params["FS_EKF_ACTION"]) != 0:
             rover.statustext(M.MAV_SEVERITY_CRITICAL, "EKF failsafe")
             rover.change_mode("HOLD")
@@ -371,6 +380,7 @@ class PX4Rover(Personality):
     # SIH's Ackermann rover under PX4's pure pursuit is tight: 0.04 m median, 0.16 m p95.
     heading_p_1_s = 5.0
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0,
+                 "accel_max_m_s2": 1.5, "decel_max_m_s2": 3.0, "response_delay_s": 0.0,
                  "rangefinder_fov_deg": 10.0, "rangefinder_max_m": 12.0}
     set_mode_ack_command = M.MAV_CMD_DO_SET_MODE  # SET_MODE becomes a DO_SET_MODE vehicle command
     result_unknown_message = DENIED

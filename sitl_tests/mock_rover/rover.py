@@ -19,7 +19,8 @@ from geo.enu import GeoPoint, LocalFrame
 from .config import RoverConfig
 from .faults import Faults
 from .link import Port
-from .personality import ACCEPTED, DENIED, FAILED, PERSONALITIES, UNSUPPORTED, PX4Rover, make_personality
+from .personality import (ACCEPTED, DENIED, FAILED, PERSONALITIES, UNSUPPORTED, ArduPilotRover, PX4Rover,
+                          make_personality)
 from .sensors import Gps, RangeSensors, layout_messages
 from .vehicle import (Controller, HeadingSpeedTarget, Kinematics, PositionTarget, Stop,
                       TurnRateSpeedTarget, VehicleState)
@@ -114,7 +115,7 @@ class Guided:
         self.set_s = now_s
 
     def expire_attitude(self, now_s, timeout_s) -> bool:
-        """Velocity/heading targets stop after GUID_TIMEOUT; position targets never time out."""
+        """Velocity/heading targets stop after timeout_s (3 s on Rover); position targets never time out."""
         if self.kind == "attitude" and now_s - self.set_s > timeout_s:
             self.target, self.kind = Stop(), "stop"
             return True
@@ -158,7 +159,7 @@ class MockRover:
         yaw0 = math.pi / 2 - math.radians(config.heading_deg)
         self.state = VehicleState(0.0, 0.0, math.atan2(math.sin(yaw0), math.cos(yaw0)))
         self.kinematics = Kinematics(config, self.state)
-        self.controller = Controller(skid_steer=config.frame == "skid")
+        self.controller = Controller(config.frame == "skid", config.decel_max_m_s2, config.response_delay_s)
         self.gps = Gps(config, self.gps_rng)
         self.range_sensors = RangeSensors(config, self.world, self.range_rng)
         self.faults = Faults(self)
@@ -645,7 +646,12 @@ class MockRover:
         elif command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             result = ACCEPTED if self.change_mode("RTL") else FAILED
         elif command == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and _int(p[0]) == 1:
-            result = DENIED if self.armed else ACCEPTED
+            if self.config.personality == "ardupilot":
+                # GCS_Common.cpp: FAILED while armed, unless param6 (COMMAND_INT's y) carries the force value
+                force = (msg.y if via_int else _int(p[5])) == ArduPilotRover.FORCE_REBOOT
+                result = FAILED if self.armed and not force else ACCEPTED
+            else:
+                result = DENIED if self.armed else ACCEPTED
             if result == ACCEPTED:
                 self._ack(port, msg, command, result)
                 self.faults.reboot()
