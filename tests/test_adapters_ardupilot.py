@@ -4,7 +4,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import LinkNote
-from companion.adapters.ardupilot import (GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE,
+from companion.adapters.ardupilot import (FAILSAFE_PARAMS, GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE,
                                           MASK_TURN_RATE_ONLY, MASK_VELOCITY_ONLY, SERVO_FUNCTION_PARAMS,
                                           STEERING_SETTLE_S, STREAMS_US, ArduPilotCodec)
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
@@ -50,10 +50,10 @@ def test_first_autopilot_heartbeat_targets_it_and_requests_streams():
     commands = [m for m in sent if m.get_type() == "COMMAND_LONG"]
     intervals = {int(m.param1): m.param2 for m in commands if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL}
     assert intervals == {k: v for k, v in STREAMS_US.items()}
-    # GUID_TIMEOUT is read at start, to log what the rover does if the daemon dies; the servo functions, to
-    # tell a skid-steer rover from a car.
+    # The failsafe parameters are read at start, to log what the rover does if the daemon dies; the servo
+    # functions, to tell a skid-steer rover from a car.
     read = [m.param_id for m in sent if m.get_type() == "PARAM_REQUEST_READ"]
-    assert "GUID_TIMEOUT" in read and set(read) - {"GUID_TIMEOUT"} <= set(SERVO_FUNCTION_PARAMS)
+    assert set(FAILSAFE_PARAMS) <= set(read) and set(read) - set(FAILSAFE_PARAMS) <= set(SERVO_FUNCTION_PARAMS)
     assert all(m.target_system == 7 and m.target_component == 1 for m in sent)
     assert all(m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in sent)
 
@@ -193,11 +193,39 @@ def _servo(ap, name, value, index=0):
     return ap.pack(mavlink2.MAVLink_param_value_message(name.encode(), value, mavlink2.MAV_PARAM_TYPE_INT16, 100, index))
 
 
+def _failsafe_notes(events):
+    return [e.detail for e in events if isinstance(e, LinkNote) and e.kind == "failsafe"]
+
+
+def test_failsafe_line_says_what_rover_does_once_its_failsafe_parameters_are_read():
+    """Rover SITL (2025-07) has FS_GCS_ENABLE 0, FS_GCS_TIMEOUT 5, FS_ACTION 2 (Hold), FS_TIMEOUT 1.5 and no
+    GUID_TIMEOUT: the line comes once all four are heard, and only once."""
+    codec, ap = found()
+    values = {"FS_GCS_ENABLE": 0, "FS_GCS_TIMEOUT": 5.0, "FS_ACTION": 2, "FS_TIMEOUT": 1.5}
+    events = []
+    for i, (name, value) in enumerate(values.items()):
+        assert _failsafe_notes(events) == []
+        events += codec.receive(_servo(ap, name, value, i), 0.5 + i * 0.1)
+    (note,) = _failsafe_notes(events)
+    assert "stop after 3 s" in note and "FS_GCS_ENABLE = 0 (off" in note and "FS_ACTION = 2 (Hold)" in note
+    assert "FS_TIMEOUT = 1.5 s" in note and "GUID_TIMEOUT" not in note
+    assert _failsafe_notes(codec.receive(_servo(ap, "FS_ACTION", 1), 1.0)) == []
+
+
+def test_failsafe_line_names_what_the_firmware_did_not_report():
+    codec, ap = found()
+    events = codec.receive(_servo(ap, "FS_ACTION", 1), 0.5)
+    for k in range(1, 5):  # the others never answer: asked again, then the line says what was heard
+        events += codec.receive(ap.heartbeat(), 0.5 + k * STEERING_SETTLE_S / 4)
+    (note,) = _failsafe_notes(events)
+    assert "FS_ACTION = 1 (RTL)" in note and "not reported: FS_GCS_ENABLE, FS_GCS_TIMEOUT, FS_TIMEOUT" in note
+
+
 def test_steering_is_read_from_the_servo_functions_skid_when_throttle_left_or_right_is_assigned():
     codec, ap = ArduPilotCodec(FRAME), Autopilot()
     codec.receive(ap.heartbeat(), 0.0)
     asked = [m.param_id for m in ap.parse(codec.take_output()) if m.get_type() == "PARAM_REQUEST_READ"]
-    assert [p for p in asked if p != "GUID_TIMEOUT"] == list(SERVO_FUNCTION_PARAMS)
+    assert [p for p in asked if p not in FAILSAFE_PARAMS] == list(SERVO_FUNCTION_PARAMS)
     assert codec.receive(_servo(ap, "SERVO1_FUNCTION", 26), 0.5) == []  # steering servo: not decided yet
     events = codec.receive(_servo(ap, "SERVO3_FUNCTION", 74), 0.6)
     assert events == [SteeringReport(0.6, "skid", "SERVO3_FUNCTION=74")]

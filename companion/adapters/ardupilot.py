@@ -52,6 +52,15 @@ STEERING_SETTLE_S = 15.0  # ... and this long after the first answer, the output
 
 STREAM_CHECK_S = 3.0  # position silent this long while heartbeats arrive: ask for the streams again
 
+# What Rover does if this daemon stops, read at start and logged as one `failsafe` line. Rover has no
+# GUID_TIMEOUT (Copter's): a position target is driven to and held, turn and heading targets stop after a
+# fixed 3 s (Rover/mode_guided.cpp); its GCS failsafe counts the heartbeats of the ground station
+# (MAV_GCS_SYSID) only, never this daemon's, and acts by FS_ACTION (Rover/Rover.cpp, failsafe.cpp).
+FAILSAFE_PARAMS = ("FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "FS_ACTION", "FS_TIMEOUT")
+FS_ACTIONS = {0: "nothing", 1: "RTL", 2: "Hold", 3: "SmartRTL or RTL", 4: "SmartRTL or Hold", 5: "Terminate",
+              6: "Loiter or Hold"}
+GUIDED_TARGET_TIMEOUT_S = 3.0
+
 
 class ArduPilotCodec(AutopilotView):
     """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
@@ -72,6 +81,10 @@ class ArduPilotCodec(AutopilotView):
         self._steering_asked_s = -math.inf
         self._first_servo_s: float | None = None
         self._steering_known = False
+        self._failsafe: dict[str, float] = {}
+        self._failsafe_asked_s = -math.inf
+        self._first_failsafe_s: float | None = None
+        self._failsafe_logged = False
 
     # -- inbound ------------------------------------------------------------------------------------
 
@@ -201,8 +214,6 @@ class ArduPilotCodec(AutopilotView):
             self.target_component = msg.get_srcComponent()
             self.mav.srcSystem = self.target_system  # a companion shares its vehicle's system id
             self.request_streams(now_s)
-            self._send(self.mav.param_request_read_encode(self.target_system, self.target_component,
-                                                          b"GUID_TIMEOUT", -1))
         elif not self._from_autopilot(msg):
             return []
         elif not rover:
@@ -213,15 +224,55 @@ class ArduPilotCodec(AutopilotView):
         self.autopilot_frames += 1
         armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = MODE_NAMES.get(msg.custom_mode, str(msg.custom_mode))
-        return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed), *self._ask_steering(now_s)]
+        return [Heartbeat(now_s, msg.custom_mode == GUIDED, mode, armed), *self._ask_failsafe(now_s),
+                *self._ask_steering(now_s)]
+
+    def _ask_failsafe(self, now_s: float) -> list:
+        """Ask (again) for the failsafe parameters not yet heard; log once all are, or what was heard once
+        enough time has passed (a firmware without one of them)."""
+        if self._failsafe_logged or now_s - self._failsafe_asked_s < STEERING_RETRY_S:
+            return []
+        self._failsafe_asked_s = now_s
+        for name in FAILSAFE_PARAMS:
+            if name not in self._failsafe:
+                self._send(self.mav.param_request_read_encode(self.target_system, self.target_component,
+                                                              name.encode(), -1))
+        return self._failsafe_note(now_s)
 
     def _param(self, msg, now_s: float) -> list:
-        if msg.param_id != "GUID_TIMEOUT" or not math.isfinite(msg.param_value):
+        if self._failsafe_logged or msg.param_id not in FAILSAFE_PARAMS or not math.isfinite(msg.param_value):
             return []
+        self._failsafe[msg.param_id] = msg.param_value
+        if self._first_failsafe_s is None:
+            self._first_failsafe_s = now_s
+        return self._failsafe_note(now_s)
+
+    def _failsafe_note(self, now_s: float) -> list:
+        settled = len(self._failsafe) == len(FAILSAFE_PARAMS) or (
+            self._first_failsafe_s is not None and now_s - self._first_failsafe_s >= STEERING_SETTLE_S)
+        if not settled:
+            return []
+        self._failsafe_logged = True
+        fs = self._failsafe
+        parts = []
+        if "FS_GCS_ENABLE" in fs:
+            on = int(fs["FS_GCS_ENABLE"]) != 0
+            parts.append(f"FS_GCS_ENABLE = {fs['FS_GCS_ENABLE']:g} ({'on' if on else 'off'}: the GCS failsafe "
+                         f"counts the ground station's heartbeats, not this daemon's)")
+        if "FS_GCS_TIMEOUT" in fs:
+            parts.append(f"FS_GCS_TIMEOUT = {fs['FS_GCS_TIMEOUT']:g} s")
+        if "FS_ACTION" in fs:
+            action = FS_ACTIONS.get(int(fs["FS_ACTION"]), "unknown")
+            parts.append(f"FS_ACTION = {fs['FS_ACTION']:g} ({action})")
+        if "FS_TIMEOUT" in fs:
+            parts.append(f"FS_TIMEOUT = {fs['FS_TIMEOUT']:g} s")
+        missing = [n for n in FAILSAFE_PARAMS if n not in fs]
+        if missing:
+            parts.append(f"not reported: {', '.join(missing)}")
         return [LinkNote(now_s, "failsafe", f"if this daemon stops, Rover drives on to the last position target "
                                             f"and stops there in GUIDED (position targets never time out; "
-                                            f"turns and headings stop after GUID_TIMEOUT = "
-                                            f"{msg.param_value:g} s)")]
+                                            f"turns and headings stop after {GUIDED_TARGET_TIMEOUT_S:g} s); "
+                                            + "; ".join(parts))]
 
     def _request_streams_again(self, now_s: float) -> None:
         self.request_streams(now_s)
