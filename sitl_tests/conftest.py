@@ -15,6 +15,22 @@ REAL_VEHICLES = {
 }
 
 
+def _or_skip(fn, *args, **kwargs):
+    """fn(...), or a skip with SitlUnavailable's one line: every real-SITL test skips from this line, so that
+    without the bundles `pytest -m real_sitl -rs` reports one line for them all."""
+    try:
+        return fn(*args, **kwargs)
+    except real_sitl.SitlUnavailable as exc:
+        pytest.skip(str(exc))
+
+
+@pytest.fixture
+def bundles():
+    """Both SITL bundles usable, or the test skips."""
+    for name in ("ardupilot-rover", "px4-rover"):
+        _or_skip(real_sitl.bundle, name)
+
+
 @pytest.fixture
 def start_sitl(tmp_path):
     """start_sitl(real_sitl.start_ardupilot, **kwargs) -> a started Sitl, stopped at the test's end (and checked
@@ -23,10 +39,7 @@ def start_sitl(tmp_path):
     started: list[real_sitl.Sitl] = []
 
     def start(fn, **kwargs):
-        try:
-            sitl = fn(tmp_path, **kwargs)
-        except real_sitl.SitlUnavailable as exc:
-            pytest.skip(str(exc))
+        sitl = _or_skip(fn, tmp_path, **kwargs)
         started.append(sitl)
         sitl.fail_fast()
         return sitl

@@ -55,7 +55,10 @@ class SitlUnavailable(Exception):
 
 
 class SitlDied(AssertionError):
-    """The SITL exited or stopped answering mid-test."""
+    """The SITL exited or stopped answering mid-test (args: the message with the log's tail[, first])."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
 
 
 def sitl_dir() -> Path:
@@ -148,6 +151,9 @@ class Watch:
     track: list[tuple[float, float, float, float, int]] = field(default_factory=list)  # (t_s, lat, lon, yaw_deg, boot_ms)
     truth: list[tuple[float, float, float]] = field(default_factory=list)  # ArduPilot's SIMSTATE: (t_s, lat, lon)
     modes: list[tuple[float, int, bool]] = field(default_factory=list)  # (t_s, custom_mode, armed) at each change
+    # POSITION_TARGET_GLOBAL_INT: (t_s, lat_int, lon_int), the point the autopilot's own controller is holding
+    # (PX4 reports it outside Offboard: its Hold point)
+    targets: list[tuple[float, int, int]] = field(default_factory=list)
     mode: int | None = None
     armed: bool = False
     last_heartbeat_s: float = 0.0
@@ -174,6 +180,8 @@ class Sitl:
         self.lock = threading.Lock()  # held by the watcher while it updates self.watch
         self._guard: tuple | None = None
         self._guard_failure: SitlDied | None = None
+        self._died = False
+        self._death_lock = threading.Lock()
 
     # -- lifetime ------------------------------------------------------------------------------------------
     def log_tail(self, lines: int = LOG_TAIL_LINES) -> str:
@@ -190,12 +198,24 @@ class Sitl:
 
     def check(self) -> None:
         """SitlDied unless the SITL runs and has answered within SILENCE_LIMIT_S."""
+        self._death()
+
+    def _death(self) -> bool:
+        """As check(); True when it raised for the first time (the guard then interrupts the test, unless a
+        wait in the test's own thread saw it first)."""
+        problem = None
         if not self.alive():
-            raise SitlDied(f"{self.personality} SITL (instance {self.instance}) exited; its log:\n{self.log_tail()}")
-        silent_s = time.monotonic() - self.watch.last_heartbeat_s
-        if self.watch.last_heartbeat_s and silent_s > SILENCE_LIMIT_S:
-            raise SitlDied(f"{self.personality} SITL (instance {self.instance}) silent for {silent_s:.0f} s; "
-                           f"its log:\n{self.log_tail()}")
+            problem = "exited"
+        else:
+            silent_s = time.monotonic() - self.watch.last_heartbeat_s
+            if self.watch.last_heartbeat_s and silent_s > SILENCE_LIMIT_S:
+                problem = f"silent for {silent_s:.0f} s"
+        if problem is None:
+            return False
+        with self._death_lock:
+            first, self._died = not self._died, True
+        raise SitlDied(f"{self.personality} SITL (instance {self.instance}) {problem}; its log:\n{self.log_tail()}",
+                       first)
 
     def wait(self, cond, timeout_s: float, what: str, poll_s: float = 0.2):
         """Wait for cond() to be truthy, checking the SITL is alive; AssertionError naming `what` on timeout."""
@@ -233,10 +253,11 @@ class Sitl:
         def guard():
             while not done.wait(poll_s):
                 try:
-                    self.check()
+                    self._death()
                 except SitlDied as exc:
-                    self._guard_failure = exc
-                    signal.pthread_kill(main, GUARD_SIGNAL)
+                    if exc.args[1]:  # nobody has raised it in the test's own thread yet
+                        self._guard_failure = SitlDied(exc.args[0])
+                        signal.pthread_kill(main, GUARD_SIGNAL)
                     return
 
         thread = threading.Thread(target=guard, name=f"guard-{self.personality}", daemon=True)
@@ -260,7 +281,10 @@ class Sitl:
         if self._reader is not None:
             self._reader.join(5.0)
         if self.link is not None:
-            self.link.close()
+            try:
+                self.link.close()
+            except (AttributeError, OSError):  # a TCP link left half-closed by a reconnect that failed
+                pass
         for sig, wait_s in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
             try:
                 os.killpg(self.pgid, sig)
@@ -309,6 +333,8 @@ class Sitl:
         self.request_interval(M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 10.0)
         if self.personality == "ardupilot":
             self.request_interval(M.MAVLINK_MSG_ID_SIMSTATE, 10.0)
+        else:
+            self.request_interval(M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT, 2.0)
 
     def send(self, fn, *args) -> None:
         with self.lock:
@@ -345,15 +371,29 @@ class Sitl:
         self.set_param("SIM_SPEEDUP", 1)
         self.wait(lambda: _real_time(self), 15.0, "SIM_SPEEDUP 1 taking effect after the reboot")
 
+    def _positions(self, since_s: float, truth: bool) -> list:
+        rows = self.watch.truth if truth and self.watch.truth else self.watch.track
+        return [r for r in rows if r[0] >= since_s]
+
     def moved_m(self, since_s: float, truth: bool = True) -> float:
         """How far the vehicle got from where it was at since_s (monotonic), by the simulator's own position
         where there is one (ArduPilot's SIMSTATE), else the autopilot's."""
-        rows = self.watch.truth if truth and self.watch.truth else self.watch.track
-        rows = [r for r in rows if r[0] >= since_s]
+        rows = self._positions(since_s, truth)
         if not rows:
             return 0.0
         lat0, lon0 = rows[0][1], rows[0][2]
         return max(_flat_m(lat0, lon0, r[1], r[2]) for r in rows)
+
+    def driven_m(self, since_s: float, truth: bool = True, step_s: float = 0.5) -> float:
+        """The length of the path driven since since_s, from positions step_s apart (so that noise at rest
+        does not add up)."""
+        rows, total, last = self._positions(since_s, truth), 0.0, None
+        for r in rows:
+            if last is None or r[0] - last[0] >= step_s:
+                if last is not None:
+                    total += _flat_m(last[1], last[2], r[1], r[2])
+                last = r
+        return total
 
     def _read(self) -> None:
         last_hb_sent, last_boot_ms = 0.0, None
@@ -388,6 +428,8 @@ class Sitl:
                         rebooted = True
                     last_boot_ms = msg.time_boot_ms
                     w.track.append((now, msg.lat * 1e-7, msg.lon * 1e-7, msg.hdg / 100.0, msg.time_boot_ms))
+                elif kind == "POSITION_TARGET_GLOBAL_INT":
+                    w.targets.append((now, msg.lat_int, msg.lon_int))
                 elif kind == "SIMSTATE":
                     w.truth.append((now, msg.lat * 1e-7, msg.lng * 1e-7))
                 elif kind == "STATUSTEXT":
@@ -399,6 +441,18 @@ class Sitl:
                     self.request_streams()
                 except OSError:
                     pass
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(errors="replace")
+    except OSError:
+        return ""
+
+
+def _last_line(path: Path) -> str:
+    lines = [line for line in _read(path).splitlines() if line.strip()]
+    return lines[-1].strip() if lines else "no output"
 
 
 def _flat_m(lat0: float, lon0: float, lat1: float, lon1: float) -> float:
@@ -458,7 +512,13 @@ def start_ardupilot(work: Path, model: str = "rover", params: dict | None = None
     sitl = Sitl("ardupilot", proc, proc.pid, run_dir, log_path, lock, f"tcp:127.0.0.1:{base}",
                 f"tcp:127.0.0.1:{base + 2}", _ardupilot_ports(lock.number))
     try:
-        sitl.open_watch()
+        try:
+            sitl.open_watch()
+        except SitlDied:
+            if "Starting sketch" not in _read(log_path):  # the binary never ran: the bundle is at fault
+                raise SitlUnavailable(f"{folder / 'start'} exited ({proc.poll()}) without starting ArduPilot: "
+                                      f"{_last_line(log_path)}") from None
+            raise
         _wait_booted(sitl)
         sitl.set_param("SIM_SPEEDUP", 1)
         sitl.wait(lambda: _real_time(sitl), 15.0, "SIM_SPEEDUP 1 taking effect")
@@ -508,6 +568,9 @@ def start_px4(work: Path, home: tuple[float, float] = POSTS_ORIGIN, alt_m: float
     done = subprocess.run([str(folder / "start")], env=env, capture_output=True, text=True, timeout=90)
     if done.returncode != 0:
         lock.release()
+        if "[px4] instance" not in _read(log_path):  # the binary never ran: the bundle is at fault
+            raise SitlUnavailable(f"{folder / 'start'} exited ({done.returncode}) without starting PX4: "
+                                  f"{(done.stderr.strip().splitlines() or ['no output'])[-1]}")
         raise SitlDied(f"PX4 did not start: {done.stderr.strip()[-2000:]}")
     pgid = int(done.stdout.strip().split("=")[1])
     n = lock.number
