@@ -41,6 +41,7 @@ INSTANCES = range(1, 40)  # instance 0 is left to a user's own SITL
 LOCK_DIR = Path(tempfile.gettempdir())
 LOG_TAIL_LINES = 30
 GUARD_SIGNAL = signal.SIGUSR1  # how fail_fast() interrupts the main thread
+SIGNING_EPOCH_UNIX_S = 1420070400  # MAVLink signing timestamps: 10 us units since 2015-01-01
 FORCE_REBOOT = 20190226  # ArduPilot's param6 that lets a reboot through while armed (GCS_Common.cpp)
 
 # Range sensors, as parameter sets: one forward SITL rangefinder; or a 360 degree lidar (proximity sectors).
@@ -358,6 +359,20 @@ class Sitl:
 
     def arm(self) -> None:
         self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+
+    def setup_signing(self, key: bytes) -> None:
+        """Key ArduPilot's MAVLink 2 signing from the watcher, then sign the watcher link with it.
+
+        GCS_Signing.cpp: SETUP_SIGNING is taken on any link while disarmed (refused armed), stored, and
+        applied at once to every link: from then on the autopilot signs all it sends and refuses unsigned
+        or wrongly signed frames on every link but SERIAL0 (channel 0, taken for a secure USB port), except
+        RADIO_STATUS. Its timestamp starts a minute past initial_timestamp; a new stream is accepted while
+        no more than a minute behind it, so the key's timestamp is set a minute back."""
+        initial = int((time.time() - SIGNING_EPOCH_UNIX_S - 60.0) * 1e5)
+        self.send(self.link.mav.setup_signing_send, self.system_id, 1, key, initial)
+        time.sleep(0.5)  # let the unsigned SETUP_SIGNING leave before this link signs
+        with self.lock:
+            self.link.setup_signing(key, sign_outgoing=True)
 
     def reboot(self, timeout_s: float = 30.0) -> None:
         """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN 1, forced (ArduPilot refuses a reboot while armed unless param6 is
