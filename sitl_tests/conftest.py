@@ -46,7 +46,11 @@ def start_sitl(tmp_path):
 
     yield start
     for sitl in started:
-        sitl.stop()
+        try:
+            sitl.stop()
+        except BaseException:
+            sitl.stop()  # interrupted (a late SitlDied, a ^C): stop it all the same
+            raise
     for sitl in started:
         assert not sitl.alive(), f"{sitl.personality} SITL (instance {sitl.instance}) still runs after stop()"
         assert real_sitl.listening(sitl.ports) == [], f"{sitl.personality} SITL's ports still bound after stop()"

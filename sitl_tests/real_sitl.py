@@ -12,6 +12,7 @@ position, mode and arming, range readings. A SITL that dies or stops answering r
 
 from __future__ import annotations
 
+import atexit
 import fcntl
 import math
 import os
@@ -179,6 +180,7 @@ class Sitl:
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
         self.lock = threading.Lock()  # held by the watcher while it updates self.watch
+        atexit.register(self._kill_at_exit)
         self._guard: tuple | None = None
         self._guard_failure: SitlDied | None = None
         self._died = False
@@ -232,6 +234,13 @@ class Sitl:
                                      f"{self.log_tail(12)}")
             time.sleep(poll_s)
 
+    def _kill_at_exit(self) -> None:
+        """The last resort against a SITL outliving its test run (a test process that dies unawares)."""
+        try:
+            os.killpg(self.pgid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
     def fail_fast(self, poll_s: float = 0.5) -> None:
         """From now on a SITL that dies or falls silent raises SitlDied (with its log's tail) in the main thread,
         wherever the test is waiting - a socket read, a sleep, an event loop - within poll_s of check() seeing
@@ -277,7 +286,14 @@ class Sitl:
             signal.signal(GUARD_SIGNAL, previous if previous is not None else signal.SIG_DFL)
 
     def stop(self) -> None:
-        self._end_guard()
+        """Kill the group, close the watcher, free the instance. Safe to call twice."""
+        for _ in range(3):
+            try:
+                self._end_guard()
+                break
+            except SitlDied:  # the guard fired while being ended: the SITL is being stopped anyway
+                continue
+        atexit.unregister(self._kill_at_exit)
         self._stop.set()
         if self._reader is not None:
             self._reader.join(5.0)
