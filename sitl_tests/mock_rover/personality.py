@@ -94,11 +94,8 @@ class ArduPilotRover(Personality):
     position_feed_forward = False
     # SITL's rover takes curves late and settles slowly: 0.15 m median, 0.65 m p95 cross-track at 1 m/s.
     heading_p_1_s = 0.7
-    # SITL's rover (car and skid alike) answers a speed step after about 0.3 s and reaches 1 m/s, or stops
-    # from it, about 1.5 s after the command; it starts turning within 0.2 s (bench/bench_mock_response.py). Its forward rangefinder is one
-    # ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
+    # SITL's forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0,
-                 "accel_max_m_s2": 1.0, "decel_max_m_s2": 1.0, "response_delay_s": 0.35,
                  "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
@@ -380,7 +377,6 @@ class PX4Rover(Personality):
     # SIH's Ackermann rover under PX4's pure pursuit is tight: 0.04 m median, 0.16 m p95.
     heading_p_1_s = 5.0
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0,
-                 "accel_max_m_s2": 1.5, "decel_max_m_s2": 3.0, "response_delay_s": 0.0,
                  "rangefinder_fov_deg": 10.0, "rangefinder_max_m": 12.0}
     set_mode_ack_command = M.MAV_CMD_DO_SET_MODE  # SET_MODE becomes a DO_SET_MODE vehicle command
     result_unknown_message = DENIED

@@ -159,7 +159,7 @@ class MockRover:
         yaw0 = math.pi / 2 - math.radians(config.heading_deg)
         self.state = VehicleState(0.0, 0.0, math.atan2(math.sin(yaw0), math.cos(yaw0)))
         self.kinematics = Kinematics(config, self.state)
-        self.controller = Controller(config.frame == "skid", config.decel_max_m_s2, config.response_delay_s)
+        self.controller = Controller(skid_steer=config.frame == "skid")
         self.gps = Gps(config, self.gps_rng)
         self.range_sensors = RangeSensors(config, self.world, self.range_rng)
         self.faults = Faults(self)
