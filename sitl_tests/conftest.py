@@ -16,19 +16,24 @@ REAL_VEHICLES = {
 
 
 def _or_skip(fn, *args, **kwargs):
-    """fn(...), or a skip with SitlUnavailable's one line: every real-SITL test skips from this line, so that
-    without the bundles `pytest -m real_sitl -rs` reports one line for them all."""
+    """fn(...), or a skip with SitlUnavailable's one line. Every real-SITL test skips from this line, and
+    while it runs (a skip in a fixture's setup is reported at the test), so that without the bundles
+    `pytest -m real_sitl -rs` reports one line for them all."""
     try:
         return fn(*args, **kwargs)
     except real_sitl.SitlUnavailable as exc:
         pytest.skip(str(exc))
 
 
-@pytest.fixture
-def bundles():
-    """Both SITL bundles usable, or the test skips."""
+def _require_bundles() -> None:
     for name in ("ardupilot-rover", "px4-rover"):
         _or_skip(real_sitl.bundle, name)
+
+
+@pytest.fixture
+def bundles():
+    """Call it first thing in a test: both SITL bundles usable, or the test skips."""
+    return _require_bundles
 
 
 @pytest.fixture
@@ -64,7 +69,7 @@ def vehicle(request, tmp_path):
     if request.param in REAL_VEHICLES:
         personality, fn = REAL_VEHICLES[request.param]
         start = request.getfixturevalue("start_sitl")
-        yield RealVehicle(personality, lambda: start(lambda work, **_: fn(work)))
+        yield RealVehicle(personality, lambda: start(lambda work, **_: fn(work)), available=_require_bundles)
         return
     v = mock_vehicle(request.param)
     try:

@@ -51,10 +51,16 @@ class RealVehicle:
     server: MockRoverServer | None = None
     speedup = 1.0
 
-    def __init__(self, personality: str, start: Callable):
-        self.personality = personality
+    def __init__(self, personality: str, start: Callable, available: Callable = lambda: None):
+        self._personality = personality
         self._start = start
+        self._available = available  # skips the test when the SITL cannot be had
         self.sitl = None
+
+    @property
+    def personality(self) -> str:
+        self._available()
+        return self._personality
 
     @property
     def url(self) -> str:

@@ -57,6 +57,7 @@ def broken(kind: str, how: str, tmp_path: Path) -> Path:
 @pytest.mark.parametrize("kind", list(STARTS))
 def test_a_missing_or_broken_bundle_skips_in_one_line_at_once(start_sitl, bundles, tmp_path, monkeypatch,
                                                                kind, how):
+    bundles()  # copies of the real ones are broken here
     monkeypatch.setenv(real_sitl.SITL_DIR_ENV, str(broken(kind, how, tmp_path)))
     t0 = time.monotonic()
     with pytest.raises(pytest.skip.Exception) as skipped:
