@@ -6,8 +6,11 @@ group, on an instance no other SITL of ours holds (a lock file per instance) and
 listens on, and stopped by killing that group: nothing is left running or listening.
 
 A `Sitl` keeps a second MAVLink link of its own (the watcher), on which it reads the vehicle's ground truth:
-position, mode and arming, range readings. A SITL that dies or stops answering raises `SitlDied` within
-`SILENCE_LIMIT_S`, with the tail of its log.
+position (and ArduPilot's simulated true position, SIMSTATE), every mode and arming change, PX4's own
+position target, range readings; and on which it plays the pilot (set_mode, arm, reboot, parameters,
+signing). A SITL that dies or stops answering raises `SitlDied` with the tail of its log: from `check()`
+and `wait()`, and, once `fail_fast()` is on, in the main thread wherever the test is waiting. A bundle that
+is missing, truncated or not executable raises `SitlUnavailable` with one line, before anything is started.
 """
 
 from __future__ import annotations

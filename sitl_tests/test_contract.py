@@ -79,7 +79,10 @@ def guided_and_armed(m, timeout_s=40.0):
     """DO_SET_MODE GUIDED is refused until the EKF has a position: retry, as docs/autopilot-facts.md says."""
     deadline = time.monotonic() + timeout_s
     while True:
-        m.set_mode("GUIDED")  # COMMAND_LONG DO_SET_MODE, which Rover acks (a SET_MODE message it does not)
+        # DO_SET_MODE as COMMAND_LONG, which Rover acks; a SET_MODE message it obeys without a COMMAND_ACK, so
+        # the command is sent as such rather than left to whichever one a pymavlink version's set_mode sends.
+        m.mav.command_long_send(m.target_system, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                GUIDED, 0, 0, 0, 0, 0)
         ack = recv(m, "COMMAND_ACK", 5.0, lambda a: a.command == M.MAV_CMD_DO_SET_MODE)
         if ack.result == M.MAV_RESULT_ACCEPTED:
             break
