@@ -173,7 +173,7 @@ def test_attitude_target_thrust_and_yaw_rate():
         client.send(client.mav.set_attitude_target_encode(0, 1, 1, 0x80 | 0x01 | 0x02, [1, 0, 0, 0],
                                                           0, 0, 0.5, 0.5))
         client.run(0.1)
-    assert rover.truth.speed_m_s == pytest.approx(1.0, abs=0.1)
+    assert rover.truth.speed_m_s == pytest.approx(0.5 * rover.params["CRUISE_SPEED"], abs=0.1)
     assert rover.state.yaw_rate_rad_s == pytest.approx(-0.5, abs=0.05)
 
 
@@ -219,8 +219,8 @@ def test_ackermann_reverses_on_velocity_with_yaw_rate_and_negative_thrust_not_on
     t = rover.truth
     assert t.speed_m_s < -0.3 and t.north_m < -0.5
     assert abs(t.yaw_rad - math.pi / 2) > 0.1  # the car turned while rolling backwards
-    for _ in range(20):  # SET_ATTITUDE_TARGET: thrust -0.25 of CRUISE_SPEED, i.e. reverse at 0.5 m/s
+    for _ in range(30):  # SET_ATTITUDE_TARGET: thrust -0.25 of CRUISE_SPEED (5 m/s in SITL): reverse at 1.25 m/s
         client.send(client.mav.set_attitude_target_encode(0, 1, 1, 0x80 | 0x01 | 0x02, [1, 0, 0, 0], 0, 0, 0.0,
                                                           -0.25))
         client.run(0.1)
-    assert rover.truth.speed_m_s == pytest.approx(-0.5, abs=0.1)
+    assert rover.truth.speed_m_s == pytest.approx(-0.25 * rover.params["CRUISE_SPEED"], abs=0.1)

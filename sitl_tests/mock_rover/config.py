@@ -21,8 +21,11 @@ class RoverConfig:
     system_id: int = 1
     # Vehicle limits (a small field rover, roughly the ArduPilot SITL "rover" model).
     speed_max_m_s: float = 3.0
-    accel_max_m_s2: float = 1.5
-    decel_max_m_s2: float = 3.0
+    # Speed response: demands act after response_delay_s and within these limits. None: the personality's
+    # simulator's (personality.py).
+    accel_max_m_s2: float | None = None
+    decel_max_m_s2: float | None = None
+    response_delay_s: float | None = None
     turn_rate_max_rad_s: float = 2.0
     yaw_accel_max_rad_s2: float = 6.0
     # Ackermann steering: wheelbase, wheel lock, the servo's first-order lag and slew rate. None: the car of

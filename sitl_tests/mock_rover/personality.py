@@ -94,8 +94,11 @@ class ArduPilotRover(Personality):
     position_feed_forward = False
     # SITL's rover takes curves late and settles slowly: 0.15 m median, 0.65 m p95 cross-track at 1 m/s.
     heading_p_1_s = 0.7
-    # SITL's forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
+    # SITL's rover (car and skid alike) answers a speed step after about 0.3 s and reaches 1 m/s, or stops
+    # from it, about 1.5 s after the command; it starts turning within 0.2 s (bench/bench_mock_response.py).
+    # Its forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0,
+                 "accel_max_m_s2": 1.0, "decel_max_m_s2": 1.0, "response_delay_s": 0.35,
                  "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
@@ -114,9 +117,9 @@ class ArduPilotRover(Personality):
         Param("SERVO4_FUNCTION", 0, M.MAV_PARAM_TYPE_INT16),
         Param("INITIAL_MODE", 0, M.MAV_PARAM_TYPE_INT8),
         Param("GUID_OPTIONS", 0, M.MAV_PARAM_TYPE_INT32),
-        Param("CRUISE_SPEED", 2.0),
+        Param("CRUISE_SPEED", 5.0),  # SITL's rover.parm (the firmware's own default is 2)
         Param("CRUISE_THROTTLE", 50, M.MAV_PARAM_TYPE_INT8),
-        Param("WP_SPEED", 0.0),  # 0: use CRUISE_SPEED
+        Param("WP_SPEED", 5.0),  # SITL's rover.parm (the firmware's own default is 0: use CRUISE_SPEED)
         Param("WP_RADIUS", 2.0),
         Param("WP_PIVOT_ANGLE", 60, M.MAV_PARAM_TYPE_INT16),
         Param("WP_PIVOT_RATE", 60, M.MAV_PARAM_TYPE_INT16),
@@ -220,6 +223,8 @@ class ArduPilotRover(Personality):
         return None
 
     def speed_max(self, rover: "MockRover") -> float:
+        if rover.speed_limit_m_s is not None:
+            return rover.speed_limit_m_s
         wp = float(rover.params.get("WP_SPEED", 0.0))
         return wp if wp > 0 else float(rover.params.get("CRUISE_SPEED", 2.0))
 
@@ -339,9 +344,10 @@ class ArduPilotRover(Personality):
         return ACCEPTED
 
     def frame_params(self, frame: str) -> dict[str, float]:
-        """Rover's skid defaults are throttle left/right on outputs 1 and 3; a car steers on 1, drives on 3."""
-        return {"SERVO1_FUNCTION": 73.0, "SERVO3_FUNCTION": 74.0} if frame == "skid" else {
-            "SERVO1_FUNCTION": 26.0, "SERVO3_FUNCTION": 70.0}  # GroundSteering, Throttle
+        """Rover's skid defaults are throttle left/right on outputs 1 and 3; a car steers on 1, drives on 3.
+        SITL's rover-skid.parm also slows the skid-steer rover to 3 m/s."""
+        return {"SERVO1_FUNCTION": 73.0, "SERVO3_FUNCTION": 74.0, "CRUISE_SPEED": 3.0, "WP_SPEED": 3.0} \
+            if frame == "skid" else {"SERVO1_FUNCTION": 26.0, "SERVO3_FUNCTION": 70.0}  # GroundSteering, Throttle
 
     def range_messages(self, rover: "MockRover", readings: RangeReadings, which: str) -> list:
         """Rangefinder as DISTANCE_SENSOR id 0; proximity as ids 10-17, orientation 0-7 (GCS_Common.cpp)."""
@@ -377,6 +383,7 @@ class PX4Rover(Personality):
     # SIH's Ackermann rover under PX4's pure pursuit is tight: 0.04 m median, 0.16 m p95.
     heading_p_1_s = 5.0
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.8, "steer_lag_s": 0.1, "steer_slew_rad_s": 3.0,
+                 "accel_max_m_s2": 1.5, "decel_max_m_s2": 3.0, "response_delay_s": 0.0,
                  "rangefinder_fov_deg": 10.0, "rangefinder_max_m": 12.0}
     set_mode_ack_command = M.MAV_CMD_DO_SET_MODE  # SET_MODE becomes a DO_SET_MODE vehicle command
     result_unknown_message = DENIED

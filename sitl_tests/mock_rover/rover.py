@@ -159,7 +159,7 @@ class MockRover:
         yaw0 = math.pi / 2 - math.radians(config.heading_deg)
         self.state = VehicleState(0.0, 0.0, math.atan2(math.sin(yaw0), math.cos(yaw0)))
         self.kinematics = Kinematics(config, self.state)
-        self.controller = Controller(skid_steer=config.frame == "skid")
+        self.controller = Controller(config.frame == "skid", config.decel_max_m_s2, config.response_delay_s)
         self.gps = Gps(config, self.gps_rng)
         self.range_sensors = RangeSensors(config, self.world, self.range_rng)
         self.faults = Faults(self)
@@ -167,6 +167,7 @@ class MockRover:
         self.now_s = 0.0
         self.statustexts: list[tuple[float, int, str]] = []  # (now_s, severity, text): a log for tests
         self.contact_log: list[Contact] = []  # every contact, as it began
+        self.speed_limit_m_s: float | None = None  # DO_CHANGE_SPEED, until the next mode change
         self.statustexts_heard: list[tuple[float, int, str]] = []  # (now_s, severity, text) every STATUSTEXT received
         self.silent_until_s = -math.inf
         self._boot(0.0)
@@ -258,6 +259,7 @@ class MockRover:
         ok, why = self.personality.enter_mode(self, name)
         if ok:
             self.mode = name
+            self.speed_limit_m_s = None  # a new mode drives at its own default speed again
         elif why:
             self.statustext(M.MAV_SEVERITY_WARNING, why)
         return ok
@@ -643,6 +645,12 @@ class MockRover:
         elif command == M.MAV_CMD_DO_REPOSITION and self.personality.handles_reposition(via_int):
             lat, lon = p[4], p[5]  # COMMAND_INT x/y were scaled to degrees above
             result = self.personality.reposition(self, lat, lon, p[0], _int(p[1]))
+        elif command == M.MAV_CMD_DO_CHANGE_SPEED and self.config.personality == "ardupilot":
+            # Rover: the mode's desired speed (GUIDED and the navigating modes), kept until the mode changes.
+            ok = self.mode in ArduPilotRover.position_modes and p[1] > 0
+            if ok:
+                self.speed_limit_m_s = float(p[1])
+            result = ACCEPTED if ok else FAILED
         elif command == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             result = ACCEPTED if self.change_mode("RTL") else FAILED
         elif command == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and _int(p[0]) == 1:

@@ -9,6 +9,7 @@ skid-steer vehicles when the heading error is large (WP_PIVOT_ANGLE / WP_PIVOT_R
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 from .config import RoverConfig
@@ -66,15 +67,17 @@ class VehicleState:
 
 
 class Controller:
-    """Turns a guided target into (speed, turn rate) demands. Holds only the pivot-turn latch."""
+    """Turns a guided target into (speed, turn rate) demands. Holds only the pivot-turn and arrival latches."""
 
     PIVOT_DONE_RAD = math.radians(10)  # AR_PivotTurn finishes once the heading error is this small
 
     CAR_SPEED_FLOOR = 0.3  # a car pointing the wrong way keeps this share of the speed, so it can still turn
 
-    def __init__(self, skid_steer: bool):
+    def __init__(self, skid_steer: bool, brake_m_s2: float = 1.0, delay_s: float = 0.0):
         self.skid_steer = skid_steer
+        self.brake_m_s2, self.delay_s = brake_m_s2, delay_s  # the vehicle's braking, which the P part respects
         self._pivoting = False
+        self._arrived_at: tuple[float, float] | None = None  # the position target reached, if it still stands
 
     def demand(self, state: VehicleState, target: Target, nav: NavParams) -> tuple[float, float]:
         if isinstance(target, PositionTarget):
@@ -92,10 +95,16 @@ class Controller:
         dist = math.hypot(err_e, err_n)
         ff = math.hypot(target.ff_east_m_s, target.ff_north_m_s)
         if dist < nav.arrive_radius_m and ff < 0.05:
+            self._arrived_at = (target.east_m, target.north_m)
+        if self._arrived_at == (target.east_m, target.north_m):
+            # Arrived: Rover stops there and stays stopped (ModeGuided's reached_destination) until another
+            # target comes, rather than chasing the point after rolling past it.
             self._pivoting = False
             return 0.0, 0.0
-        # Velocity demand: target velocity + P on position, the P part capped by what braking allows.
-        p_speed = min(nav.pos_p_1_s * dist, math.sqrt(2 * 1.0 * dist))
+        # Velocity demand: target velocity + P on position, the P part capped by what braking allows once the
+        # vehicle answers (v delay + v^2 / 2a = dist).
+        a, tau = self.brake_m_s2, self.delay_s
+        p_speed = min(nav.pos_p_1_s * dist, a * (math.sqrt(tau * tau + 2 * dist / a) - tau))
         ve = target.ff_east_m_s + (p_speed * err_e / dist if dist > 1e-9 else 0.0)
         vn = target.ff_north_m_s + (p_speed * err_n / dist if dist > 1e-9 else 0.0)
         speed = min(math.hypot(ve, vn), nav.speed_max_m_s)
@@ -133,6 +142,8 @@ class Kinematics:
         self.contacts = 0
         self.steer_rad = 0.0  # Ackermann: the front wheels' angle, positive to the left
         self._free_m = 0.0  # distance the rover can travel before it could touch anything
+        self._demands: deque[float] = deque()  # speed demands not yet acted on
+        self._demand = 0.0  # the one acted on
 
     def forget_clearance(self) -> None:
         """The world changed: measure the clearance again at the next step."""
@@ -141,6 +152,7 @@ class Kinematics:
     def step(self, dt_s: float, speed_des_m_s: float, yaw_rate_des_rad_s: float, world: World) -> bool:
         """Advance dt_s; returns True when this step started a new contact with an obstacle."""
         c, s = self.config, self.state
+        speed_des_m_s = self._delayed(dt_s, speed_des_m_s)
         speed_des = max(-c.speed_max_m_s, min(c.speed_max_m_s, speed_des_m_s))
         # Braking (towards zero) may use the larger deceleration limit.
         braking = abs(speed_des) < abs(s.speed_m_s) or speed_des * s.speed_m_s < 0
@@ -180,6 +192,16 @@ class Kinematics:
                 self._free_m = new_clear - c.body_radius_m
         s.east_m, s.north_m = new_e, new_n
         return started
+
+    def _delayed(self, dt_s: float, speed_des_m_s: float) -> float:
+        """The speed demand of response_delay_s ago: the autopilot's speed controller and the motors answer
+        late (the steering answers at once)."""
+        if not self.config.response_delay_s:
+            return speed_des_m_s
+        self._demands.append(speed_des_m_s)
+        while len(self._demands) * dt_s > self.config.response_delay_s + 1e-9:
+            self._demand = self._demands.popleft()
+        return self._demand
 
     def _steer(self, dt_s: float, rate_des: float) -> None:
         """A car: the steering servo lags and slews towards the wheel angle the turn rate needs, and the
