@@ -66,8 +66,8 @@ def _plot(out: Path) -> None:
 def table(results: list[WorldResult], seeds: int, duration_s: float) -> str:
     lines = [f"| world | personality | frame | contacts (sum over {seeds} seeds) | runs with contact | POI visits, min "
              f"over seeds (A / B) | time avoiding, mean (min-max) | longest stall > {STALL_LIMIT_S:.0f} s | "
-             f"boxed in -> resumed |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"boxed in -> resumed | longest within 1 m, holds counted (max) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for world in WORLDS:
         for personality in PERSONALITIES:
             for frame in FRAMES:
@@ -77,10 +77,11 @@ def table(results: list[WorldResult], seeds: int, duration_s: float) -> str:
                 shares = [100 * r.share_avoiding for r in rs]
                 visits = " / ".join(str(min(r.visits[p] for r in rs)) for p in ("A", "B"))
                 stalls = sum(1 for r in rs if r.longest_stall_s > STALL_LIMIT_S)
-                boxed = f"{sum(r.boxed_in for r in rs)} -> {sum(r.resumed for r in rs)}" if world == "boxed_in" else "-"
+                boxed = f"{sum(r.boxed_in for r in rs)} -> {sum(r.resumed for r in rs)}"
                 lines.append(f"| {world} | {personality} | {frame} | {sum(r.contacts for r in rs)} | "
                              f"{sum(1 for r in rs if r.contacts)} | {visits} | {sum(shares) / len(shares):.0f} % "
-                             f"({min(shares):.0f}-{max(shares):.0f}) | {stalls} | {boxed} |")
+                             f"({min(shares):.0f}-{max(shares):.0f}) | {stalls} | {boxed} | "
+                             f"{max(r.longest_still_s for r in rs):.0f} s |")
     return "\n".join(lines)
 
 
@@ -140,8 +141,8 @@ def main() -> None:
             lost = f", {r.out_of_control_s:.0f} s paused or without a link" if r.out_of_control_s >= 0.5 else ""
             lost += f", {r.stale_positions} stop(s) for a stale position" if r.stale_positions else ""
             print(f"# {r.personality} {r.world} {r.frame} {r.sensors} seed {r.seed}: {r.contacts} contact(s), visits "
-                  f"{r.visits}, {100 * r.share_avoiding:.0f} % avoiding, longest stall {r.longest_stall_s:.0f} s{lost}",
-                  flush=True)
+                  f"{r.visits}, {100 * r.share_avoiding:.0f} % avoiding, longest stall {r.longest_stall_s:.0f} s, "
+                  f"{r.boxed_in} hold(s), longest within 1 m {r.longest_still_s:.0f} s{lost}", flush=True)
     for pers in personalities:
         layouts = LAYOUTS[pers]
         cycle = ", ".join(f"{layouts[s % len(layouts)]} on seed {s}" for s in list(seeds)[:len(layouts)])

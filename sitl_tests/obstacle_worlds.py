@@ -44,8 +44,8 @@ PX4_SENSORS = ("rangefinder", "rangefinders", "default", "obstacle_distance")
 LAYOUTS = {"ardupilot": SENSORS, "px4": PX4_SENSORS}
 # Simulated seconds per wall second for PX4. At x10 (the most `sim` allows) on two cores shared with other
 # work, 100 ms of wall time without a position message - a simulated second, the daemon's limit - came 1-10
-# times in every ten-minute run, and each time the patrol stopped as for a stale position and dropped the
-# avoidance it was in; at x5 and x3, none.
+# times in every ten-minute run (60 in 12 runs), and each time the patrol stopped as for a stale position
+# and dropped the avoidance it was in; at x5, once in 12 runs.
 PX4_SPEEDUP = 5.0
 BOX_CLOSES_S = 90.0  # boxed_in: the walls close round the rover this long after the start ...
 BOX_HALF_M = 2.0  # ... as a square this far from it on each side (inside face) ...
@@ -155,6 +155,8 @@ class WorldResult:
     contacts_at: list = field(default_factory=list)  # summary.json's: where, which obstacle (index, kind)
     out_of_control_s: float = 0.0  # time paused or with the link lost (PX4: an Offboard-loss failsafe, say)
     stale_positions: int = 0  # stops for a position stream gone stale: the wall clock's gaps over sockets
+    longest_still_s: float = 0.0  # as longest_stall_s, holds counted: a rover that holds, resumes, and holds
+    # again where it stood never gets anywhere, yet each hold leaves it out of the stall
 
     @property
     def share_avoiding(self) -> float:
@@ -199,14 +201,15 @@ def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float
                        longest_stall_s(rows, boxed_in_s), len(events(rows, "boxed_in:")), len(events(rows, "boxed_in_clear")),
                        texts, held_still, personality, summary.get("contacts_at", []),
                        sum(summary["time_in_state_s"].get(state, 0.0) for state in ("paused", "link_lost")),
-                       sum(1 for r in events(rows, "state: ") if "position stream stale" in r["event"]))
+                       sum(1 for r in events(rows, "state: ") if "position stream stale" in r["event"]),
+                       longest_stall_s(rows, boxed_in_s, holds_out=False))
 
 
-def longest_stall_s(rows: list[dict], boxed_in_s: float) -> float:
+def longest_stall_s(rows: list[dict], boxed_in_s: float, holds_out: bool = True) -> float:
     """The longest time the rover stayed within PROGRESS_M of where a stretch began, once patrolling, with
-    the time it was boxed in left out (the hold and the ladder's boxed_in_s before it)."""
+    the time it was boxed in left out (the hold and the ladder's boxed_in_s before it) unless not holds_out."""
     holding, hold_from = [], None
-    for r in rows:
+    for r in rows if holds_out else ():
         if r["event"].startswith("boxed_in:"):
             hold_from = float(r["t_s"]) - boxed_in_s
         elif r["event"].startswith("boxed_in_clear") and hold_from is not None:
