@@ -10,12 +10,11 @@ turns left depends on its steering:
 - a car (Ackermann) cannot turn standing still: it drives a forward left arc of `turn_radius_m` when the arc
   is free, otherwise a three-point turn - back up with the wheels turned the other way (the nose still
   swings left), then forward on full left lock - reversing only a short way and slowly unless a rear
-  sensor sees free space behind it, or the ground behind is ground its beams and body have shown free
-  (slowly then, as far as that goes: the way it came into a pocket). Without reverse (PX4) it has forward
-  arcs only. One that sees only ahead cannot look: it moves on only along ground seen free where returns
-  were seen about it.
+  sensor sees free space behind it. Without reverse (PX4) it has forward arcs only. A car still rolling
+  when the avoidance starts turns into its first arc at once, at patrol speed, if the arc is free: stopping
+  first costs a real rover a second and a metre each way.
 Moving on, the way is judged again every tick: returns and the memory along the heading chosen, and for a
-rover that sees only ahead unseen ground along where its nose points, which drifts from that heading.
+skid-steer that sees only ahead unseen ground along where its nose points, which drifts from that heading.
 Every motion is checked against the obstacle memory with the whole body: no motion that brings the body
 closer than half its width plus the clearance to a remembered return is started or continued; nor one that
 leaves the fence (shrunk by its margin), which the safety gate would replace by a stop, so that near the
@@ -49,9 +48,6 @@ STUCK_S = 3.0  # moving without getting anywhere for this long (pushing against 
 TURN_RATE_RAD_S = math.radians(45.0)
 ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
 ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
-# A car that sees only ahead never sees the inside of its arc (the beam points along the tangent): after this
-# much turning without a clear way it backs up before it arcs on, which swings the beam across that ground.
-ARC_SWEEP_MAX_RAD = math.radians(90.0)
 REVERSE_SLOW_M_S = 0.2  # backing up blind ...
 REVERSE_BLIND_M = 0.5  # ... this far at most, and only over ground it has come forward over since it last backed up
 MIN_REVERSE_M = 0.05  # less room than this behind: no backing up
@@ -163,12 +159,10 @@ class Surroundings:
     fence: Fence | None = None
     # Every fresh beam: (body bearings clockwise from the nose, half-widths, distances), as ObstacleView has them.
     beams: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0), np.zeros(0), np.zeros(0))
-    # A rover that sees only ahead: the ground its beams have shown free, which its body (a disc of
-    # seen_radius_m) keeps to; a car, which cannot look, only near returns: (within_m, within_s). None for a
-    # rover that sees beside itself.
+    # A skid-steer that sees only ahead: the ground its beams have shown free, which its body (a disc of
+    # seen_radius_m) keeps to. None for a rover that sees beside itself, and for a car, which cannot look.
     seen_ground: SeenGround | None = None
     seen_radius_m: float = 0.0
-    near_returns: tuple[float, float] | None = None
 
     def blocked(self, path: np.ndarray) -> bool:
         """The body moving along path (from where it is) comes too close to a remembered return, or ends up
@@ -195,30 +189,21 @@ class Surroundings:
         along, aside = d * np.cos(bearing), d * np.sin(bearing)
         return bool(((np.abs(aside) < reach) & (along > -reach) & (along <= length_m)).any())
 
-    def seen_along_m(self, path: np.ndarray, everywhere: bool = False) -> float:
-        """How far along path the body keeps to ground seen free (the rule as for `unseen`, or everywhere:
-        ground far from returns too); 0 for a rover that keeps no record of seen ground."""
+    def seen_along_m(self, path: np.ndarray) -> float:
+        """How far along path the body keeps to ground seen free; 0 for a rover that keeps no record of
+        seen ground."""
         if self.seen_ground is None:
             return 0.0
-        near_returns = None if everywhere else self.near_returns
-        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, near_returns)
+        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m)
         along = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
         return float(along[-1] if found is None else along[max(found[0] - 1, 0)])
 
-    def standing_return(self, path: np.ndarray) -> bool:
-        """A car that sees only ahead: the body along path comes within the memory's reach of a return of
-        the last near_returns seconds that no beam has seen through since (an old wall end beside an arc,
-        or behind it after a hold)."""
-        if self.seen_ground is None or self.near_returns is None:
-            return False
-        return self.seen_ground.standing_return(self.t_s, path, self.memory.reach_m, self.near_returns[1])
-
     def unseen(self, path: np.ndarray) -> np.ndarray | None:
-        """The nearest spot of ground the body moving along path comes closer to that no beam has shown free
-        (near returns only, where that is the rule), or None; None too for a rover that sees beside itself."""
+        """The nearest spot of ground the body moving along path comes closer to that no beam has shown free,
+        or None; None too for a rover that keeps no record of seen ground."""
         if self.seen_ground is None:
             return None
-        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m, self.near_returns)
+        found = self.seen_ground.first_unseen(self.t_s, path, self.seen_radius_m)
         return None if found is None else found[1]
 
 
@@ -252,8 +237,6 @@ class Avoidance:
         self._reverse_speed_m_s = 0.0
         self._reverse_turn = 0.0
         self._backed_up = False
-        self._arc_from_yaw_rad = 0.0
-        self._arc_spent = False  # the last arc turned ARC_SWEEP_MAX_RAD: back up before the next
         # How far the rover may back up blind: the ground behind it that it has just come forward over (it came
         # into the avoidance driving forward). Backing up uses it up; going forward gives it back, and so does
         # each new step of the ladder (the issue's "back up further").
@@ -267,6 +250,7 @@ class Avoidance:
         self._look: tuple[np.ndarray, float, bool] | None = None  # (spot, heading to come back to, coming back)
         self._looked_at: np.ndarray | None = None  # the spot of the last look, until the turn goes on
         self.turns = 0  # manoeuvres started, for the log
+        self._flowing = False  # the first arc, begun in stride at patrol speed
         self.notes: list[tuple[str, str]] = []
         self.messages: list[StatusText] = []
 
@@ -318,18 +302,16 @@ class Avoidance:
 
     def _heading_free(self, s: Surroundings, pose: _Pose, yaw_rad: float, loose: bool = False) -> bool:
         """The way along yaw_rad is open for the body: no fresh return and no remembered one within its
-        reach along clear_distance_m (or, loose, the move-on or trigger distance), and for a car no ground
-        it must keep to seen that is not (a skid-steer turns its beam there first instead)."""
+        reach along clear_distance_m (or, loose, the move-on or trigger distance)."""
         c = self.config
         length = c.clear_distance_m if not loose else max(c.move_on_m, c.trigger_distance_m)
         path = straight_path(pose.east_m, pose.north_m, yaw_rad, length)
-        return not s.beam_in_way(pose.yaw_rad, yaw_rad, length) and not s.blocked(path) and \
-            (c.steering is Steering.SKID or s.unseen(path) is None)
+        return not s.beam_in_way(pose.yaw_rad, yaw_rad, length) and not s.blocked(path)
 
     def _arc_free(self, s: Surroundings, pose: _Pose, speed_sign: float, turn_sign: float, sweep_rad: float) -> bool:
         path = arc_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.turn_radius_m, speed_sign, turn_sign,
                         sweep_rad)
-        return not s.blocked(path) and not s.standing_return(path)
+        return not s.blocked(path)
 
     def _ways(self, s: Surroundings, pose: _Pose) -> dict[int, float]:
         """The headings a way out may lie along, by heading key, with how far a beam sees along each (inf
@@ -376,18 +358,16 @@ class Avoidance:
 
     def _reverse_allowance(self, s: Surroundings, pose: _Pose, wanted_m: float, turn: float) -> tuple[float, float]:
         """(distance, speed) the rover may back up: fast and further where a rear sensor sees free space,
-        else slow: a short way over ground it has just come forward over or (a rover that sees only ahead)
-        seen free by the rule it drives by, and as far as the body keeps to ground seen free everywhere
-        (the way it came into a pocket, say). Blind reverses one after another would otherwise take it as
-        far back as they like."""
+        else slow: a short way over ground it has just come forward over, or (a rover that keeps a record of
+        seen ground) as far as the body keeps to ground seen free (the way it came into a pocket, say). Blind
+        reverses one after another would otherwise take it as far back as they like."""
         reach = s.memory.reach_m
         if s.behind.state in (Sector.CLEAR, Sector.NEAR) and s.behind.nearest_m is not None:
             room = s.behind.nearest_m - reach - 0.2
             if room > REVERSE_BLIND_M:
                 return min(wanted_m, REVERSE_SEEN_MAX_M, room), REVERSE_FAST_M_S
-        near_m = s.seen_along_m(self._reverse_path(pose, REVERSE_BLIND_M, turn))
-        seen_m = s.seen_along_m(self._reverse_path(pose, min(wanted_m, REVERSE_SEEN_MAX_M), turn), everywhere=True)
-        return min(wanted_m, max(min(REVERSE_BLIND_M, max(self._blind_m, near_m)), seen_m)), REVERSE_SLOW_M_S
+        seen_m = s.seen_along_m(self._reverse_path(pose, min(wanted_m, REVERSE_SEEN_MAX_M), turn))
+        return min(wanted_m, max(min(REVERSE_BLIND_M, self._blind_m), seen_m)), REVERSE_SLOW_M_S
 
     # -- the state machine --------------------------------------------------------------------------
 
@@ -415,6 +395,11 @@ class Avoidance:
             # last one would never head for its way out.
             return self._stop_then(s, pose)
         if self.phase is Phase.STOPPING:
+            if self.turns == 0 and self._flows_into_arc(s, pose):
+                self.turns += 1
+                self._start_arc(s, pose)
+                self._flowing = True
+                return self._arcing(s, pose)
             if abs(speed_m_s) >= STOPPED_SPEED_M_S and now - self._phase_since_s < STOP_TIMEOUT_S:
                 return STOP
             self.turns += 1
@@ -431,7 +416,14 @@ class Avoidance:
             return self._looking(s, pose)
         return None
 
+    def _flows_into_arc(self, s: Surroundings, pose: _Pose) -> bool:
+        """A car still rolling forward when the avoidance starts turns left at once, without stopping first,
+        if the arc is free."""
+        return self.config.steering is Steering.ACKERMANN and pose.speed_m_s >= STOPPED_SPEED_M_S and \
+            self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD)
+
     def _stop_then(self, s: Surroundings, pose: _Pose) -> TurnOnSpot:
+        self._flowing = False
         self._enter(Phase.STOPPING, s.t_s, pose)
         return STOP
 
@@ -450,14 +442,15 @@ class Avoidance:
             return self._turning(s, pose)
         if self._way_ahead_open(s, pose):  # a hold has just ended, say, or the last step aims straight ahead
             return self._start_moving_on(s, pose)
-        if self._arc_spent and self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False):
-            return self._reversing(s, pose)
         if self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD):
             self._start_arc(s, pose)
             return self._arcing(s, pose)
         if self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False):
             return self._reversing(s, pose)
-        # No room behind and the arc is blocked: stand and let the ladder move on.
+        # No room behind and the arc is blocked: nothing on this step of the ladder can move the rover, so
+        # the next one starts now rather than after the rest of this one's share spent standing.
+        if self.rung is not Rung.LONGEST_RANGE:
+            self._rung_since_s = now - self.config.boxed_in_s / 3.0
         return STOP
 
     def _aim_for_a_way(self, s: Surroundings, pose: _Pose) -> None:
@@ -482,7 +475,6 @@ class Avoidance:
                                             f"from the nose"))
 
     def _start_arc(self, s: Surroundings, pose: _Pose) -> None:
-        self._arc_from_yaw_rad = pose.yaw_rad
         self._enter(Phase.ARCING, s.t_s, pose)
 
     def _start_reverse(self, s: Surroundings, pose: _Pose, wanted_m: float, straight: bool) -> bool:
@@ -492,9 +484,8 @@ class Avoidance:
             return False
         turn = 0.0 if straight else self._turn_sign
         limit_m, speed_m_s = self._reverse_allowance(s, pose, wanted_m, turn)
-        if limit_m < MIN_REVERSE_M or s.standing_return(self._reverse_path(pose, limit_m, turn)):
+        if limit_m < MIN_REVERSE_M:
             return False
-        self._arc_spent = False
         self._reverse_turn, self._reverse_limit_m, self._reverse_speed_m_s = turn, limit_m, speed_m_s
         self._reverse_m = limit_m
         self._enter(Phase.REVERSING, s.t_s, pose)
@@ -542,8 +533,11 @@ class Avoidance:
 
     def _unseen_ahead(self, s: Surroundings, pose: _Pose) -> np.ndarray | None:
         """Ground no beam has shown free that moving on from here would drive the body over (skid-steer
-        seeing only ahead: its beam proves free only the thin cone along the nose)."""
-        return s.unseen(straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.config.move_on_m))
+        seeing only ahead: its beam proves free only the thin cone along the nose), as far as moving on
+        itself looks: a shorter look let the turn end where moving on stops at once, over and over."""
+        c = self.config
+        length = min(c.move_on_m + c.trigger_distance_m, c.clear_distance_m)
+        return s.unseen(straight_path(pose.east_m, pose.north_m, pose.yaw_rad, length))
 
     def _start_look(self, s: Surroundings, pose: _Pose, spot: np.ndarray):
         self._look = (spot, pose.yaw_rad, False)
@@ -573,11 +567,7 @@ class Avoidance:
         if not self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD) or s.ahead.state is Sector.BLOCKED \
                 and s.ahead.nearest_m is not None and s.ahead.nearest_m < s.memory.reach_m + 0.2:
             return self._stop_then(s, pose)
-        if s.seen_ground is not None and \
-                self._turn_sign * wrap_pi(pose.yaw_rad - self._arc_from_yaw_rad) >= ARC_SWEEP_MAX_RAD:
-            self._arc_spent = True
-            return self._stop_then(s, pose)
-        speed = min(ARC_SPEED_M_S, self.config.speed_m_s)
+        speed = self.config.speed_m_s if self._flowing else min(ARC_SPEED_M_S, self.config.speed_m_s)
         return Drive(speed, self._turn_sign * speed / self.config.turn_radius_m)
 
     def _reversing(self, s: Surroundings, pose: _Pose):
@@ -590,7 +580,7 @@ class Avoidance:
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
         if stuck:
             s.memory.bump(s.t_s, pose.east_m, pose.north_m, pose.yaw_rad + math.pi)
-        if done >= self._reverse_m or blocked or stuck or s.blocked(path) or s.standing_return(path):
+        if done >= self._reverse_m or blocked or stuck or s.blocked(path):
             return self._after_reverse(s, pose)
         return Drive(-speed, yaw_rate)
 

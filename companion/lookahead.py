@@ -54,7 +54,8 @@ def path_ahead(system: AdaptedSystem, frame, east_m: float, north_m: float, zhat
 
 
 def clear_zhat(mission: Mission, planner, t_s: float, memory: ObstacleMemory, rng: np.random.Generator,
-               east_m: float, north_m: float, yaw_rad: float, horizon_m: float) -> tuple[float, int]:
+               east_m: float, north_m: float, yaw_rad: float, horizon_m: float,
+               margin_m: float = 0.0) -> tuple[float, int]:
     """A zhat to re-seed with and how many draws were rejected: the carried-over one if its path keeps
     clear of the memory, else the first of CANDIDATES seeded draws that does (one heading roughly the
     rover's way first), else the draw whose path comes least close."""
@@ -66,7 +67,7 @@ def clear_zhat(mission: Mission, planner, t_s: float, memory: ObstacleMemory, rn
     best: tuple[float, float] | None = None  # (closest approach, zhat)
     for i, zhat in enumerate([carried, *map(float, draws)]):
         path = path_ahead(system, frame, east_m, north_m, zhat, horizon_m)
-        if not memory.path_blocked(t_s, path):
+        if not memory.path_blocked(t_s, path, margin_m):
             d = path[-1] - path[0]
             forward = d[0] * math.cos(yaw_rad) + d[1] * math.sin(yaw_rad) >= FORWARD_COS * np.hypot(*d)
             if forward:
@@ -75,9 +76,11 @@ def clear_zhat(mission: Mission, planner, t_s: float, memory: ObstacleMemory, rn
                 fallback = zhat
             continue
         p = memory.points(t_s)
+        if not len(p):
+            continue
         closest = float(np.min(np.hypot(path[:, None, 0] - p[None, :, 0], path[:, None, 1] - p[None, :, 1])))
         if best is None or closest > best[0]:
             best = (closest, zhat)
     if fallback is not None:
         return fallback, CANDIDATES
-    return best[1], CANDIDATES + 1
+    return (carried if best is None else best[1]), CANDIDATES + 1

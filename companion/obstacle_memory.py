@@ -29,7 +29,7 @@ WIDE_BEAM_HALF_RAD = math.radians(10.0)  # beams at least twice this wide (proxi
 ERASE_MARGIN_M = 0.3  # a point is erased only by a beam that sees clearly beyond it
 MIN_OBSTACLE_M = 0.6
 PATH_STEP_M = 0.1  # spacing of the body positions a motion is checked at
-APPROACH_TOLERANCE_M = 0.02
+APPROACH_TOLERANCE_M = 0.1  # a car arcing away from a point its nose first swings a few cm towards
 WEDGE_SLACK_RAD = 1e-6  # a beam's candidate points are looked for this much wider than the beam
 MAX_PENDING = 256  # records waiting for a read are applied at this many, so a memory nobody reads stays small
 
@@ -127,20 +127,22 @@ class ObstacleMemory:
         p = self.points(t_s)
         return float(np.hypot(p[:, 0] - east_m, p[:, 1] - north_m).min()) if len(p) else math.inf
 
-    def path_blocked(self, t_s: float, path: np.ndarray) -> bool:
+    def path_blocked(self, t_s: float, path: np.ndarray, margin_m: float = 0.0) -> bool:
         """Would the body, its centre moving along path (M x 2, from where it is now), come closer than
-        half_width + clearance to a remembered point? A point already that close counts only if the motion
-        brings the body closer still, so a rover that ended up near an obstacle may always move away."""
+        half_width + clearance (+ margin_m) to a remembered point? A point already that close counts only if
+        the motion brings the body closer still, so a rover that ended up near an obstacle may always move
+        away."""
         p = self.points(t_s)
         if not len(p) or len(path) == 0:
             return False
-        lo, hi = path.min(axis=0) - self.reach_m, path.max(axis=0) + self.reach_m
+        reach = self.reach_m + margin_m
+        lo, hi = path.min(axis=0) - reach, path.max(axis=0) + reach
         p = p[((p >= lo) & (p <= hi)).all(axis=1)]
         if not len(p):
             return False
         d = np.hypot(path[:, None, 0] - p[None, :, 0], path[:, None, 1] - p[None, :, 1])
         closest = d.min(axis=0)
-        return bool(((closest < self.reach_m) & (closest < d[0] - APPROACH_TOLERANCE_M)).any())
+        return bool(((closest < reach) & (closest < d[0] - APPROACH_TOLERANCE_M)).any())
 
 
 class _LoneBeams:

@@ -15,6 +15,10 @@ clock runs at full speed only while it is at most `lag_ok_s` ahead of that progr
 as the rover falls behind (blocked, slow in turns), so the target never runs away. A rover held back or off
 the path for `far_s` is re-seeded from where it is. The planner is told where the rover is at its progress,
 so its rules count the visits the rover makes, not those the plan makes.
+
+What the obstacle memory alone holds on the way ahead is steered round in stride (a detour: a re-seed from
+where the rover is onto a path clear of it); only a return in the sector ahead, or a memory no detour
+clears, stops the patrol for the paper's avoidance.
 """
 
 from __future__ import annotations
@@ -29,9 +33,9 @@ import numpy as np
 
 from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
                                   Steering, Surroundings, TurnOnSpot, look_turn)
-from companion.carrot import within_turn_radius
+from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
-from companion.lookahead import clear_zhat
+from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
 from companion.obstacles import ObstacleView, Sector
 from companion.pilot_latch import LatchState, PilotLatch
@@ -189,6 +193,15 @@ class Arm:
 
 
 @dataclass(frozen=True)
+class SpeedLimit:
+    """Cap the autopilot's own speed towards a position target (ArduPilot: DO_CHANGE_SPEED, which GUIDED
+    keeps until the mode changes). Left alone, Rover chases a target 1.5 s ahead at WP_SPEED (5 m/s in
+    SITL) and overshoots the mission speed, and a rover going faster needs further to stop."""
+
+    speed_m_s: float
+
+
+@dataclass(frozen=True)
 class Note:
     """Something for the track log."""
 
@@ -202,19 +215,19 @@ class Exit:
     code: int
 
 
-Intent = PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | RequestHold | Arm | StatusText | Note | Exit
+Intent = (PositionTarget | TurnOnSpot | Heading | Drive | RequestControl | RequestHold | Arm | SpeedLimit | StatusText
+          | Note | Exit)
 MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
+DETOUR_TURN_S = 1.5  # after a detour the rover turns onto the new path: its heading is not checked meanwhile
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
+# The planned path keeps this much more than the clearance from remembered returns: a return is a speck of a
+# surface, and a detour costs nothing, where an avoidance costs a real rover seconds of braking and starting.
+PLAN_MARGIN_M = 0.5
+SPEED_LIMIT_FACTOR = 1.25  # the autopilot may go this much faster than the mission speed, to catch up
 # Rangefinders only: the body's disc (width_m / 2) plus this must lie on ground seen free, else a skid looks. A
 # body's corners reach past that disc and the pose is centimetres off: 0.1 m left nothing to spare.
 SEEN_MARGIN_M = 0.2
-# A car, which cannot look, avoids unseen ground only within this of a return of the last RETURNS_S: asking
-# for seen ground everywhere left it avoiding 80-90 % of the time (a curve is never in a forward beam). Walls
-# stay where they were seen: within 1 m of the last 300 s, 7 contacts in 28 runs of the obstacle worlds; within
-# 2 m of the last 30 minutes, 2 in 30, for a third more of the time avoiding.
-NEAR_RETURN_M = 2.0
-RETURNS_S = 1800.0
 
 
 @dataclass(frozen=True)
@@ -292,6 +305,7 @@ class Patrol:
         self._last_request_s = -math.inf
         self._last_arm_s = -math.inf
         self._far_since_s: float | None = None
+        self._detoured_s: float | None = None  # when the last detour re-seeded the plan
         self._progress_t_s = 0.0  # plan time the rover has really reached
         self._path: deque = deque()  # (plan t_s, east_m, north_m) sent and not yet passed
         self._stale_noted = False
@@ -374,10 +388,12 @@ class Patrol:
 
     @property
     def _keeps_to_seen_ground(self) -> bool:
-        """A rover that sees only straight ahead keeps to ground it has looked across: its beam is narrower
-        than its body, and an obstacle beside the path is never in it. (Side rangefinders or a view all
-        round see the flanks.)"""
-        return self.view.sees_ahead_only
+        """A skid-steer that sees only straight ahead keeps to ground it has looked across: its beam is
+        narrower than its body, and an obstacle beside the path is never in it, so it turns on the spot to
+        look first. (Side rangefinders or a view all round see the flanks.) A car cannot look without driving
+        there: asking it for seen ground near every return it had seen kept it avoiding 50-60 % of the time
+        among SITL's posts; it keeps to the obstacle memory with PLAN_MARGIN_M to spare instead."""
+        return self.view.sees_ahead_only and self.steering is Steering.SKID
 
     @property
     def steering(self) -> Steering:
@@ -520,13 +536,48 @@ class Patrol:
             self._note(t, "range_fresh", "range data back")
             self._stale_noted = False
         path = self._path_ahead(pose)  # both checks below read it; the plan does not move between them
-        why = self._too_close(t, path)
-        if why:
+        why, remembered = self._too_close(t, path)
+        if why and not (remembered and self._detour(t, pose, why)):
             self._start_avoidance(t, why)
             return
-        if self._keeps_to_seen_ground and self._leaving_seen_ground(t, pose, path):
+        if self._keeps_to_seen_ground and self._looking(t, pose, path):
             return
         self._advance_plan(t, dt, pose)
+
+    def _turning_onto_detour(self, t_s: float) -> bool:
+        return self._detoured_s is not None and t_s - self._detoured_s < DETOUR_TURN_S
+
+    def _reachable(self, pose: Position, target: PositionTarget) -> PositionTarget:
+        """A car's target: swung so that it needs no turn tighter than the car's. A target the car must turn
+        round to reach is swung to the side whose turn keeps further inside the fence (pure pursuit would
+        take the shorter way round, which near the fence can lead out of it). A swing is never taken out of
+        the fence: the gate would stop the rover there, and the same turn would come round again after every
+        re-seed. The path's own point is inside."""
+        radius, fence = self.mission.vehicle.turn_radius_m, self.mission.fence
+        side = None
+        if fence is not None:
+            room = {s: _turn_room_m(fence, pose, radius, s) for s in (1.0, -1.0)}
+            side = max(room, key=room.get) if min(room.values()) < 0 else None
+        swung = within_turn_radius(pose, target, radius, side)
+        if fence is None or fence.contains(swung.east_m, swung.north_m):
+            return swung
+        return target
+
+    def _detour(self, t_s: float, pose: Position, why: str) -> bool:
+        """Steer round what the memory holds without stopping: re-seed the chaos from where the rover is, in
+        stride, with a zhat whose next LOOKAHEAD_S of path keeps PLAN_MARGIN_M more than the clearance from
+        every remembered return and heads roughly the rover's way (lookahead.clear_zhat). False, and nothing
+        changed, when no draw does: the paper's avoidance then takes over."""
+        zhat, rejected = clear_zhat(self.mission, self.planner, self.plan_t_s, self.memory, self._rng, pose.east_m,
+                                    pose.north_m, pose.yaw_rad, LOOKAHEAD_S * self.config.speed_m_s,
+                                    PLAN_MARGIN_M)
+        if rejected >= CANDIDATES:
+            return False
+        self._note(t_s, "detour", f"{why}: re-seeded in stride at ({pose.east_m:.2f}, {pose.north_m:.2f}), "
+                                  f"zhat {zhat:.2f} after {rejected} rejected draw(s)")
+        self._reseed(pose, zhat)
+        self._detoured_s = t_s
+        return True
 
     def _patrol_range(self, ev: DistanceSensor | ObstacleDistance) -> None:
         # React to a return at once rather than at the next tick: at 1 m/s a tick is 10 cm of travel. The
@@ -537,23 +588,25 @@ class Patrol:
         if ahead.state is Sector.BLOCKED:
             self._start_avoidance(ev.t_s, f"obstacle {ahead.nearest_m:.2f} m ahead")
 
-    def _too_close(self, t_s: float, path: np.ndarray) -> str:
-        """Why the rover must avoid now ("" if it need not): a return closer than the trigger in the sector
-        ahead, or a remembered one within the body's reach along the next trigger distance of its heading
-        or of the path it was sent along."""
+    def _too_close(self, t_s: float, path: np.ndarray) -> tuple[str, bool]:
+        """Why the rover must avoid now ("" if it need not), and whether only the memory says so (which a
+        detour may settle): a return closer than the trigger in the sector ahead, or a remembered one within
+        the body's reach along the next trigger distance of its heading or of the path it was sent along."""
         ahead = self.view.ahead(t_s)
         if ahead.state is Sector.BLOCKED:
-            return f"obstacle {ahead.nearest_m:.2f} m ahead"
+            return f"obstacle {ahead.nearest_m:.2f} m ahead", False
         pose = self._v.pose
         if pose is None:
-            return ""
+            return "", False
         trigger = self.mission.obstacles.trigger_distance_m
-        if self.memory.path_blocked(t_s, straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)):
-            return f"remembered obstacle within {trigger:g} m ahead"
+        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)
+        # Right after a detour the nose still points the old way: the new path, checked below, is what counts.
+        if not self._turning_onto_detour(t_s) and self.memory.path_blocked(t_s, heading):
+            return f"remembered obstacle within {trigger:g} m ahead", True
         # The path sent and not yet passed, and the next seconds of the plan beyond it.
-        if self.memory.path_blocked(t_s, path):
-            return "remembered obstacle on the path"
-        return ""
+        if self.memory.path_blocked(t_s, path, PLAN_MARGIN_M):
+            return "remembered obstacle on the path", True
+        return "", False
 
     def _path_ahead(self, pose: Position) -> np.ndarray:
         """Body centres from the rover along the path sent and not yet passed, and the next seconds of the
@@ -562,38 +615,26 @@ class Patrol:
         planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
         return np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
 
-    # -- a rover that sees only straight ahead: keeping to seen ground -----------------------------------
+    # -- a skid-steer that sees only straight ahead: keeping to seen ground ---------------------------
 
-    def _unseen(self, t_s: float, path: np.ndarray, near_returns: tuple[float, float] | None = None):
+    def _unseen(self, t_s: float, path: np.ndarray):
         """The nearest spot of ground not seen free that the body would cover along the first
-        trigger_distance_m of path (only near returns, if given as (within_m, within_s)), or None."""
+        trigger_distance_m of path, or None."""
         found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
-                                       self._seen_radius_m(), near_returns)
+                                       self._seen_radius_m())
         return None if found is None else found[1]
 
     def _seen_radius_m(self) -> float:
         return self.mission.vehicle.width_m / 2 + SEEN_MARGIN_M
 
-    def _unseen_on_the_way(self, t_s: float, pose: Position, path: np.ndarray,
-                           near_returns: tuple[float, float] | None = None):
+    def _unseen_on_the_way(self, t_s: float, pose: Position, path: np.ndarray):
         """_unseen along the path sent, or else along the rover's heading: in the next metres the body goes
         where its nose points as much as where the plan bends, and cuts a bend's inside."""
-        spot = self._unseen(t_s, path, near_returns)
+        spot = self._unseen(t_s, path)
         if spot is None:
             heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, self.mission.obstacles.trigger_distance_m)
-            spot = self._unseen(t_s, heading, near_returns)
+            spot = self._unseen(t_s, heading)
         return spot
-
-    def _leaving_seen_ground(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
-        """The body would leave seen ground: a skid-steer turns on the spot to look, a car, which cannot look
-        without driving there, avoids if that ground lies near returns. True when this tick is spent so."""
-        if self.steering is Steering.SKID:
-            return self._looking(t_s, pose, path)
-        spot = self._unseen_on_the_way(t_s, pose, path, (NEAR_RETURN_M, RETURNS_S))
-        if spot is None:
-            return False
-        self._start_avoidance(t_s, f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) near returns not seen free")
-        return True
 
     def _looking(self, t_s: float, pose: Position, path: np.ndarray) -> bool:
         """A skid-steer about to drive onto ground no beam has looked across turns on the spot to look at it
@@ -643,10 +684,9 @@ class Patrol:
         pose = self._v.pose
         self.planner.rover_at(self._progress_t_s, pose.east_m, pose.north_m)  # a pass while avoiding counts
         a = self.avoidance
-        near_returns = None if self.steering is Steering.SKID else (NEAR_RETURN_M, RETURNS_S)
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
                             self.mission.fence, self.view.fresh_beams(t),
-                            self.seen if self._keeps_to_seen_ground else None, self._seen_radius_m(), near_returns)
+                            self.seen if self._keeps_to_seen_ground else None, self._seen_radius_m())
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:
@@ -772,6 +812,7 @@ class Patrol:
         self._last_tick_s = t_s
         self._restart_progress(pose)
         self._go(State.PATROLLING, t_s, why)
+        self._emit(SpeedLimit(SPEED_LIMIT_FACTOR * self.config.speed_m_s))
         self._advance_plan(t_s, 0.0, pose)
 
     def _clear_zhat(self, pose: Position) -> float:
@@ -830,14 +871,16 @@ class Patrol:
         self._path.append((sp.t_s, sp.east_m, sp.north_m))
         target = PositionTarget(sp.east_m, sp.north_m, sp.vel_east_m_s * rate, sp.vel_north_m_s * rate, sp.yaw_rad)
         if self.steering is Steering.ACKERMANN:
-            swung = within_turn_radius(pose, target, self.mission.vehicle.turn_radius_m)
-            # Never swing a target out of the fence: the gate would stop the rover there, and the same turn
-            # would come round again after every re-seed. The path's own point is inside.
-            fence = self.mission.fence
-            if fence is None or fence.contains(swung.east_m, swung.north_m):
-                target = swung
+            target = self._reachable(pose, target)
         self.target = target
         self._emit(self.target)
+
+
+def _turn_room_m(fence, pose: Position, radius_m: float, side: float) -> float:
+    """How far the car's tightest turn to `side` keeps inside the fence (negative: it leaves it)."""
+    e, n = turn_centre(pose, radius_m, side)
+    inside = fence.contains(e, n)
+    return (fence.clearance_m(e, n) if inside else -fence.distance_m(e, n)) - radius_m
 
 
 def _any(states, event_type, handler) -> dict:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, fields
 
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (POSE_MAX_AGE_S, Arm, Heartbeat, NavStatus, Position, PositionDoubted, PositionTarget,
-                              Rebooted, RequestControl, RequestHold)
+                              Rebooted, RequestControl, RequestHold, SpeedLimit)
 from companion.pilot_latch import HOLD_MODE, LatchState, PilotLatch
 from geo.fence import Fence
 
@@ -113,6 +113,13 @@ class Gate:
                 return Verdict(intent)
             case StatusText():
                 return Verdict(intent)  # a line for the ground station never moves the rover
+            case SpeedLimit():
+                if latched:
+                    return Verdict(None, f"speed limit refused: {self.latch.reason}")
+                if not 0.0 < intent.speed_m_s <= self.speed_limit_m_s:  # NaN fails too
+                    return Verdict(None, f"speed limit refused: {intent.speed_m_s!r} m/s outside "
+                                         f"(0, {self.speed_limit_m_s:.2f}]")
+                return Verdict(intent)  # caps the speed; it never starts a motion
         if not _finite(intent):
             return Verdict(STOP, f"non-finite {type(intent).__name__} replaced by a stop")
         if is_stop(intent, self._pose):

@@ -8,10 +8,9 @@ short of its return, or out to its maximum range, or under the body itself), ask
 the body's disc along the next metres lies on seen ground. Rovers with a view all round (proximity sectors,
 OBSTACLE_DISTANCE) see their flanks and need none of this.
 
-A second raster holds when a return last fell in each cell, and a return makes the ground about it unseen
-again: a car, which cannot turn on the spot to look, keeps to seen ground only near where returns were seen.
+A return makes the ground about it unseen again (a wall that closes in over ground seen free before).
 
-The rasters are a window WINDOW_M across that moves with the rover; what falls off its edge is forgotten.
+The raster is a window WINDOW_M across that moves with the rover; what falls off its edge is forgotten.
 Sans-IO: times come in as t_s, poses as (east_m, north_m, yaw_rad) in ENU.
 """
 
@@ -37,12 +36,11 @@ class SeenGround:
         self.memory_s = memory_s
         n = int(round(WINDOW_M / CELL_M))
         self._seen_t = np.full((n, n), -np.inf)  # [east index, north index] -> when last seen free
-        self._return_t = np.full((n, n), -np.inf)  # ... -> when a return last fell in it
         self._corner: tuple[float, float] | None = None  # ENU of the window's south-west corner
 
     def paint(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
-        """Mark what one range message shows free from this pose, and where its returns fell (the ground
-        about a return is no longer free, whatever an earlier look showed)."""
+        """Mark what one range message shows free from this pose (the ground about a return is no longer
+        free, whatever an earlier look showed)."""
         self._follow(east_m, north_m)
         known = ~np.isnan(beams.distance_m)
         for centre, half, distance, hit in zip(beams.centre_rad[known], beams.half_width_rad[known],
@@ -54,8 +52,6 @@ class SeenGround:
             if hit:
                 self._paint_cone(self._seen_t, -np.inf, east_m, north_m, bearing, half, reach + CELL_M,
                                  distance + HIT_MARGIN_M)
-                self._paint_cone(self._return_t, beams.t_s, east_m, north_m, bearing, half, distance,
-                                 distance + CELL_M)
 
     def seen(self, t_s: float, points: np.ndarray) -> np.ndarray:
         """Which points (N x 2) lie on ground seen free within memory_s."""
@@ -77,41 +73,23 @@ class SeenGround:
         i, j, inside = self._cells(centre + _disc(radius_m))
         self._seen_t[i[inside], j[inside]] = t_s
 
-    def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float,
-                     near_returns: tuple[float, float] | None = None) -> tuple[int, np.ndarray] | None:
+    def first_unseen(self, t_s: float, path: np.ndarray, radius_m: float) -> tuple[int, np.ndarray] | None:
         """The first body position along path (M x 2, body centres from where the rover is) whose disc of
         radius_m holds ground not seen free within memory_s, and the nearest such spot (east, north);
         None when the body would stay on seen ground all the way. Ground the body is over already, or moves
         away from, does not count: only what the disc comes closer to than it is now (as the obstacle memory
-        lets a rover always move away). With near_returns (within_m, within_s), only unseen ground within
-        within_m of a return of the last within_s counts."""
+        lets a rover always move away)."""
         if self._corner is None:
             return None
         spots, closer = _approached(path, radius_m)
         unseen = ~self.seen(t_s, spots.reshape(-1, 2)).reshape(closer.shape) & closer
-        bad = iter(np.flatnonzero(unseen.any(axis=1)))
-        if near_returns is not None:  # lazily: only the first body position that counts is wanted
-            bad = (k for k in bad if self._returns_near(t_s, spots[k][unseen[k]], *near_returns))
-        k = next(bad, None)
-        if k is None:
+        bad = np.flatnonzero(unseen.any(axis=1))
+        if not len(bad):
             return None
-        k = int(k)
+        k = int(bad[0])
         candidates = spots[k][unseen[k]]
         nearest = candidates[np.argmin(np.hypot(*(candidates - path[0]).T))]
         return k, nearest
-
-    def standing_return(self, t_s: float, path: np.ndarray, radius_m: float, within_s: float) -> bool:
-        """Whether the body, a disc of radius_m moving along path (body centres from where the rover is),
-        comes closer to a return of the last within_s that no beam has seen through since: a wall a car
-        cannot look at again still stands once the obstacle memory has forgotten it. Moving away from one is
-        always allowed, as from a remembered return."""
-        if self._corner is None:
-            return False
-        spots, closer = _approached(path, radius_m)
-        flat = spots.reshape(-1, 2)
-        returned, seen = self._at(self._return_t, flat), self._at(self._seen_t, flat)
-        standing = ((t_s - returned <= within_s) & (seen < returned)).reshape(closer.shape)
-        return bool((standing & closer).any())
 
     # -- the raster ---------------------------------------------------------------------------------
 
@@ -140,23 +118,7 @@ class SeenGround:
         di = int(round((east_m - ce) / CELL_M))
         dj = int(round((north_m - cn) / CELL_M))
         self._seen_t = _shifted(self._seen_t, di, dj)
-        self._return_t = _shifted(self._return_t, di, dj)
         self._corner = (self._corner[0] + di * CELL_M, self._corner[1] + dj * CELL_M)
-
-    def _returns_near(self, t_s: float, points: np.ndarray, within_m: float, within_s: float) -> bool:
-        """A return of the last within_s fell within within_m of one of the points (the cells of their
-        bounding box widened by within_m are the candidates; the distance is then measured, since the box's
-        corners reach 40 % further)."""
-        n = self._return_t.shape[0]
-        corner = np.asarray(self._corner)
-        lo = np.floor((points.min(axis=0) - within_m - corner) / CELL_M).astype(int).clip(0, n)
-        hi = np.ceil((points.max(axis=0) + within_m - corner) / CELL_M).astype(int).clip(0, n)
-        cells = np.argwhere(t_s - self._return_t[lo[0]:hi[0], lo[1]:hi[1]] <= within_s)
-        if not len(cells):
-            return False
-        centres = corner + (cells + lo + 0.5) * CELL_M
-        d = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
-        return bool((d <= within_m).any())
 
     def _paint_cone(self, grid: np.ndarray, t_s: float, east_m: float, north_m: float, bearing_rad: float,
                     half_rad: float, from_m: float, to_m: float) -> None:

@@ -9,7 +9,7 @@ from companion.adapters.ardupilot import (FAILSAFE_PARAMS, GUIDED, HOLD, MASK_PO
                                           STEERING_SETTLE_S, STREAMS_US, ArduPilotCodec)
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, NavStatus, Position, PositionTarget, Rebooted,
-                              RequestControl, RequestHold, SteeringReport)
+                              RequestControl, RequestHold, SpeedLimit, SteeringReport)
 from geo.enu import GeoPoint, LocalFrame
 
 ORIGIN = GeoPoint(44.4268, 26.1025, 80.0)
@@ -181,6 +181,13 @@ def test_commands(intent, command, param2):
         assert msg.param1 == mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and msg.param2 == param2
     else:
         assert msg.param1 == 1
+
+
+def test_a_speed_limit_is_do_change_speed_of_ground_speed_leaving_the_throttle():
+    codec, ap = found()
+    msg = target(codec, ap, SpeedLimit(1.25))
+    assert msg.command == mavlink2.MAV_CMD_DO_CHANGE_SPEED
+    assert (msg.param1, msg.param2, msg.param3) == (1, 1.25, -1)
 
 
 def test_nothing_is_sent_before_an_autopilot_is_known():

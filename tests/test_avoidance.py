@@ -137,58 +137,35 @@ def test_a_car_that_sees_only_ahead_backs_up_beyond_its_blind_share_only_over_gr
     assert abs(backed_up_m(behind_seen=False) - REVERSE_BLIND_M) < 0.051
 
 
-def test_a_car_that_sees_only_ahead_backs_up_after_a_quarter_turn_of_arc_before_it_arcs_on():
-    empty = ObstacleMemory(15.0, 0.3, 0.5)
-    ground = SeenGround(15.0)
-
-    def look(t):  # something 3 m ahead whichever way the nose points: the way never clears
-        return Surroundings(t, NEAR, UNKNOWN, None, empty, beams=nose_beam(NEAR), seen_ground=ground,
-                            seen_radius_m=0.5)
-    a = Avoidance(0.0, config(Steering.ACKERMANN))
-    assert a.step(look(0.0), 0.0, 0.0, 0.0, 0.0) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
-    assert a.step(look(2.0), 0.7, 0.3, 1.2, ARC_SPEED_M_S) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
-    assert a.step(look(4.0), 1.5, 1.5, math.radians(91.0), ARC_SPEED_M_S) == STOP
-    backing = a.step(look(5.0), 1.5, 1.5, math.radians(91.0), 0.0)
-    assert isinstance(backing, Drive) and backing.speed_m_s < 0 and backing.yaw_rate_rad_s > 0
-
-
-def test_a_car_that_sees_only_ahead_arcs_only_clear_of_old_returns_the_memory_has_forgotten():
-    # A wall end seen 100 s ago, up and to the left, where the left arc would take the body's corner.
-    def first_move(returns_for_s: float):
-        ground = SeenGround(30.0)
-        ground.paint(Beams(0.0, np.array([-math.pi / 4]), np.array([math.radians(5.0)]), np.array([1.4]),
-                           np.array([True])), 0.0, 0.0, 0.0)
-        look = Surroundings(100.0, BLOCKED, UNKNOWN, None, ObstacleMemory(15.0, 0.3, 0.5), beams=nose_beam(BLOCKED),
-                            seen_ground=ground, seen_radius_m=0.5, near_returns=(2.0, returns_for_s))
-        return Avoidance(100.0, config(Steering.ACKERMANN)).step(look, 0.0, 0.0, 0.0, 0.0)
-
-    assert first_move(returns_for_s=60.0) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)  # forgotten: it arcs
-    backing = first_move(returns_for_s=1800.0)
-    assert isinstance(backing, Drive) and backing.speed_m_s < 0  # still standing: a three-point turn instead
-
-
-def test_a_car_that_sees_only_ahead_does_not_back_up_blind_onto_an_old_return_behind_it():
-    # After a hold, a wall 0.6 m behind the car, seen 100 s ago when it faced the other way.
-    def first_move(returns_for_s: float):
-        ground = SeenGround(30.0)
-        ground.paint(Beams(0.0, np.zeros(1), np.array([math.radians(5.0)]), np.array([1.6]), np.array([True])),
-                     1.0, 0.0, math.pi)
-        look = Surroundings(100.0, BLOCKED, UNKNOWN, None, memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)], 100.0),
-                            beams=nose_beam(BLOCKED), seen_ground=ground, seen_radius_m=0.5,
-                            near_returns=(2.0, returns_for_s))
-        return Avoidance(100.0, config(Steering.ACKERMANN)).step(look, 0.0, 0.0, 0.0, 0.0)
-
-    backing = first_move(returns_for_s=60.0)
-    assert isinstance(backing, Drive) and backing.speed_m_s < 0  # forgotten: its blind share
-    assert first_move(returns_for_s=1800.0) == STOP  # the arc is blocked too: it stands, the ladder moves on
-
-
 def test_a_car_standing_with_the_way_ahead_open_drives_on_though_its_arc_is_blocked():
     # As after a hold that ended because the way ahead opened, with a wall on the left and no room behind.
     m = memory_with([(1.0, 1.2), (0.3, 1.2)])
     a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=False))
     assert a.step(seen(0.0, CLEAR, m), 0.0, 0.0, 0.0, 0.0) == Heading(0.0, 1.0)
     assert a.phase is Phase.MOVING_ON
+
+
+def test_a_car_still_rolling_flows_into_its_first_arc_at_patrol_speed():
+    # Braking first costs a real rover about a second and a metre, and as much again to pick up speed.
+    m = memory_with([(2.5, -0.3)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    cmd = a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.9)
+    assert cmd == Drive(1.0, 1.0 / 1.5) and a.phase is Phase.ARCING
+    # Standing, it arcs at the slow speed as before.
+    a = Avoidance(0.0, config(Steering.ACKERMANN))
+    assert a.step(seen(0.0, BLOCKED, m), 0.0, 0.0, 0.0, 0.0) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)
+
+
+def test_a_car_that_can_neither_arc_nor_back_up_goes_up_the_ladder_at_once():
+    # A post on the left: the left arc is blocked, and PX4 cannot back up. Standing out the first step's
+    # share of boxed_in_s would change nothing.
+    m = memory_with([(0.9, 0.9), (1.2, 0.6), (0.6, 1.2)])
+    a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=False, boxed_in_s=60.0))
+    notes = []
+    for i in range(10):
+        a.step(seen(i * 0.1, BLOCKED, m, longest=(-1.5, 6.0)), 0.0, 0.0, 0.0, 0.0)
+        notes += [k for k, _ in a.drain()[0]]
+    assert "avoid_escalate" in notes and a.rung is not Rung.MANOEUVRE
 
 
 def test_ackermann_backs_up_faster_when_a_rear_sensor_sees_free_space():
@@ -449,6 +426,3 @@ def car_arcing_to(yaw_rad, ground):
     return a.step(s(0.5), 0.0, 0.0, yaw_rad, 0.4)
 
 
-def test_a_car_seeing_only_ahead_moves_on_only_over_ground_seen_near_returns_and_else_arcs_on():
-    assert car_arcing_to(0.8, ground_with_an_unseen_wedge(math.pi)) == Heading(0.8, 1.0)
-    assert car_arcing_to(0.8, ground_with_an_unseen_wedge(0.8)) == Drive(ARC_SPEED_M_S, ARC_SPEED_M_S / 1.5)

@@ -10,7 +10,8 @@ from companion.config import load_mission
 from companion.obstacles import Beams
 from companion.patrol import (TRANSITIONS, Arm, DistanceSensor, Exit, Fault, Heartbeat, MeasuredFrom, NavStatus,
                               Note, Patrol, PatrolConfig, Position, PositionDoubted, PositionTarget, Rebooted,
-                              RequestControl, RequestHold, ShutdownRequested, State, SteeringReport, Tick)
+                              RequestControl, RequestHold, ShutdownRequested, SpeedLimit, State, SteeringReport,
+                              Tick)
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # engage = "switch", arm = true
 
@@ -223,6 +224,62 @@ def test_obstacle_ahead_triggers_figure_11_then_reseeds():
             break
     assert r.p.state is State.PATROLLING
     assert any(isinstance(i, Note) and i.kind == "plan_reseed" for i in out)
+
+
+def test_a_remembered_obstacle_on_the_path_is_steered_round_in_stride():
+    # A post remembered on the path the rover was sent along: the chaos is re-seeded from where the rover is
+    # onto a path clear of it, and the rover drives on without stopping or leaving the patrol.
+    r = engaged(steering="ackermann")
+    r.run(2.0, follow=True)
+    ahead = r.p._path_ahead(r.p.pose)[-1]  # the plan 2 s beyond the target sent
+    r.yaw += 1.0  # the forward beam looks away from the post, as after a swerve, and does not erase it
+    r.p.memory.suppose(r.t, ahead)
+    out = r.run(0.3)
+    detours = [i for i in out if isinstance(i, Note) and i.kind == "detour"]
+    assert detours and "re-seeded in stride" in detours[0].detail
+    assert r.p.state is State.PATROLLING and not of(out, TurnOnSpot) and of(out, PositionTarget)
+    assert not r.p.memory.path_blocked(r.t, r.p._path_ahead(r.p.pose), 0.5)
+
+
+def test_an_obstacle_no_detour_clears_is_avoided():
+    # Remembered all round the rover: no re-seeded path keeps clear, so the paper's avoidance takes over.
+    r = engaged(steering="ackermann")
+    r.run(2.0, follow=True)
+    r.range_cm = 140  # the forward beam sees the ring's near side (and so erases none of it)
+    ring = [np.array([r.e + 1.5 * math.cos(a), r.n + 1.5 * math.sin(a)]) for a in np.linspace(0, math.tau, 36)]
+    r.p.memory.suppose(r.t, *ring)
+    out = r.run(0.3)
+    assert r.p.state is State.AVOIDING
+    assert not [i for i in out if isinstance(i, Note) and i.kind == "detour"]
+
+
+def test_the_patrol_caps_the_autopilots_speed_whenever_it_starts_or_resumes():
+    r = Rover(make())
+    r.run(1.0)
+    r.mode, r.armed = "GUIDED", True
+    out = r.run(0.3)
+    assert r.p.state is State.PATROLLING and of(out, SpeedLimit) == [SpeedLimit(1.25 * MISSION.speed_m_s)]
+    assert not of(r.run(1.0), SpeedLimit)  # once per start, not per tick
+    r.mode = "MANUAL"
+    r.run(0.5)
+    r.mode = "GUIDED"
+    assert of(r.run(0.5), SpeedLimit)  # GUIDED entered again drives at WP_SPEED until told otherwise
+
+
+def test_a_car_turning_round_near_the_fence_turns_the_way_that_keeps_it_inside():
+    # Heading north-west 1 m inside the shrunk fence's north edge (north 14), the path behind it: turning
+    # right, the shorter way, would swing it out over the fence; it turns left, away from the fence.
+    from companion.carrot import turn_centre
+    r = Rover(make(steering="ackermann"))
+    r.e, r.n, r.yaw = 0.0, 13.0, math.radians(150.0)
+    r.mode, r.armed = "GUIDED", True
+    r.run(0.3)
+    pose = Position(r.t, r.e, r.n, r.yaw, 0.5)
+    behind = PositionTarget(r.e + 1.0, r.n - 2.0, 0.0, 0.0, 0.0)
+    swung = r.p._reachable(pose, behind)
+    left = math.atan2(swung.north_m - r.n, swung.east_m - r.e) - r.yaw
+    assert math.remainder(left, math.tau) > 0
+    assert MISSION.fence.contains(*turn_centre(pose, MISSION.vehicle.turn_radius_m, 1.0))
 
 
 def test_a_car_like_rover_avoids_by_arcs_never_by_turning_on_the_spot():
@@ -487,22 +544,6 @@ def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
     for r in (engaged(steering="skid", all_round=True), engaged(steering="ackermann")):
         out = r.run(2.0, follow=True)
         assert not looks(out) and of(out, PositionTarget)
-
-
-def test_a_car_with_a_rangefinder_only_avoids_unseen_ground_beside_a_return_it_cannot_look_at():
-    # A car facing east, the plan's first metres going south-west: their flanks were never in its beam, and a
-    # car cannot turn on the spot to look there. In open ground it drives on; beside a return seen from
-    # elsewhere (0.7 m from the path, 1 m along it) it avoids.
-    r = engaged(steering="ackermann")
-    out = r.run(1.0, follow=True)
-    assert r.p.state is State.PATROLLING and of(out, PositionTarget)
-    r = engaged(steering="ackermann")
-    r.p.seen.paint(Beams(r.t, np.array([0.0]), np.array([math.radians(5.0)]), np.array([3.0]), np.array([True])),
-                   0.5, -0.11, math.pi)  # from 3 m east of it, looking west
-    out = r.run(0.5)
-    assert r.p.state is State.AVOIDING and not looks(out)
-    starts = [i.detail for i in out if isinstance(i, Note) and i.kind == "avoid_start"]
-    assert any("near returns not seen free" in d for d in starts)
 
 
 def test_a_return_is_placed_from_where_it_was_measured_not_from_the_last_position():

@@ -7,7 +7,7 @@ import pytest
 from companion.avoidance import STOP, Drive, Heading, TurnOnSpot
 from companion.config import load_mission
 from companion.patrol import (Arm, Heartbeat, NavStatus, Position, PositionDoubted, PositionTarget, Rebooted,
-                              RequestControl, RequestHold)
+                              RequestControl, RequestHold, SpeedLimit)
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.runtime.latch_store import LatchStore
 from companion.safety import Gate
@@ -147,10 +147,19 @@ def test_a_latched_gate_sends_nothing_that_moves_arms_or_selects_a_mode_but_lets
     gate = ready_gate()
     gate.observe(hb(1.0))
     gate.observe(hb(2.0, "MANUAL", True))
-    for intent in (TARGET, Heading(0.0, 1.0), TurnOnSpot(0.5), Arm(), RequestControl(), RequestHold()):
+    for intent in (TARGET, Heading(0.0, 1.0), TurnOnSpot(0.5), Arm(), RequestControl(), RequestHold(),
+                   SpeedLimit(1.25)):
         verdict = gate.check(intent, 2.1)
         assert verdict.intent is None and "pilot took over" in verdict.reason
     assert gate.check(STOP, 2.1).intent == STOP
+
+
+def test_a_speed_limit_passes_only_within_the_patrols_speed_range():
+    gate = ready_gate()
+    assert gate.check(SpeedLimit(1.25), 0.1).intent == SpeedLimit(1.25)
+    for bad in (0.0, -1.0, 3.5, math.nan, math.inf):
+        verdict = gate.check(SpeedLimit(bad), 0.1)
+        assert verdict.intent is None and "speed limit refused" in verdict.reason
 
 
 def test_arming_only_at_the_start_of_a_patrol():

@@ -92,28 +92,6 @@ def test_a_return_makes_the_ground_about_it_unseen_again():
     assert not seen(g, 2.0, 3.0, 0.0) and seen(g, 2.0, 2.0, 0.0)
 
 
-def test_unseen_ground_may_be_asked_about_only_near_returns():
-    g = SeenGround(memory_s=30.0)
-    g.paint(beam(1.0, 6.0, hit=True), 0.0, 0.0, 0.0)  # a return 6 m east
-    path = np.array([[x, 0.0] for x in np.arange(0.0, 2.01, 0.5)])  # the flanks beside it were never in the beam
-    assert g.first_unseen(1.0, path, 0.4) is not None
-    assert g.first_unseen(1.0, path, 0.4, near_returns=(1.0, 300.0)) is None  # 4 m short of the return
-    near = path + [3.5, 0.0]
-    assert g.first_unseen(1.0, near, 0.4, near_returns=(1.0, 300.0)) is not None
-    assert g.first_unseen(400.0, near, 0.4, near_returns=(1.0, 300.0)) is None  # the return is too old
-
-
-def test_near_returns_is_a_distance_not_a_box():
-    # The return spans (6.05, -0.45)-(6.05, 0.55). Driving north at east 7.2 the body's disc gets about
-    # 1.2 m from it: inside the 1 m-widened box of the unseen spots, but not within 1 m; at east 7.0, 0.95 m.
-    g = SeenGround(memory_s=30.0)
-    g.paint(beam(1.0, 6.0, hit=True), 0.0, 0.0, 0.0)
-    wide, close = np.array([[7.2, -1.9], [7.2, -1.6]]), np.array([[7.0, -1.7], [7.0, -1.4]])
-    assert g.first_unseen(1.0, wide, 0.4) is not None
-    assert g.first_unseen(1.0, wide, 0.4, near_returns=(1.0, 300.0)) is None
-    assert g.first_unseen(1.0, close, 0.4, near_returns=(1.0, 300.0)) is not None
-
-
 def test_a_position_jump_further_than_the_window_forgets_everything_seen():
     g = SeenGround(memory_s=30.0)
     g.paint(beam(1.0, 12.0, hit=False), 0.0, 0.0, 0.0)
@@ -133,14 +111,3 @@ def test_ground_the_body_is_over_or_moves_away_from_does_not_count():
 
 
 
-def test_a_return_stands_for_within_s_until_a_beam_sees_through_it():
-    g = SeenGround(memory_s=30.0)
-    g.paint(beam(1.0, 3.0, hit=True), 0.0, 0.0, 0.0)  # a wall 3 m east
-    towards = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.5, 0.0]])
-    # Long after the obstacle memory (30 s) has forgotten it, the body still may not drive up to it ...
-    assert g.standing_return(600.0, towards, 0.8, 1800.0)
-    assert not g.standing_return(1802.0, towards, 0.8, 1800.0)  # ... for within_s
-    assert not g.standing_return(600.0, towards[::-1], 0.8, 1800.0)  # backing away from beside it is allowed
-    assert not g.standing_return(600.0, towards + [0.0, 3.0], 0.8, 1800.0)  # and passing 3 m beside it
-    g.paint(beam(700.0, 12.0, hit=False), 0.0, 0.0, 0.0)  # a beam sees through: it has gone
-    assert not g.standing_return(700.0, towards, 0.8, 1800.0)

@@ -31,7 +31,7 @@ from companion.adapters.autopilot_view import AutopilotView
 from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
-                              PositionTarget, RequestControl, RequestHold, SteeringReport)
+                              PositionTarget, RequestControl, RequestHold, SpeedLimit, SteeringReport)
 from geo.enu import LocalFrame
 from geo.angles import enu_yaw_from_ned, ned_yaw_from_enu
 
@@ -335,6 +335,9 @@ class ArduPilotCodec(AutopilotView):
                 self._command(mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, HOLD)
             case Arm():
                 self._command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+            case SpeedLimit():
+                # Ground speed (param1 1), throttle unchanged (-1): GUIDED drives to position targets at it.
+                self._command(mavlink2.MAV_CMD_DO_CHANGE_SPEED, 1, intent.speed_m_s, -1)
 
     def _target(self, type_mask: int, time_boot_ms: int, lat_int: int = 0, lon_int: int = 0, vx: float = 0.0,
                 vy: float = 0.0, yaw: float = 0.0, yaw_rate: float = 0.0) -> None:

@@ -34,7 +34,8 @@ import math
 from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote
 from companion.adapters.px4_decode import MESSAGES, Px4Decoder
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
-from companion.patrol import Arm, Fault, Position, PositionTarget, RequestControl, RequestHold, SteeringReport
+from companion.patrol import (Arm, Fault, Position, PositionTarget, RequestControl, RequestHold, SpeedLimit,
+                              SteeringReport)
 from geo.angles import compass_deg
 from geo.enu import LocalFrame
 
@@ -247,6 +248,8 @@ class Px4Link:
                         await self._action.hold()
                     case Arm():
                         await self._action.arm()
+                    case SpeedLimit():
+                        pass  # Offboard follows the velocity feed-forward sent with every setpoint
             except MavsdkError as exc:
                 self._events.put_nowait([LinkNote(self.clock.now_s(), "refused", f"{type(intent).__name__}: {exc}")])
 
