@@ -157,21 +157,35 @@ class Gate:
             case Drive():
                 if abs(intent.speed_m_s) > self.speed_limit_m_s or abs(intent.yaw_rate_rad_s) > MAX_TURN_RATE_RAD_S:
                     return f"drive {intent.speed_m_s:.2f} m/s at {intent.yaw_rate_rad_s:.2f} rad/s out of range"
-                backwards = math.pi if intent.speed_m_s < 0 else 0.0
-                if self.fence is not None and not self._keeps_inside(pose, pose.yaw_rad + backwards,
-                                                                     abs(intent.speed_m_s)):
+                if self.fence is not None and not self._ends_inside(pose, *_arc_end(pose, intent)):
                     return "drive leaves the fence within its stopping distance"
         return ""
 
     def _keeps_inside(self, pose: Position, yaw_rad: float, speed_m_s: float) -> bool:
         reach = stopping_distance_m(speed_m_s)
-        end_e = pose.east_m + reach * math.cos(yaw_rad)
-        end_n = pose.north_m + reach * math.sin(yaw_rad)
+        return self._ends_inside(pose, pose.east_m + reach * math.cos(yaw_rad),
+                                 pose.north_m + reach * math.sin(yaw_rad))
+
+    def _ends_inside(self, pose: Position, end_e: float, end_n: float) -> bool:
         if self.fence.contains(end_e, end_n):
             return True
         # Already in the margin (after an avoidance, say): only a heading back towards the inside is fine.
         return not self.fence.contains(pose.east_m, pose.north_m) and \
             self.fence.distance_m(end_e, end_n) < self.fence.distance_m(pose.east_m, pose.north_m)
+
+
+def _arc_end(pose: Position, drive: Drive) -> tuple[float, float]:
+    """Where the rover ends up driving its stopping distance along the arc a Drive asks for: forwards or
+    backwards, its nose (and so its way) swinging at the yaw rate. A car arcing back in from the fence's
+    margin heads back in, though its nose points along the fence when it starts."""
+    speed = abs(drive.speed_m_s)
+    reach = stopping_distance_m(speed)
+    heading = pose.yaw_rad + (math.pi if drive.speed_m_s < 0 else 0.0)
+    k = drive.yaw_rate_rad_s / speed if speed > 1e-9 else 0.0  # heading change per metre
+    if abs(k * reach) < 1e-9:
+        return pose.east_m + reach * math.cos(heading), pose.north_m + reach * math.sin(heading)
+    return (pose.east_m + (math.sin(heading + k * reach) - math.sin(heading)) / k,
+            pose.north_m - (math.cos(heading + k * reach) - math.cos(heading)) / k)
 
 
 def _finite(intent) -> bool:

@@ -162,6 +162,17 @@ def test_a_speed_limit_passes_only_within_the_patrols_speed_range():
         assert verdict.intent is None and "speed limit refused" in verdict.reason
 
 
+def test_a_car_in_the_fences_margin_may_arc_back_in_though_its_nose_points_along_the_fence():
+    # Figure 12's shrunk fence ends at east 20: a car 0.1 m beyond it, heading north along it.
+    gate = Gate(MISSION.fence, MISSION.speed_m_s, arm=True, engage="switch")
+    gate.observe(NavStatus(0.0, True, True))
+    gate.observe(hb(0.0))
+    gate.observe(Position(0.0, 20.1, 0.0, math.pi / 2, 0.0))
+    left, right, straight = Drive(0.4, 0.4 / 1.5), Drive(0.4, -0.4 / 1.5), Drive(0.4, 0.0)
+    assert gate.check(left, 0.1).intent == left  # swings west, back in
+    assert gate.check(right, 0.1).intent == STOP and gate.check(straight, 0.1).intent == STOP
+
+
 def test_arming_only_at_the_start_of_a_patrol():
     gate = Gate(MISSION.fence, 1.0, arm=True, engage="switch")
     gate.observe(hb(0.0, "GUIDED", False))
