@@ -87,7 +87,7 @@ def summary(rows) -> dict[int, tuple]:
         seg = [r for r in rows if r[1] == start]
         t0 = seg[0][0]
         speed = [min(seg, key=lambda r, dt=dt: abs(r[0] - t0 - dt))[2] for dt in (0.3, 0.6, 1.0, 2.0)]
-        turned = -((seg[-1][3] - seg[0][3] + 180.0) % 360.0 - 180.0)
+        turned = -sum((b[3] - a[3] + 180.0) % 360.0 - 180.0 for a, b in zip(seg, seg[1:]))  # compass: cw
         out[start] = (*speed, turned / (seg[-1][0] - t0))
     return out
 
