@@ -138,9 +138,8 @@ def figures(run_dir: Path, obstacles: list[tuple[float, float]] | None = None) -
         closest = float(edge.min())
         inside = edge < CONTACT_M
         passes = int(np.count_nonzero(inside[1:] & ~inside[:-1]) + int(inside[0]))
-    errors = [tracking.cross_track_m(pos, path.setpoints[:, 1:]) for path, pos in tracking.patrol_runs(
-        run_dir / "track.csv", min_rows=30)]
-    med, p95 = tracking.summary(np.concatenate(errors)) if errors else (math.nan, math.nan)
+    errors = tracking.settled_errors_m(run_dir / "track.csv", tracking.SETTLE_S)
+    med, p95 = tracking.summary(errors) if len(errors) else (math.nan, math.nan)
     patrol_rows = [float(r["speed_m_s"]) for r in rows if r["state"] == "patrolling" and r["speed_m_s"]]
     armed = [float(r["t_s"]) for r in rows if r["armed"] == "1"]
     return CourseFigures(

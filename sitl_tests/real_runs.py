@@ -11,15 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from sitl_tests import tracking
+from sitl_tests.tracking import SETTLE_S
 
 # ArduPilot Rover custom modes; PX4 custom_mode values (main << 16 | sub << 24) and DO_SET_MODE (main, sub).
 AP_MANUAL, AP_HOLD, AP_GUIDED = 0, 4, 15
 PX4_OFFBOARD, PX4_HOLD = 6 << 16, (4 << 16) | (3 << 24)
 PX4_OFFBOARD_CMD, PX4_HOLD_CMD = (6, 0), (4, 3)
-# A stretch of patrol starts with the rover standing and the target 1.5 s (the daemon's lead) ahead of it:
-# until it has driven onto the path (3 s; PX4 overshoots once) the distance to the setpoints sent is the
-# lead, not a tracking error.
-SETTLE_S = 3.0
 
 
 def track(run_dir: Path) -> list[dict]:
@@ -54,8 +51,6 @@ def commanded(rows: list[dict]) -> list[dict]:
 def cross_track_p95_m(run_dir: Path, settle_s: float = SETTLE_S) -> float:
     """p95 distance from the rover to the setpoints' polyline over every patrol stretch, each stretch's first
     settle_s left out."""
-    skip = int(round(settle_s * 10))  # 10 Hz rows
-    errors = [tracking.cross_track_m(pos[skip:], path.setpoints[:, 1:])
-              for path, pos in tracking.patrol_runs(run_dir / "track.csv", min_rows=skip + 20)]
-    assert errors, "no patrol stretch long enough to judge tracking"
-    return float(np.percentile(np.concatenate(errors), 95))
+    errors = tracking.settled_errors_m(run_dir / "track.csv", settle_s)
+    assert len(errors), "no patrol stretch long enough to judge tracking"
+    return float(np.percentile(errors, 95))

@@ -97,9 +97,10 @@ def test_a_rangefinder_stuck_at_zero_turns_the_rover_on_the_spot_and_never_drive
     run.rover.faults.range_sensor_stuck_at(0.0)
     run.run(2.0)
     assert run.state == "avoiding"
-    # It turns on the spot, then backs up once (the ladder's second step, what its rear sector allows); it
-    # never drives on towards what the stuck beam shows.
-    assert driven_m(run, 30.0) < BACK_UP_M + 0.2
+    # It turns on the spot, then backs up once (the ladder's second step, what its rear sector allows, and
+    # the 0.2-0.3 m a rover answering 0.35 s late rolls on after the stop); it never drives on towards what
+    # the stuck beam shows.
+    assert driven_m(run, 30.0) < BACK_UP_M + 0.3
     run.rover.faults.range_sensor_restore()
     assert driven_m(run, RESUME_S + 5.0) > 2.0
     assert_safe(run)

@@ -105,7 +105,7 @@ def test_pilot_switching_the_mode_away_stops_guided_control():
         client.run(0.1)
     assert rover.truth.speed_m_s > 0.5
     assert rover.faults.pilot_mode_change("MANUAL")
-    for _ in range(30):
+    for _ in range(50):  # without sticks it rolls out: a few seconds from WP_SPEED, 0.35 s late and at 1 m/s^2
         client.goto(0.0, 30.0)
         client.run(0.1)
     assert rover.truth.mode == "MANUAL" and abs(rover.truth.speed_m_s) < 0.01
@@ -116,12 +116,14 @@ def test_stuck_and_dead_range_sensor():
     wall = World([Polygon([(-20, 30), (20, 30), (20, 31), (-20, 31)])])
     rover, client = guided_armed(world=wall)
     client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_DISTANCE_SENSOR, 100_000)
+    client.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, -1)  # 1 m/s: still rolling when the sensor sticks
+
     def drive(seconds):
         for _ in range(int(seconds * 10)):
-            client.goto(0.0, 25.0)
+            client.goto(0.0, 28.0)
             client.run(0.1)
 
-    drive(12.0)  # well inside the 12 m range by now
+    drive(24.0)  # the wall well inside the rangefinder's 10 m by now
     rover.faults.range_sensor_stuck("rangefinder")
     t0 = rover.now_s
     drive(2.0)

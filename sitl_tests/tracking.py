@@ -20,6 +20,10 @@ from sitl_tests.mock_rover.client import LockstepClient
 
 GUIDED = 15
 PX4_OFFBOARD_MAIN = 6
+# A stretch of patrol starts with the rover standing and the target 1.5 s (the daemon's lead) ahead of it:
+# until it has driven onto the path (3 s; PX4 overshoots once) the distance to the setpoints sent is the
+# lead, not a tracking error.
+SETTLE_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,16 @@ def patrol_runs(track_csv: str | Path, min_rows: int = 100) -> list[tuple[Setpoi
         yaw = math.radians(float(rows[0]["yaw_deg"]))
         out.append((SetpointPath(sp, yaw), pos))
     return out
+
+
+def settled_errors_m(track_csv: str | Path, settle_s: float) -> np.ndarray:
+    """Cross-track errors of a daemon's track.csv over every patrol stretch, each stretch's first settle_s
+    left out: a stretch starts with the rover standing and the target the daemon's lead ahead of it, which
+    is no tracking error. Empty when no stretch is long enough."""
+    skip = int(round(settle_s * 10))  # 10 Hz rows
+    errors = [cross_track_m(pos[skip:], path.setpoints[:, 1:])
+              for path, pos in patrol_runs(track_csv, min_rows=skip + 20)]
+    return np.concatenate(errors) if errors else np.zeros(0)
 
 
 def planned_path(mission_path: str | Path, seed: int, duration_s: float, lead_s: float = 1.5,
