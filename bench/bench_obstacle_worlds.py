@@ -9,8 +9,8 @@ carries layout i mod 4), so every layout is in every world and frame. Runs go to
 
     python bench/bench_obstacle_worlds.py [--personality ardupilot|px4|both] [--frames skid,ackermann]
                                           [--seeds 20] [--first-seed 1] [--duration 1800] [--jobs 2]
-                                          [--worlds post,box,...] [--speedup 10] [--results runs.jsonl]
-                                          [--keep DIR]
+                                          [--worlds post,box,...] [--speedup 5] [--turn-radius M]
+                                          [--results runs.jsonl] [--keep DIR]
 
 With --results, every run is appended to the file as a JSON line as soon as it ends, and runs already in it
 are not run again: an interrupted benchmark resumes where it stopped, and the table covers them all. With
@@ -39,13 +39,13 @@ def run_dir(keep: str, job: Job) -> Path:
     return Path(keep) / f"{personality}-{world}-{frame}-{seed}-{duration_s:g}s"
 
 
-def _one(args: tuple[Job, float, str | None]) -> WorldResult:
-    job, speedup, keep = args
+def _one(args: tuple[Job, float, str | None, float | None]) -> WorldResult:
+    job, speedup, keep, turn_radius_m = args
     personality, world, frame, seed, duration_s = job
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         r = run_world(world, frame, layout_for(personality, seed), seed, duration_s, out, personality=personality,
-                      speedup=speedup)
+                      speedup=speedup, turn_radius_m=turn_radius_m)
         if keep:
             if r.contacts:
                 _plot(out)
@@ -118,6 +118,8 @@ def main() -> None:
     p.add_argument("--worlds", default=",".join(WORLDS))
     p.add_argument("--speedup", type=float, default=PX4_SPEEDUP,
                    help=f"PX4: simulated seconds per wall second (default {PX4_SPEEDUP:g}; `sim` allows up to 10)")
+    p.add_argument("--turn-radius", type=float, metavar="M",
+                   help="[vehicle] turn_radius_m of the missions (default: the mission format's)")
     p.add_argument("--results", help="JSON-lines file of runs: appended to, and runs already in it are kept")
     p.add_argument("--keep", metavar="DIR", help="keep each run's directory under DIR (track.png for a contact)")
     args = p.parse_args()
@@ -133,7 +135,7 @@ def main() -> None:
     done = _load(args.results, args.duration) if args.results else {}
     results = [done[job] for job in jobs if job in done]
     with ProcessPoolExecutor(args.jobs) as pool:
-        for r in pool.map(_one, [(job, args.speedup, args.keep) for job in jobs if job not in done]):
+        for r in pool.map(_one, [(job, args.speedup, args.keep, args.turn_radius) for job in jobs if job not in done]):
             results.append(r)
             if args.results:
                 with open(args.results, "a", encoding="utf-8") as f:

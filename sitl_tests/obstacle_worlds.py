@@ -84,7 +84,7 @@ margin_m = 2.0
 [vehicle]
 arm = true
 engage = "switch"
-
+{turn_radius}
 [obstacles]
 boxed_in_s = {boxed_in_s}
 
@@ -106,9 +106,13 @@ def _toml_obstacle(o) -> str:
     return "{ polygon_enu = [" + ", ".join(f"[{e + MIDPOINT_EAST_M}, {n}]" for e, n in o.vertices_enu) + "] }"
 
 
-def write_mission(path: Path, world: str, seed: int, sensors: str, boxed_in_s: float = 60.0) -> Path:
+def write_mission(path: Path, world: str, seed: int, sensors: str, boxed_in_s: float = 60.0,
+                  turn_radius_m: float | None = None) -> Path:
+    """The world's mission; turn_radius_m: [vehicle] turn_radius_m (None: the mission format's default)."""
     sensors_line = "" if sensors == "default" else f'sensors = "{sensors}"\n'
+    turn_radius = "" if turn_radius_m is None else f"turn_radius_m = {turn_radius_m}\n"
     path.write_text(MISSION.format(world=world, seed=seed, sensors=sensors_line, boxed_in_s=boxed_in_s,
+                                   turn_radius=turn_radius,
                                    obstacles=", ".join(_toml_obstacle(o) for o in WORLDS[world])),
                     encoding="utf-8")
     return path
@@ -183,11 +187,12 @@ def script(run, world: str, duration_s: float):
 
 
 def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
-              boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float = PX4_SPEEDUP) -> WorldResult:
+              boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float = PX4_SPEEDUP,
+              turn_radius_m: float | None = None) -> WorldResult:
     """One run of the daemon in a world: in lockstep against the ArduPilot mock, or for PX4 over loopback
     UDP through mavsdk at `speedup` times the wall clock."""
     out.mkdir(parents=True, exist_ok=True)
-    mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s)
+    mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s, turn_radius_m)
     if personality == "ardupilot":
         run = LockstepRun(mission, out, frame=frame)
     else:
