@@ -47,6 +47,10 @@ LAYOUTS = {"ardupilot": SENSORS, "px4": PX4_SENSORS}
 # times in every ten-minute run (60 in 12 runs), and each time the patrol stopped as for a stale position
 # and dropped the avoidance it was in; at x5, once in 12 runs.
 PX4_SPEEDUP = 5.0
+# The PX4 mock's car turns no tighter than 0.49 m (SIH's wheelbase and steering lock), and the PX4 adapter's
+# arc is a velocity ahead of the nose that PX4 steers to on full lock; with the mission format's 1.5 m the
+# avoidance judged arcs the car does not drive and, unable to reverse, stood in front of obstacles for good.
+PX4_TURN_RADIUS_M = 0.6
 BOX_CLOSES_S = 90.0  # boxed_in: the walls close round the rover this long after the start ...
 BOX_HALF_M = 2.0  # ... as a square this far from it on each side (inside face) ...
 OPEN_AFTER_HOLD_S = 20.0  # ... and the side it faces opens this long after it started holding ...
