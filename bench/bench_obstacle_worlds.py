@@ -1,4 +1,4 @@
-"""Every obstacle world, both frames, many seeds: contacts, POI visits and time avoiding, as a README table.
+"""Every obstacle world, both frames, many seeds: contacts, POI visits and time avoiding, as the table in docs/benchmarks.md.
 
 Each run is the daemon against the mock rover (sitl_tests/obstacle_worlds.py) for DURATION simulated
 seconds: the ArduPilot mock in lockstep, the PX4 mock over loopback UDP through mavsdk at --speedup times

@@ -7,7 +7,7 @@ judged against the targets, with the mock twin of every run beside it.
 Each run starts its own SITL (sitl_tests.real_sitl: the bundles in ../shared/sitl or CHAOS_PATROL_SITL_DIR),
 patrols for DURATION seconds of wall time and stops the daemon with SIGTERM; JOBS runs go at once (each SITL
 and daemon takes a few percent of a core). Prints one line per run, a summary per frame with the targets, and
-the real-against-mock table (`python bench/bench_real_posts.py --duration 180 --seeds 8` is the README's).
+the real-against-mock table (`python bench/bench_real_posts.py --duration 180 --seeds 8` is the one in docs/benchmarks.md).
 """
 
 from __future__ import annotations

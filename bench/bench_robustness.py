@@ -1,4 +1,4 @@
-"""Robustness figures for the README: fuzzed frames, spoofs with and without signing, faults, bad inputs.
+"""Robustness figures for docs/signing-and-hostile-input.md: fuzzed frames, spoofs with and without signing, faults, bad inputs.
 
     python bench/bench_robustness.py            # about five minutes: 2 simulated minutes of fuzz per link
     python bench/bench_robustness.py --long     # 10 simulated minutes of fuzz per link, more bad inputs,

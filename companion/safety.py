@@ -1,6 +1,6 @@
 """The safety invariants, and the last gate that enforces them between the patrol's intents and the adapters.
 
-Whatever sequence of events arrives, the daemon keeps these (README, "Safety invariants"):
+Whatever sequence of events arrives, the daemon keeps these (docs/safety.md):
 
 1. After the pilot takes over (a mode change away from GUIDED/Offboard, a disarm) it sends no command that
    moves, arms or selects a mode until the pilot selects GUIDED/Offboard again with the vehicle armed. The

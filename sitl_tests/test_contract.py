@@ -30,7 +30,7 @@ from sitl_tests.mavutil_wait import wait_for  # noqa: E402
 
 M = mavutil.mavlink
 GUIDED = 15
-# Real ArduPilot SITL did not answer one parameter request within 5 s (README, Contract suite): requests are
+# Real ArduPilot SITL did not answer one parameter request within 5 s (docs/simulation.md, Contract suite): requests are
 # re-sent each second for this long, and a full list may take as long as the link needs.
 PARAM_TIMEOUT_S = 15.0
 PARAM_LIST_TIMEOUT_S = 60.0

@@ -1,6 +1,6 @@
 """The mock tracks a moving target as imperfectly as the real autopilots' SITL builds do.
 
-Measured with `chaos-patrol run` at 1 m/s, a target 1.5 s ahead at 10 Hz (/DESIGN.md, the README's mock
+Measured with `chaos-patrol run` at 1 m/s, a target 1.5 s ahead at 10 Hz (/DESIGN.md, docs/simulation.md's mock
 section): ArduPilot Rover SITL's car-like rover 0.15 m median, 0.6-0.8 m p95 cross-track; PX4 SIH's
 Ackermann rover 0.04 m median, 0.16 m p95. bench/bench_mock_tracking.py replays those runs' own setpoints.
 """

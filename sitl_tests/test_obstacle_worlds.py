@@ -21,7 +21,7 @@ QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"
 # One narrow forward beam does not see the body's sides (README, "Obstacle worlds"), and a car cannot turn
 # on the spot to look: passing the end of a wall it never had in its beam, its flank may graze it.
 NARROW_CAR = pytest.mark.xfail(reason="a car with a single forward rangefinder may graze a wall end its beam "
-                                      "never crossed (README, Obstacle worlds)", strict=False)
+                                      "never crossed (docs/benchmarks.md, Obstacle worlds)", strict=False)
 SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, id=f"{w}-{f}-{s}",
                      marks=[pytest.mark.slow] + ([NARROW_CAR] if SENSORS[s % len(SENSORS)] == "rangefinder"
                                                  and f == "ackermann" and w != "post" else []))
@@ -93,7 +93,7 @@ def test_px4_world_seeds(tmp_path, world, seed):
         assert r.boxed_in >= 1 and r.boxed_in_texts >= 1, "boxed in without a hold and a STATUSTEXT"
         assert r.held_still, "moved while holding"
     # A PX4 car cannot reverse: stopped in front of an obstacle with no free arc it stands there, the ladder
-    # holding, resuming and holding again (README, "Obstacle worlds", PX4); expected to fail until it can
+    # holding, resuming and holding again (docs/benchmarks.md, "Obstacle worlds"); expected to fail until it can
     # get away.
     stuck = [why for why, bad in (
         (f"visits {r.visits}", not all(v >= 1 for v in r.visits.values())),

@@ -1,4 +1,4 @@
-"""Faults mid-patrol on real ArduPilot Rover SITL, against what README "Safety invariants" promises:
+"""Faults mid-patrol on real ArduPilot Rover SITL, against what docs/safety.md promises:
 
 - an autopilot reboot during the patrol is a takeover: the daemon sends nothing that moves, arms or selects a
   mode until the pilot selects GUIDED again with the vehicle armed (invariant 1);

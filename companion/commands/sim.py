@@ -28,7 +28,7 @@ if TYPE_CHECKING:  # the command's heavy imports wait until it runs, so that `--
     from companion.runtime.lockstep import Lockstep
     from companion.tracklog import TrackLog
 
-# Measured on two loaded cores (README, Simulating): above this, mavsdk's wall-clock-paced stream leaves
+# Measured on two loaded cores (docs/simulation.md): above this, mavsdk's wall-clock-paced stream leaves
 # gaps longer than the mock's 1 s (simulated) COM_OF_LOSS_T.
 PX4_MAX_SPEEDUP = 10.0
 SHUTDOWN_GRACE_S = 10.0  # simulated seconds the daemon gets to hand the rover back in HOLD
