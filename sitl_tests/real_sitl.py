@@ -51,7 +51,9 @@ FORCE_REBOOT = 20190226  # ArduPilot's param6 that lets a reboot through while a
 # Range sensors, as parameter sets: one forward SITL rangefinder; or a 360 degree lidar (proximity sectors).
 FORWARD_RANGEFINDER = {"RNGFND1_TYPE": 100, "RNGFND1_ORIENT": 0, "RNGFND1_MIN": 0.2, "RNGFND1_MAX": 10,
                        "SIM_SONAR_ROT": 0}
-LIDAR_360 = {"SERIAL4_PROTOCOL": 11, "PRX1_TYPE": 5}
+# Rover's own proximity avoidance off (AVOID_ENABLE 1, fence only), as the checklist says: left at its default
+# 3 it backs the rover away from every post within AVOID_MARGIN and the daemon's turns never finish.
+LIDAR_360 = {"SERIAL4_PROTOCOL": 11, "PRX1_TYPE": 5, "AVOID_ENABLE": 1}
 LIDAR_ARGS = ("--serial4", "sim:rplidara2")
 
 

@@ -72,9 +72,13 @@ def test_a_mission_world_is_read_by_the_mission_reader_and_moved_about_the_mock_
     assert len(world.obstacles) == len(sim.polygons_enu) + len(sim.circles_enu) >= 1
 
 
-def drive_at_wall(personality="ardupilot", frame="skid"):
+# Rover's own proximity avoidance off, so that the rover drives into the wall (its default: below).
+NO_AUTOPILOT_AVOIDANCE = (("AVOID_ENABLE", 1),)
+
+
+def drive_at_wall(personality="ardupilot", frame="skid", params=NO_AUTOPILOT_AVOIDANCE, steps=1250):
     rover = MockRover(RoverConfig(personality=personality, frame=frame, heading_deg=0.0, range_noise_m=0.01,
-                                  gps_bias_sigma_m=0.0), World([WALL]))
+                                  gps_bias_sigma_m=0.0, params=params), World([WALL]))
     client = LockstepClient(rover)
     client.run(6.0)
     client.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_DISTANCE_SENSOR, 100_000)
@@ -83,7 +87,7 @@ def drive_at_wall(personality="ardupilot", frame="skid"):
         assert client.command(*mode).result == M.MAV_RESULT_ACCEPTED
     assert client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
     readings = []
-    for k in range(1250):
+    for k in range(steps):
         if k % 5 == 0:  # 10 Hz targets; the rover is stepped at its physics rate so truth matches each reading
             client.goto(0.0, 20.0)  # beyond the wall
         rover.step(rover.config.physics_dt_s)
@@ -117,6 +121,24 @@ def test_driving_at_a_wall_distance_sensor_matches_geometry_and_contact_is_repor
     assert t.contacts == 1 and t.in_contact and abs(t.speed_m_s) < 1e-9
     assert any("Collision" in m.text for m in client.received["STATUSTEXT"])
     assert not any(m.get_type() == "OBSTACLE_DISTANCE" for _, m in client.log)
+
+
+@pytest.mark.parametrize("frame", ["skid", "ackermann"])
+def test_the_autopilots_own_proximity_avoidance_stops_short_of_the_wall_and_backs_away(frame):
+    """Rover's defaults (AVOID_ENABLE 3, AVOID_MARGIN 2 m) with a proximity sensor: a position target beyond the
+    wall brings the rover to rest about the margin short of it (AC_Avoid's BEHAVIOR_STOP), with no contact; and
+    a turn on the spot asked for closer than the margin backs it away first (as on real SITL with its lidar)."""
+    rover, client, _ = drive_at_wall(frame=frame, params=())
+    t = rover.truth
+    assert t.contacts == 0 and 10.0 - 2.3 < t.north_m < 10.0 - 1.6, t.north_m
+    rover.state.north_m = 10.0 - 1.2  # placed inside the margin, facing the wall
+    for k in range(100):
+        if k % 5 == 0:  # a turn on the spot: yaw rate alone (type_mask 0x05FF), as the daemon sends it
+            client.send(M.MAVLink_set_position_target_global_int_message(
+                0, 1, 1, M.MAV_FRAME_GLOBAL_INT, 0x05FF, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.5))
+        rover.step(rover.config.physics_dt_s)
+        client.pump()
+    assert rover.truth.north_m < 10.0 - 1.2 - 0.2, "it did not back away from the wall inside the margin"
 
 
 def test_ackermann_also_stops_at_the_wall():

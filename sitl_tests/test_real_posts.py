@@ -14,13 +14,9 @@ from sitl_tests.courses import CONTACT_M
 pytestmark = pytest.mark.real_sitl
 
 DURATION_S = 90.0
-# SITL's 360 degree lidar (rplidara2, as proximity sectors): the daemon has not been made to work with it yet.
-# Measured: a skid-steer shuttled forward and back along one heading in its first avoidance for the whole
-# run; a car visited no POI in three minutes.
-LIDAR = pytest.mark.xfail(reason="with SITL's 360 degree lidar the first avoidance does not end (measured, "
-                                 "docs/real-autopilots.md)", strict=False)
-SCENARIOS = [pytest.param(twins.Scenario("posts", frame, sensors), id=f"{frame}-{sensors}",
-                          marks=[LIDAR] if sensors == "proximity" else [])
+# SITL's 360 degree lidar (rplidara2, as proximity sectors) comes with Rover's own avoidance switched off
+# (real_sitl.LIDAR_360), as the autopilot checklist asks.
+SCENARIOS = [pytest.param(twins.Scenario("posts", frame, sensors), id=f"{frame}-{sensors}")
              for frame in ("ackermann", "skid") for sensors in ("rangefinder", "proximity")]
 
 

@@ -4,7 +4,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import LinkNote
-from companion.adapters.ardupilot import (FAILSAFE_PARAMS, GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE,
+from companion.adapters.ardupilot import (AVOIDANCE_PARAMS, FAILSAFE_PARAMS, GUIDED, HOLD, MASK_POSITION_ONLY, MASK_SPEED_TURN_RATE,
                                           MASK_TURN_RATE_ONLY, MASK_VELOCITY_ONLY, SERVO_FUNCTION_PARAMS,
                                           STEERING_SETTLE_S, STREAMS_US, ArduPilotCodec)
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
@@ -53,7 +53,8 @@ def test_first_autopilot_heartbeat_targets_it_and_requests_streams():
     # The failsafe parameters are read at start, to log what the rover does if the daemon dies; the servo
     # functions, to tell a skid-steer rover from a car.
     read = [m.param_id for m in sent if m.get_type() == "PARAM_REQUEST_READ"]
-    assert set(FAILSAFE_PARAMS) <= set(read) and set(read) - set(FAILSAFE_PARAMS) <= set(SERVO_FUNCTION_PARAMS)
+    startup = set(FAILSAFE_PARAMS) | set(AVOIDANCE_PARAMS)
+    assert startup <= set(read) and set(read) - startup <= set(SERVO_FUNCTION_PARAMS)
     assert all(m.target_system == 7 and m.target_component == 1 for m in sent)
     assert all(m.get_srcComponent() == 191 and m.get_srcSystem() == 7 for m in sent)
 
@@ -228,11 +229,24 @@ def test_failsafe_line_names_what_the_firmware_did_not_report():
     assert "FS_ACTION = 1 (RTL)" in note and "not reported: FS_GCS_ENABLE, FS_GCS_TIMEOUT, FS_TIMEOUT" in note
 
 
+@pytest.mark.parametrize("enable, sensor, warned", [(3, 5, True), (1, 5, False), (3, 0, False), (0, 10, False)])
+def test_the_autopilots_own_proximity_avoidance_is_warned_of(enable, sensor, warned):
+    """Rover's AC_Avoid with a proximity sensor (AVOID_ENABLE's bit 2, the firmware default 3) backs the rover
+    away within AVOID_MARGIN and overrides the daemon's turns: one warning naming the value to set."""
+    codec, ap = found()
+    events = codec.receive(_servo(ap, "AVOID_ENABLE", enable), 0.5) + codec.receive(_servo(ap, "PRX1_TYPE", sensor), 0.6)
+    events += codec.receive(_servo(ap, "PRX1_TYPE", sensor), 0.7)  # a repeated answer says nothing more
+    notes = [e.detail for e in events if isinstance(e, LinkNote) and e.kind == "autopilot_avoidance"]
+    assert len(notes) == (1 if warned else 0)
+    if warned:
+        assert f"set AVOID_ENABLE = {enable & ~2}" in notes[0] and "AVOID_MARGIN" in notes[0]
+
+
 def test_steering_is_read_from_the_servo_functions_skid_when_throttle_left_or_right_is_assigned():
     codec, ap = ArduPilotCodec(FRAME), Autopilot()
     codec.receive(ap.heartbeat(), 0.0)
     asked = [m.param_id for m in ap.parse(codec.take_output()) if m.get_type() == "PARAM_REQUEST_READ"]
-    assert [p for p in asked if p not in FAILSAFE_PARAMS] == list(SERVO_FUNCTION_PARAMS)
+    assert [p for p in asked if p not in FAILSAFE_PARAMS + AVOIDANCE_PARAMS] == list(SERVO_FUNCTION_PARAMS)
     assert codec.receive(_servo(ap, "SERVO1_FUNCTION", 26), 0.5) == []  # steering servo: not decided yet
     events = codec.receive(_servo(ap, "SERVO3_FUNCTION", 74), 0.6)
     assert events == [SteeringReport(0.6, "skid", "SERVO3_FUNCTION=74")]

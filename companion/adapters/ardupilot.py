@@ -60,6 +60,13 @@ FAILSAFE_PARAMS = ("FS_GCS_ENABLE", "FS_GCS_TIMEOUT", "FS_ACTION", "FS_TIMEOUT")
 FS_ACTIONS = {0: "nothing", 1: "RTL", 2: "Hold", 3: "SmartRTL or RTL", 4: "SmartRTL or Hold", 5: "Terminate",
               6: "Loiter or Hold"}
 GUIDED_TARGET_TIMEOUT_S = 3.0
+# Rover's own simple avoidance (AC_Avoid) with a proximity sensor changes every GUIDED speed demand: it backs
+# the rover away from anything within AVOID_MARGIN (2 m) and stops it short of what lies ahead
+# (libraries/AC_Avoidance/AC_Avoid.cpp, from Mode::calc_throttle and AR_PosControl), so that the daemon's own
+# turns never finish (on SITL's 360 degree lidar a skid-steer shuttled on one heading for good). Read at
+# start; a warning names the parameter to change.
+AVOIDANCE_PARAMS = ("AVOID_ENABLE", "PRX1_TYPE")
+AVOID_USE_PROXIMITY = 2  # AVOID_ENABLE's bit for proximity sensors (AC_Avoid.h)
 
 
 class ArduPilotCodec(AutopilotView):
@@ -85,6 +92,7 @@ class ArduPilotCodec(AutopilotView):
         self._failsafe_asked_s = -math.inf
         self._first_failsafe_s: float | None = None
         self._failsafe_logged = False
+        self._avoidance: dict[str, float] = {}
 
     # -- inbound ------------------------------------------------------------------------------------
 
@@ -233,14 +241,18 @@ class ArduPilotCodec(AutopilotView):
         if self._failsafe_logged or now_s - self._failsafe_asked_s < STEERING_RETRY_S:
             return []
         self._failsafe_asked_s = now_s
-        for name in FAILSAFE_PARAMS:
-            if name not in self._failsafe:
+        for name in FAILSAFE_PARAMS + AVOIDANCE_PARAMS:
+            if name not in self._failsafe and name not in self._avoidance:
                 self._send(self.mav.param_request_read_encode(self.target_system, self.target_component,
                                                               name.encode(), -1))
         return self._failsafe_note(now_s)
 
     def _param(self, msg, now_s: float) -> list:
-        if self._failsafe_logged or msg.param_id not in FAILSAFE_PARAMS or not math.isfinite(msg.param_value):
+        if not math.isfinite(msg.param_value):
+            return []
+        if msg.param_id in AVOIDANCE_PARAMS:
+            return self._avoidance_note(msg.param_id, msg.param_value, now_s)
+        if self._failsafe_logged or msg.param_id not in FAILSAFE_PARAMS:
             return []
         self._failsafe[msg.param_id] = msg.param_value
         if self._first_failsafe_s is None:
@@ -273,6 +285,22 @@ class ArduPilotCodec(AutopilotView):
                                             f"and stops there in GUIDED (position targets never time out; "
                                             f"turns and headings stop after {GUIDED_TARGET_TIMEOUT_S:g} s); "
                                             + "; ".join(parts))]
+
+    def _avoidance_note(self, name: str, value: float, now_s: float) -> list:
+        """A warning, once both are heard, when the autopilot's own proximity avoidance is on."""
+        if len(self._avoidance) == len(AVOIDANCE_PARAMS):
+            return []
+        self._avoidance[name] = value
+        if len(self._avoidance) < len(AVOIDANCE_PARAMS):
+            return []
+        enable, sensor = int(self._avoidance["AVOID_ENABLE"]), int(self._avoidance["PRX1_TYPE"])
+        if not enable & AVOID_USE_PROXIMITY or sensor == 0:
+            return []
+        return [LinkNote(now_s, "autopilot_avoidance",
+                         f"AVOID_ENABLE = {enable} uses the proximity sensor (PRX1_TYPE = {sensor}): Rover's own "
+                         f"avoidance backs the rover away from anything within AVOID_MARGIN and stops it short "
+                         f"of what lies ahead, overriding this daemon's turns; set AVOID_ENABLE = "
+                         f"{enable & ~AVOID_USE_PROXIMITY} (keeps the rest)")]
 
     def _request_streams_again(self, now_s: float) -> None:
         self.request_streams(now_s)

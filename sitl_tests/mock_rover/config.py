@@ -64,6 +64,8 @@ class RoverConfig:
     # MAVLink 2 signing: with a 32-byte key, unsigned input is refused and output is signed.
     signing_key: bytes | None = None
     physics_dt_s: float = 0.02
+    # Parameters set at boot over the personality's defaults, as SITL's --defaults files do: (name, value).
+    params: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self):
         if self.personality not in PERSONALITIES:

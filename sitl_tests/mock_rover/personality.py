@@ -13,6 +13,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from .sensors import PROXIMITY_RAYS, RangeReadings
+from .simple_avoidance import AVOID_USE_PROXIMITY, adjusted_speed
 from .vehicle import NavParams
 from geo.angles import enu_yaw_from_ned, wrap_pi
 
@@ -85,6 +86,14 @@ class Personality:
     def decode_param(self, wire_value: float, param_type: int) -> float:
         return float(wire_value)
 
+    def sensor_params(self, sensors: str | None) -> dict[str, float]:
+        """Parameters that say which range sensors a layout has."""
+        return {}
+
+    def avoid(self, rover: "MockRover", speed_m_s: float) -> float:
+        """The speed demand once the autopilot's own obstacle avoidance has changed it."""
+        return speed_m_s
+
 
 class ArduPilotRover(Personality):
     """ArduPilot Rover 4.x as seen from MAVLink (Rover/GCS_Mavlink.cpp, mode_guided.cpp, GCS_Common.cpp)."""
@@ -135,6 +144,11 @@ class ArduPilotRover(Personality):
         Param("RNGFND1_MIN", 0.2),
         Param("RNGFND1_MAX", 12.0),
         Param("PRX1_TYPE", 10, M.MAV_PARAM_TYPE_INT8),
+        # AC_Avoid: the firmware's defaults, fence and proximity (simple_avoidance.py).
+        Param("AVOID_ENABLE", 3, M.MAV_PARAM_TYPE_INT8),
+        Param("AVOID_MARGIN", 2.0),
+        Param("AVOID_BACKUP_SPD", 0.75),
+        Param("AVOID_BACKUP_DZ", 0.1),
     )
     # SRn_* defaults are 1 Hz for every group (Rover/GCS_Mavlink.cpp); DISTANCE_SENSOR is in EXTRA3.
     default_rates_hz = {
@@ -348,6 +362,22 @@ class ArduPilotRover(Personality):
         SITL's rover-skid.parm also slows the skid-steer rover to 3 m/s."""
         return {"SERVO1_FUNCTION": 73.0, "SERVO3_FUNCTION": 74.0, "CRUISE_SPEED": 3.0, "WP_SPEED": 3.0} \
             if frame == "skid" else {"SERVO1_FUNCTION": 26.0, "SERVO3_FUNCTION": 70.0}  # GroundSteering, Throttle
+
+    def sensor_params(self, sensors: str | None) -> dict[str, float]:
+        """A layout without the 360 degree ring has no proximity sensor."""
+        return {} if sensors in (None, "proximity") else {"PRX1_TYPE": 0.0}
+
+    def avoid(self, rover: "MockRover", speed_m_s: float) -> float:
+        """Rover's simple avoidance against the proximity sensor, in the modes that drive to targets."""
+        p = rover.params
+        ring = rover.range_sensors.latest_ring()
+        if (rover.mode not in self.position_modes or not int(p["AVOID_ENABLE"]) & AVOID_USE_PROXIMITY
+                or int(p["PRX1_TYPE"]) == 0 or ring is None or rover.range_sensors.dead["proximity"]):
+            return speed_m_s
+        sectors = RangeReadings(math.inf, ring).sectors_45_m()
+        # Mode::calc_throttle: half the deceleration limit, which SITL's ATC_DECEL_MAX 0 leaves at ATC_ACCEL_MAX.
+        return adjusted_speed(speed_m_s, rover.state.yaw_rad, sectors, p["AVOID_MARGIN"], p["AVOID_BACKUP_SPD"],
+                              p["AVOID_BACKUP_DZ"], 0.5 * rover.config.decel_max_m_s2)
 
     def range_messages(self, rover: "MockRover", readings: RangeReadings, which: str) -> list:
         """Rangefinder as DISTANCE_SENSOR id 0; proximity as ids 10-17, orientation 0-7 (GCS_Common.cpp)."""

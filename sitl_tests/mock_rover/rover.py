@@ -155,6 +155,8 @@ class MockRover:
         self._param_order = [p.name for p in self.personality.params]
         self.params = {p.name: float(p.default) for p in self.personality.params}
         self.params.update(self.personality.frame_params(config.frame))
+        self.params.update(self.personality.sensor_params(config.sensors))
+        self.params.update({name: float(value) for name, value in config.params})
         self.params[self._param_order[0]] = float(config.system_id)
         yaw0 = math.pi / 2 - math.radians(config.heading_deg)
         self.state = VehicleState(0.0, 0.0, math.atan2(math.sin(yaw0), math.cos(yaw0)))
@@ -332,6 +334,9 @@ class MockRover:
                 if self.guided.notify_reached and self.config.personality == "ardupilot":
                     for port in self.ports:
                         self._emit(port, M.MAVLink_mission_item_reached_message(0))
+            # Stopped (no target, or a position target reached), Rover brakes without its avoidance.
+            if not isinstance(target, Stop) and not (isinstance(target, PositionTarget) and self.guided.reached):
+                speed = self.personality.avoid(self, speed)
         else:
             speed, yaw_rate = 0.0, 0.0
         if self.kinematics.step(dt, speed, yaw_rate, self.world):

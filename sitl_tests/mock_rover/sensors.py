@@ -96,6 +96,10 @@ class RangeSensors:
         self.stuck = {"rangefinder": False, "proximity": False}
         self.dead = {"rangefinder": False, "proximity": False}
 
+    def latest_ring(self) -> np.ndarray | None:
+        """The 360 degree ring of the last sweep that cast it (what a proximity library holds), or None."""
+        return self._last.proximity_m if self._last is not None and self._last_has_prox else None
+
     def sweep(self, now_s: float, east_m: float, north_m: float, yaw_rad: float,
               proximity: bool = True) -> RangeReadings:
         """Readings at now_s, cached so every link sending in the same instant sees the same sweep.
