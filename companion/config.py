@@ -24,7 +24,7 @@ from companion.errors import MissionError
 from companion.mission_format import type_name
 from companion.signing_key import PX4_CANNOT_SIGN, SigningKeyError, load_key
 from geo.enu import GeoPoint, LocalFrame
-from geo.fence import Fence, shrink
+from geo.fence import Fence, KeepOut, shrink
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ class Mission:
     pois: tuple[Poi, ...]
     schedule: ScheduleSpec
     chaos: ChaosSpec
-    fence: Fence | None
+    fence: Fence | None  # the fence less the keep-outs; with keep-outs alone, the plane less them
     vehicle: VehicleSpec
     obstacles: ObstacleSpec
     sim: SimSpec | None
@@ -286,6 +286,9 @@ def parse_mission(data: dict[str, Any], path: str = "<mission>") -> Mission:
     schedule = _read_schedule(doc.table("schedule"), pois)
     chaos = _read_chaos(doc.table("chaos"))
     fence = _read_fence(doc.table("fence"), frame, pois) if doc.has("fence") else None
+    keep_outs = _read_keep_outs(doc, frame, pois, fence.margin_m if fence else fmt.FENCE.default_of("margin_m"))
+    if keep_outs:
+        fence = _cut_by_keep_outs(doc, fence, keep_outs, pois)
     vehicle = _read_vehicle(doc.table("vehicle"))
     obstacles = _read_obstacles(doc.table("obstacles"), given=doc.has("obstacles"))
     sim = _read_sim_table(doc.table("sim"), origin) if doc.has("sim") else None
@@ -357,6 +360,49 @@ def _read_fence(t: _Table, frame: LocalFrame, pois: list[Poi]) -> Fence:
         raise t.error("margin_m", f"the fence shrunk by {margin_m:g} m falls into {len(pieces)} pieces (a passage "
                                   f"narrower than {2 * margin_m:g} m): {what}")
     return Fence(polygon, margin_m)
+
+
+def _read_keep_outs(doc: _Table, frame: LocalFrame, pois: list[Poi], fence_margin_m: float) -> tuple[KeepOut, ...]:
+    out = []
+    for i, t in enumerate(doc.tables("keep_out")):
+        (key,) = t.alternative()
+        name = t.get("name") or f"keep_out[{i}]"
+        margin_m = t.get("margin_m")
+        margin_m = fence_margin_m if margin_m is None else margin_m
+        if key == "circle":
+            lat, lon, radius_m = t.get("circle")
+            east, north, _ = frame.to_enu(lat, lon)
+            zone = KeepOut(name, margin_m, circle_enu=(float(east), float(north), radius_m))
+        elif key == "circle_enu":
+            zone = KeepOut(name, margin_m, circle_enu=t.get("circle_enu"))
+        else:
+            zone = KeepOut(name, margin_m, polygon_enu=_read_points(t, key, frame))
+        grown = zone.zone
+        for p in pois:
+            if grown.intersects(shapely.Point(p.east_m, p.north_m)):
+                raise t.error(key, f"POI {p.name!r} lies inside keep-out {name!r} grown by margin_m = {margin_m:g}")
+        out.append(zone)
+    return tuple(out)
+
+
+def _cut_by_keep_outs(doc: _Table, fence: Fence | None, keep_outs: tuple[KeepOut, ...], pois: list[Poi]) -> Fence:
+    """The fence less the keep-outs; refused where they cut it into pieces (a POI cut off, or ground the
+    rover could never reach), naming the first keep-out that does."""
+    polygon, margin_m = (fence.polygon_enu, fence.margin_m) if fence else (None, fmt.FENCE.default_of("margin_m"))
+    for n in range(1, len(keep_outs) + 1):
+        pieces = shrink(polygon, margin_m, keep_outs[:n])
+        if len(pieces) == 1:
+            continue
+        home = shapely.Point(pois[0].east_m, pois[0].north_m)
+        first = next(piece for piece in pieces if piece.contains(home))
+        cut_off = [p.name for p in pois if not first.contains(shapely.Point(p.east_m, p.north_m))]
+        what = (f"POI {cut_off[0]!r} is cut off from {pois[0].name!r}" if cut_off
+                else f"{len(pieces) - 1} part(s) of the fence are cut off from the POIs")
+        zone = keep_outs[n - 1]
+        raise MissionError(doc.path, f"keep_out[{n - 1}]",
+                           f"keep-out {zone.name!r} grown by margin_m = {zone.margin_m:g} cuts the fence into "
+                           f"{len(pieces)} pieces: {what}")
+    return Fence(polygon, margin_m, keep_outs)
 
 
 def _read_vehicle(t: _Table) -> VehicleSpec:

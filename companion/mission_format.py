@@ -372,6 +372,21 @@ FENCE = Table("fence", "Setpoints stay inside this polygon shrunk by margin_m", 
     Number("margin_m", "distance kept inside the fence, m", default=1.0, ge=0.0),
 ), alternatives=(("polygon",), ("polygon_enu",)), alternatives_rule="needs either polygon or polygon_enu, not both")
 
+KEEP_OUT = Table("keep_out", "A zone the rover never enters (a pond, a shed, a flower bed): a polygon or a circle", (
+    String("name", "the zone's name in messages and plots; left out: keep_out[i]"),
+    Polygon("polygon", "the zone as [lat, lon] pairs, degrees",
+            vertex=Tuple("vertex", "[lat, lon], degrees", rule="must be a pair of two numbers",
+                         members=(_lat("latitude, degrees"), _lon("longitude, degrees")))),
+    _enu_polygon("polygon_enu", "the zone as [east_m, north_m] pairs from the mission origin"),
+    Tuple("circle", "a round zone: [lat, lon, radius_m]", rule="must be [lat, lon, radius_m]",
+          members=(_lat("latitude of the centre, degrees"), _lon("longitude of the centre, degrees"),
+                   Number("radius_m", "radius, m", gt=0.0))),
+    Tuple("circle_enu", "a round zone: [east_m, north_m, radius_m]", rule="must be [east_m, north_m, radius_m]",
+          members=(_EAST, _NORTH, Number("radius_m", "radius, m", gt=0.0))),
+    Number("margin_m", "distance setpoints keep from the zone, m; left out: the fence's margin_m", ge=0.0),
+), alternatives=(("polygon",), ("polygon_enu",), ("circle",), ("circle_enu",)),
+    alternatives_rule="needs one of polygon, polygon_enu, circle or circle_enu")
+
 VEHICLE = Table("vehicle", "The autopilot link for `run` and `sim`, and the rover's body", (
     String("autopilot", "the autopilot family", default="ardupilot", choices=AUTOPILOTS),
     String("connect", "ardupilot: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or serial:DEVICE:BAUD; "
@@ -426,7 +441,10 @@ MISSION_FILE = Table("", "A chaos-patrol mission: POIs patrolled by a rover on L
                min_items=1, too_few_rule="at least one real POI ([[poi]]) is required"),
     TableArray("synthetic", "synthetic POIs: patrolled like real ones, to shape the cells",
                _poi("A synthetic point of interest"), what="tables ([[synthetic]])"),
-    SCHEDULE, CHAOS, FENCE, VEHICLE, OBSTACLES, SIM,
+    SCHEDULE, CHAOS, FENCE,
+    TableArray("keep_out", "zones the rover never enters, each a polygon or a circle", KEEP_OUT,
+               what="tables ([[keep_out]])"),
+    VEHICLE, OBSTACLES, SIM,
 ))
 
 

@@ -455,9 +455,9 @@ class Patrol:
     # -- transitions --------------------------------------------------------------------------------
 
     def _outside_fence(self, pose: Position) -> bool:
-        """Beyond the fence itself, not just in its margin: no plan can start from there."""
+        """Beyond the fence itself or inside a keep-out itself, not just in a margin: no plan can start there."""
         fence = self.mission.fence
-        return fence is not None and fence.distance_m(pose.east_m, pose.north_m) > fence.margin_m
+        return fence is not None and fence.breached(pose.east_m, pose.north_m)
 
     def _left_fence(self, t_s: float) -> bool:
         """The rover is outside the fence (a position jump, a push): stop, and wait for it to be brought back."""

@@ -22,19 +22,26 @@ SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen", "tour": "shortest tour", "ra
                 "maxent-walk": "maximum-entropy walk"}
 OBSTACLE_COLOUR = "#555555"
 CONTACT_COLOUR = "#ffd700"
+KEEP_OUT_COLOUR = "#d62728"
 # A piece of the driven track shorter than this is hidden under the others (the rover barely moves while
 # it engages): it gets no legend entry.
 MIN_DRAWN_M = 1.0
 
 
 def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
-    """Fence (and its shrunk inside), the cells as dashed lines, real and synthetic POIs, sim obstacles; each
+    """Fence (and its shrunk inside), keep-out zones (and their margins), the cells as dashed lines, real and synthetic POIs, sim obstacles; each
     kind of mark labelled once for the legend."""
-    if mission.fence:
-        outer = shapely.Polygon(mission.fence.polygon_enu)
-        ax.plot(*outer.exterior.xy, color="black", lw=1.2, label="fence")
-        ax.plot(*mission.fence.inner.exterior.xy, color="black", lw=0.6, ls=":",
-                label=f"fence less its {mission.fence.margin_m:g} m margin (setpoints stay inside)")
+    fence = mission.fence
+    if fence and fence.fenced:
+        ax.plot(*fence.polygon.exterior.xy, color="black", lw=1.2, label="fence")
+        ax.plot(*fence.inner.exterior.xy, color="black", lw=0.6, ls=":",
+                label=f"fence less its {fence.margin_m:g} m margin (setpoints stay inside)")
+    if fence and fence.keep_outs:
+        label, margin_label = "keep-out zone", "keep-out grown by its margin (setpoints stay out)"
+        for zone in fence.keep_outs:
+            ax.fill(*zone.shape.exterior.xy, color=KEEP_OUT_COLOUR, alpha=0.35, zorder=2, label=label)
+            ax.plot(*zone.zone.exterior.xy, color=KEEP_OUT_COLOUR, lw=0.6, ls=":", zorder=2, label=margin_label)
+            label = margin_label = None
     if mission.sim:
         label = "obstacle ([sim] world)"
         for poly in mission.sim.polygons_enu:

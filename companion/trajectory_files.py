@@ -12,6 +12,7 @@ from companion.cells import Poi
 from companion.config import Mission
 from companion.decimal_text import fixed_point, formattable
 from geo.enu import LocalFrame
+from geo.fence import KeepOut
 
 CSV_COLUMNS = ("t_s", "lat", "lon", "east_m", "north_m", "cell", "a", "b", "system", "tau", "xhat", "yhat",
                "zhat")
@@ -144,7 +145,8 @@ class PathPieces:
 def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: list[Poi]) -> None:
     frame = LocalFrame(mission.origin)
     lines = [p for p in pieces.pieces if len(p["enu"]) >= 2]
-    ring = list(mission.fence.polygon_enu) + [mission.fence.polygon_enu[0]] if mission.fence else []
+    fence = mission.fence
+    ring = list(fence.polygon_enu) + [fence.polygon_enu[0]] if fence and fence.fenced else []
     # One geodetic conversion for every vertex of every line and of the fence, split afterwards.
     enu = np.concatenate([p["enu"] for p in lines] + [np.array(ring, dtype=float).reshape(-1, 2)])
     lat, lon, _ = frame.to_geodetic(enu[:, 0], enu[:, 1])
@@ -165,13 +167,27 @@ def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: 
                                     "properties": {"name": poi.name, "kind": "synthetic" if poi.synthetic else "real",
                                                    "east_m": round(poi.east_m, ENU_DECIMALS),
                                                    "north_m": round(poi.north_m, ENU_DECIMALS)}}))
-    if mission.fence:
+    if ring:
         polygon = np.round(np.column_stack([lon[vertices:], lat[vertices:]]), GEOJSON_DECIMALS).tolist()
         features.append(json.dumps({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [polygon]},
-                                    "properties": {"name": "fence", "margin_m": mission.fence.margin_m,
+                                    "properties": {"name": "fence", "margin_m": fence.margin_m,
                                                    "fill-opacity": 0.05}}))
+    for zone in fence.keep_outs if fence else ():
+        features.append(json.dumps(_keep_out_feature(frame, zone)))
     path.write_text(f'{{"type": "FeatureCollection", "name": {json.dumps(mission.name)}, '
                     f'"features": [{", ".join(features)}]}}\n', encoding="utf-8")
+
+
+def _keep_out_feature(frame: LocalFrame, zone: KeepOut) -> dict:
+    """A keep-out as a GeoJSON polygon (a circle as its 64-edge polygon, with its centre and radius kept)."""
+    e, n = (np.asarray(c, dtype=float) for c in zone.shape.exterior.xy)
+    lat, lon, _ = frame.to_geodetic(e, n)
+    ring = np.round(np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)]), GEOJSON_DECIMALS).tolist()
+    properties = {"name": zone.name, "kind": "keep_out", "margin_m": zone.margin_m, "fill": "#d62728",
+                  "fill-opacity": 0.35}
+    if zone.circle_enu is not None:
+        properties["radius_m"] = zone.circle_enu[2]
+    return {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]}, "properties": properties}
 
 
 def _coordinate_lists(lon: np.ndarray, lat: np.ndarray, lengths: list[int]) -> list[str]:

@@ -13,7 +13,7 @@ PILOT_LATENCY_S = 1.5  # the daemon learns of a mode change from the next 1 Hz H
 
 def setpoints_outside_fence(run) -> list:
     """Position setpoints outside the mission's fence polygon (the planner aims inside it by its margin)."""
-    fence = shapely.Polygon(run.mission.fence.polygon_enu)
+    fence = run.mission.fence.polygon
     frame = run.mission.frame
     outside = []
     for s in run.port.setpoints():

@@ -40,6 +40,7 @@ FULL_ENU = {
                 "engage": "switch", "log_dir": "logs", "steering": "skid", "width_m": 0.6, "turn_radius_m": 1.5},
     "obstacles": {"trigger_distance_m": 2.0, "clear_distance_m": 4.0, "sector_deg": 60.0, "stale_s": 1.0,
                   "clearance_m": 0.5, "boxed_in_s": 60.0, "memory_s": 30.0},
+    "keep_out": [{"name": "pond", "circle_enu": [15.0, -15.0, 2.0], "margin_m": 1.0}],
     "sim": {"home": dict(ORIGIN), "frame": "skid", "obstacles": [{"circle_enu": [0.0, 20.0, 1.0]}],
             "sensors": "proximity"},
 }
@@ -49,7 +50,14 @@ FULL_GEO["synthetic"] = [{"name": "S", "lat": 44.426872, "lon": 26.1025}]  # abo
 FULL_GEO["fence"] = {"polygon": [[44.42653, 26.10212], [44.42653, 26.10288], [44.42707, 26.10288],
                                  [44.42707, 26.10212]], "margin_m": 1.0}
 FULL_GEO["sim"]["obstacles"] = [{"polygon_enu": [[10.0, 10.0], [12.0, 10.0], [12.0, 12.0]]}]
-BASES = (FULL_ENU, FULL_GEO)
+FULL_GEO["keep_out"] = [{"polygon": [[44.42692, 26.10230], [44.42692, 26.10234], [44.42695, 26.10232]]}]
+# Keep-outs have four shapes: the other two, each in a copy of one of the full missions.
+FULL_ENU_POLYGON = copy.deepcopy(FULL_ENU)
+FULL_ENU_POLYGON["keep_out"] = [{"polygon_enu": [[15.0, 15.0], [18.0, 15.0], [18.0, 18.0]]}]
+FULL_GEO_CIRCLE = copy.deepcopy(FULL_GEO)
+FULL_GEO_CIRCLE["keep_out"] = [{"circle": [44.42665, 26.10265, 2.0]}]
+BASES = (FULL_ENU, FULL_GEO, FULL_ENU_POLYGON, FULL_GEO_CIRCLE)
+BASE_IDS = ("enu", "geo", "enu-keep-out-polygon", "geo-keep-out-circle")
 
 VALIDATOR = jsonschema.Draft7Validator(fmt.json_schema())
 
@@ -161,7 +169,7 @@ def test_every_example_names_the_schema_and_validates_against_it(path):
     VALIDATOR.validate(tomllib.loads(path.read_text(encoding="utf-8")))
 
 
-@pytest.mark.parametrize("base", BASES, ids=("enu", "geo"))
+@pytest.mark.parametrize("base", BASES, ids=BASE_IDS)
 def test_the_full_missions_pass_the_loader_and_the_schema(base):
     parse_mission(copy.deepcopy(base))
     VALIDATOR.validate(base)
@@ -213,9 +221,9 @@ def test_keys_that_exclude_each_other_are_refused_by_both_together_and_when_none
         given = at(base, where)
         (group,) = [g for g in table.alternatives if g[0] in given]
         full = dict(given)
-        other = next(b for b in BASES if b is not base)
         for g in table.alternatives:
-            if g != group:  # the other group's keys, from the other full mission
+            if g != group:  # the other group's keys, from a full mission that gives them
+                other = next(b for b in BASES if g[0] in at(b, where))
                 full.update({k: at(other, where)[k] for k in g})
         for entries in (full, {k: v for k, v in given.items() if k not in group}):
             doc = copy.deepcopy(base)

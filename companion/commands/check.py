@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     if needs_auto_synthetic(m):
         low, high = m.schedule.synthetic_distance_m
         print(f"{AUTO_SYNTHETIC_NAME:<14} {'':>12} {'':>12} {'':>9} {'':>9}  synthetic, placed {low:g}-{high:g} m "
-              f"away at a random bearing{' inside the fence' if m.fence else ''}, moved at every cell start")
+              f"away at a random bearing{' inside the fence' if m.fence and m.fence.fenced else ''}, moved at every cell start")
     print()
     chosen = "auto" if m.schedule.cell_time_s is None else f"{m.schedule.cell_time_s:g} s"
     print(f"cells (cell time {chosen}; bound of eq. 2.8 = {EQ_2_8_FACTOR:g} x dist / speed"
@@ -64,8 +64,15 @@ def run(args: argparse.Namespace) -> int:
         print(_return_times(m))
     print(f"chaos: {' / '.join(m.chaos.order)} segments of {m.chaos.segment_time_s[0]:g}-"
           f"{m.chaos.segment_time_s[1]:g} s, lateral scale {m.chaos.lateral_scale:g}")
-    if m.fence:
+    if m.fence and m.fence.fenced:
         print(f"fence: {len(m.fence.polygon_enu)} vertices, margin {m.fence.margin_m:g} m")
+    for zone in m.fence.keep_outs if m.fence else ():
+        if zone.circle_enu is not None:
+            e, n, r = zone.circle_enu
+            shape = f"circle of {r:g} m round ({e:.2f}, {n:.2f})"
+        else:
+            shape = f"polygon of {len(zone.polygon_enu)} vertices"
+        print(f"keep-out {zone.name!r}: {shape}, margin {zone.margin_m:g} m")
     return 0
 
 
