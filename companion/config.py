@@ -248,10 +248,16 @@ def _read_toml(path: str) -> dict[str, Any]:
         raise MissionError(path, None, f"not valid TOML ({exc})") from None
 
 
+AUTOPILOT_SOURCED = ("poi", "fence")  # what a mission with source = "autopilot" takes from the autopilot
+
+
 def parse_mission(data: dict[str, Any], path: str = "<mission>") -> Mission:
     doc = _Table(path, "", data, fmt.MISSION_FILE)
 
     m = doc.table("mission")
+    if m.get("source") == "autopilot":
+        raise m.error("source", "is \"autopilot\": only `run` reads this mission (it downloads the POIs and the "
+                                "fence); the mission.toml it writes in its run directory is an ordinary one")
     name = m.get("name")
     speed_m_s = m.get("speed_m_s")
     visit_radius_m = m.get("visit_radius_m")
@@ -297,6 +303,21 @@ def parse_mission(data: dict[str, Any], path: str = "<mission>") -> Mission:
                       fence, vehicle, obstacles, sim)
     _check_cells(mission)
     return mission
+
+
+def read_template(path: str | Path) -> tuple[dict[str, Any], VehicleSpec] | None:
+    """A mission file whose POIs and fence come from the autopilot ([mission] source = "autopilot"): its data
+    and its [vehicle] settings, the rest checked once the download has filled it in. None for an ordinary
+    mission file. Raises MissionError for what is wrong already."""
+    path_s = str(path)
+    data = _read_toml(path_s)
+    doc = _Table(path_s, "", data, fmt.MISSION_FILE)
+    if doc.table("mission").get("source") != "autopilot":
+        return None
+    for section in AUTOPILOT_SOURCED:
+        if doc.has(section):
+            raise doc.error(section, "comes from the autopilot with source = \"autopilot\": leave it out of the file")
+    return data, _read_vehicle(doc.table("vehicle"))
 
 
 def _read_schedule(t: _Table, pois: list[Poi]) -> ScheduleSpec:

@@ -24,6 +24,7 @@ SYSTEMS = ("lorenz", "chen")
 SCHEDULE_KINDS = ("chain", "ring", "random", "maxent", "custom")
 CELL_ENDS = ("time", "visits")
 ENGAGE_MODES = ("wait", "switch")
+MISSION_SOURCES = ("file", "autopilot")  # where the POIs and the fence come from
 STEERINGS = ("auto", "skid", "ackermann")
 SIM_FRAMES = ("ackermann", "skid")
 SENSOR_LAYOUTS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
@@ -308,6 +309,9 @@ MISSION = Table("mission", "What is patrolled, how fast, and where the local fra
     Number("visit_radius_m", "a POI counts as visited when the rover comes this close, m", default=2.0, gt=0.0),
     Integer("seed", "makes runs reproducible; left out: fresh OS entropy every run (the seed used is printed)",
             ge=0),
+    String("source", "file: the POIs and the fence are this file's; autopilot: `run` downloads them from the "
+                     "autopilot's mission and fence (no [[poi]] or [fence] here)", default="file",
+           choices=MISSION_SOURCES),
     _geo_point("origin", "the local ENU frame's origin; left out: the first POI given by lat/lon",
                Number("alt_m", "altitude, m", default=0.0)),
 ))

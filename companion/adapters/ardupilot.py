@@ -27,6 +27,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, STREAMS_US, LinkNote
+from companion.adapters import mission_link
 from companion.adapters.autopilot_view import AutopilotView
 from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
@@ -154,6 +155,10 @@ class ArduPilotCodec(AutopilotView):
                 events.append(LinkNote(now_s, "ack", f"command {msg.command} result {msg.result}"))
         elif kind == "STATUSTEXT":
             events.append(LinkNote(now_s, "autopilot", msg.text))
+        elif kind in mission_link.MISSION_MESSAGES:
+            record = mission_link.decode(kind, msg.to_dict())
+            if record is not None:
+                events.append(record)
         return events
 
     def _problem(self, kind: str, msg) -> str | None:
@@ -303,6 +308,18 @@ class ArduPilotCodec(AutopilotView):
         self._last_request_s = now_s
         for msg_id, interval_us in STREAMS_US.items():
             self._command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us)
+
+    def send_mission(self, record) -> None:
+        """Queue one mission-protocol request (companion.mission_download) for the autopilot."""
+        if self.target_system is None:
+            return
+        name, fields = mission_link.encode(record, self.target_system, self.target_component)
+        self._send(getattr(self.mav, f"{name.lower()}_encode")(**fields))
+
+    def request_mission_current(self) -> None:
+        """MISSION_CURRENT, which announces a changed plan, at 1 Hz."""
+        self._command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mission_link.MISSION_CURRENT,
+                      mission_link.MISSION_CURRENT_INTERVAL_US)
 
     def _command(self, command: int, *params: float) -> None:
         p = list(params) + [0.0] * (7 - len(params))

@@ -27,6 +27,13 @@ class AutopilotView:
     def _request_streams_again(self, now_s: float) -> None:
         raise NotImplementedError
 
+    def use_frame(self, frame) -> None:
+        """Decode positions about another mission origin from now on (a mission read from the autopilot
+        anew): what was kept in the old frame is forgotten, so the first fix in the new one is no jump."""
+        self.frame = frame
+        self._track.forget()
+        self.guard.forget_fix()
+
     def _check_boot(self, name: str, boot_ms, now_s: float) -> tuple[list, bool]:
         """(events, whether the frame belongs to the autopilot's running boot); boot_ms None when the
         message carries no time_boot_ms."""

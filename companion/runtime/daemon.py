@@ -62,6 +62,14 @@ class Daemon:
         self._row(now_s)
         self._status_line.maybe_log(now_s, self.patrol.status, self.log.summary)
 
+    def brake(self, now_s: float) -> None:
+        """Stop the rover where it is, as far as the gate allows (another mission is about to take over)."""
+        self._send(STOP, now_s)
+
+    def note(self, t_s: float, kind: str, detail: str) -> None:
+        """A line for the log and the track log from outside the patrol (the yard read from the autopilot)."""
+        self._log_event(t_s, kind, detail)
+
     def shutdown(self, now_s: float) -> None:
         self._run(self.patrol.handle(ShutdownRequested(now_s)), now_s)
 

@@ -10,7 +10,11 @@ from __future__ import annotations
 import asyncio
 import signal
 
+from companion.errors import MissionError
+from companion.mission_download import MissionAck, MissionCount, MissionCurrent
+from companion.mission_items import MissionItem
 from companion.runtime.daemon import Daemon
+from companion.runtime.status import log_event
 
 HEARTBEAT_PERIOD_S = 1.0
 
@@ -36,6 +40,13 @@ class MavlinkLink:
     def flush(self) -> None:
         self.transport.send(self.codec.take_output())
 
+    def send_mission(self, records) -> None:
+        for record in records:
+            self.codec.send_mission(record)
+        if records:
+            self.codec.request_mission_current()
+        self.flush()
+
     def heartbeat(self) -> None:
         self.codec.heartbeat()
         self.flush()
@@ -48,35 +59,83 @@ class MavlinkLink:
             self._on_close()
 
 
-class _Loops:
-    """The shell's concurrent loops round one daemon and link, and the one way they all stop."""
+MISSION_RECORDS = (MissionCount, MissionItem, MissionAck, MissionCurrent)
 
-    def __init__(self, daemon: Daemon, link, clock):
+
+class _Loops:
+    """The shell's concurrent loops round one daemon and link, and the one way they all stop. With a yard
+    (companion.runtime.yard) the daemon is made from the mission it reads, and made anew when it changes;
+    until the first mission is read there is no daemon, and nothing but heartbeats goes out."""
+
+    def __init__(self, daemon: Daemon | None, link, clock, yard=None, make_daemon=None, period_s: float = 0.1):
         self.daemon, self.link, self.clock = daemon, link, clock
+        self.yard, self.make_daemon, self.period_s = yard, make_daemon, period_s
         self.done = asyncio.Event()
+        self.exit_code: int | None = None  # set when the shell decides the code (the yard went wrong)
 
     def settle(self) -> None:
         self.link.flush()
-        if self.daemon.exit_code is not None:
+        if self.daemon is not None and self.daemon.exit_code is not None:
             self.done.set()
 
     def stop(self) -> None:
+        if self.daemon is None:
+            self.exit_code = 0
+            self.done.set()
+            return
         self.daemon.shutdown(self.clock.now_s())
         self.settle()
 
     async def reader(self) -> None:
         while True:
             events = await self.link.next_events(self.clock.now_s)
-            self.daemon.on_events(events, self.clock.now_s())
+            now_s = self.clock.now_s()
+            if self.yard is not None:
+                self.link.send_mission([out for e in events if isinstance(e, MISSION_RECORDS)
+                                        for out in self.yard.receive(e, now_s)])
+                events = [e for e in events if not isinstance(e, MISSION_RECORDS)]
+                self.follow_yard(now_s)
+            if self.daemon is not None:
+                self.daemon.on_events(events, now_s)
             self.settle()
+
+    def follow_yard(self, now_s: float) -> None:
+        """Log what the yard says, start the daemon on its first mission, hand over to a changed one, and
+        stop on one that breaks the mission rules (exit 2)."""
+        yard = self.yard
+        for note in yard.take_notes():
+            if self.daemon is not None:
+                self.daemon.note(note.t_s, note.kind, note.detail)
+            else:
+                log_event(note.kind, note.detail)
+        if yard.failure is not None:
+            if self.daemon is None:
+                raise yard.failure
+            if self.exit_code is None:
+                self.exit_code = 2
+                self.daemon.shutdown(now_s)
+            return
+        mission = yard.take_mission()
+        if mission is None:
+            return
+        if self.daemon is not None:
+            self.daemon.brake(now_s)
+            self.link.flush()
+        self.daemon = self.make_daemon(mission, yard.run_dir, self.daemon)
 
     async def ticker(self) -> None:
         clock = self.clock
-        period = 1.0 / self.daemon.mission.vehicle.setpoint_rate_hz
+        period = self.period_s if self.daemon is None else 1.0 / self.daemon.mission.vehicle.setpoint_rate_hz
         next_s = clock.now_s()
-        while self.daemon.exit_code is None:  # once the patrol has exited, the log's last row is its last word
-            self.daemon.on_tick(clock.now_s())
+        while self.daemon is None or self.daemon.exit_code is None:  # once the patrol has exited, the log's last row is its last word
+            if self.yard is not None:
+                self.link.send_mission(self.yard.poll(clock.now_s()))
+                self.follow_yard(clock.now_s())
+            if self.daemon is not None:
+                self.daemon.on_tick(clock.now_s())
             self.settle()
+            if self.done.is_set():
+                break
             next_s += period
             if next_s < clock.now_s() - period:
                 next_s = clock.now_s()  # fell behind (a stall): do not burst to catch up
@@ -94,6 +153,8 @@ class _Loops:
 
     def fail_safe(self) -> None:
         """A bug or a broken link inside the daemon: leave the rover braked and in HOLD if we still can."""
+        if self.daemon is None:
+            return
         self.daemon.emergency_hold(self.clock.now_s())
         try:
             self.link.flush()
@@ -101,9 +162,12 @@ class _Loops:
             pass
 
 
-async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration_s: float | None = None) -> int:
-    """Run until the patrol exits; returns its exit code. duration_s: ask for a clean stop after that long."""
-    loops = _Loops(daemon, link, clock)
+async def run(daemon: Daemon | None, link, clock, handle_signals: bool = True, duration_s: float | None = None,
+              yard=None, make_daemon=None, period_s: float = 0.1) -> int:
+    """Run until the patrol exits; returns its exit code. duration_s: ask for a clean stop after that long.
+    With a yard, `daemon` is None and make_daemon(mission, run_dir, previous daemon or None) makes each one;
+    a first yard that breaks the mission rules raises its MissionError before anything has moved."""
+    loops = _Loops(daemon, link, clock, yard, make_daemon, period_s)
     loop = asyncio.get_running_loop()
     if handle_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -116,6 +180,8 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
         finished, _ = await asyncio.wait(tasks + [waiter], return_when=asyncio.FIRST_COMPLETED)
         for task in finished:
             if task is not waiter and task.exception() is not None:
+                if isinstance(task.exception(), MissionError) and loops.daemon is None:
+                    raise task.exception()  # the first yard read is no mission: nothing has moved
                 loops.fail_safe()
                 raise task.exception()
     finally:
@@ -127,4 +193,6 @@ async def run(daemon: Daemon, link, clock, handle_signals: bool = True, duration
             for sig in (signal.SIGINT, signal.SIGTERM):
                 loop.remove_signal_handler(sig)
         await link.close()
-    return daemon.exit_code if daemon.exit_code is not None else 1
+    if loops.exit_code is not None:
+        return loops.exit_code
+    return loops.daemon.exit_code if loops.daemon.exit_code is not None else 1

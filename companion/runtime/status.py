@@ -23,7 +23,8 @@ WAITING = {State.CONNECTING: "waiting for a HEARTBEAT from the autopilot",
            State.LINK_LOST: "link lost: waiting for the autopilot's HEARTBEAT again"}
 EVENT_LEVELS = {"ack": logging.DEBUG, "plan_segment": logging.DEBUG, "plan_reseed": logging.DEBUG,
                 "plan_fence_steer": logging.DEBUG, "range_stale": logging.WARNING, "reboot": logging.WARNING,
-                "refused": logging.WARNING, "far_behind": logging.WARNING}
+                "refused": logging.WARNING, "far_behind": logging.WARNING,
+                "yard_failed": logging.WARNING, "yard_invalid": logging.ERROR}
 WORRYING_STATES = (State.LINK_LOST.value,)
 
 

@@ -19,6 +19,7 @@ from geo.enu import GeoPoint, LocalFrame
 from .config import RoverConfig
 from .faults import Faults
 from .link import Port
+from .missions import MissionServer
 from .personality import (ACCEPTED, DENIED, FAILED, PERSONALITIES, UNSUPPORTED, ArduPilotRover, PX4Rover,
                           make_personality)
 from .sensors import Gps, RangeSensors, layout_messages
@@ -34,7 +35,7 @@ RANGE_STREAMS = frozenset({"DISTANCE_SENSOR", "OBSTACLE_DISTANCE"})
 STREAMABLE = RANGE_STREAMS | {
     "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "GPS_RAW_INT", "ATTITUDE", "VFR_HUD", "SYS_STATUS",
     "BATTERY_STATUS", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "POSITION_TARGET_GLOBAL_INT", "SYSTEM_TIME",
-    "EXTENDED_SYS_STATE", "AUTOPILOT_VERSION"}
+    "EXTENDED_SYS_STATE", "AUTOPILOT_VERSION", "MISSION_CURRENT"}
 EKF_GPS_TIMEOUT_S = 2.0  # dead reckoning before the EKF gives up its position after a GPS loss
 EPOCH_UNIX_S = 1_767_225_600  # 2026-01-01T00:00:00Z: SYSTEM_TIME is deterministic, not the host clock
 
@@ -170,6 +171,9 @@ class MockRover:
         self.speed_limit_m_s: float | None = None  # DO_CHANGE_SPEED, until the next mode change
         self.statustexts_heard: list[tuple[float, int, str]] = []  # (now_s, severity, text) every STATUSTEXT received
         self.silent_until_s = -math.inf
+        self.missions = MissionServer("px4" if isinstance(self.personality, PX4Rover) else "ardupilot",
+                                      self._home_lat_lon_alt)
+        self._mission_port: Port | None = None  # where the upload in progress came from
         self._boot(0.0)
 
     # -- boot and reboot ----------------------------------------------------------------------------
@@ -280,6 +284,7 @@ class MockRover:
             self._update_estimator()
             self.personality.update(self)
             self._physics(dt)
+            self._mission_timers()
             self._send_due()
 
     def _handle_input(self):
@@ -584,12 +589,36 @@ class MockRover:
                 for name in self.personality.default_rates_hz:
                     port.intervals_s[name] = 1.0 / msg.req_message_rate if on else None
                     port.next_due_s[name] = self.now_s
-        elif kind == "MISSION_REQUEST_LIST":
-            if self._for_me(msg.target_system):
-                self._emit(port, M.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(), 0,
-                                                                 msg.mission_type))
+        elif kind.startswith("MISSION_"):
+            if self._for_me(msg.target_system, getattr(msg, "target_component", None)):
+                self._mission_message(port, msg)
         elif kind == "STATUSTEXT":
             self.statustexts_heard.append((self.now_s, msg.severity, msg.text))
+
+    def _home_lat_lon_alt(self) -> tuple[float, float, float]:
+        home = self.home_geo or self.config.home
+        return home.lat_deg, home.lon_deg, home.alt_m
+
+    def _mission_message(self, port: Port, msg) -> None:
+        if msg.get_type() == "MISSION_COUNT":
+            self._mission_port = port
+        for reply in self.missions.handle(msg, self.now_s):
+            self._emit(port, reply)
+        self._mission_texts()
+
+    def _mission_timers(self) -> None:
+        replies = self.missions.update(self.now_s)
+        if self._mission_port is not None:
+            for reply in replies:
+                self._emit(self._mission_port, reply)
+        self._mission_texts()
+
+    def _mission_texts(self) -> None:
+        while self.missions.texts:
+            self.statustext(M.MAV_SEVERITY_CRITICAL, self.missions.texts.pop(0))
+
+    def _mission_current_msg(self):
+        return self.missions.mission_current()
 
     def _mode_from_set_mode(self, custom_mode: int) -> str | None:
         if isinstance(self.personality, PX4Rover):
@@ -733,4 +762,5 @@ _BUILDERS = {
     "EXTENDED_SYS_STATE": MockRover._extended_sys_state_msg,
     "AUTOPILOT_VERSION": MockRover._autopilot_version_msg,
     "PROTOCOL_VERSION": MockRover._protocol_version_msg,
+    "MISSION_CURRENT": MockRover._mission_current_msg,
 }
