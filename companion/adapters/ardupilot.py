@@ -318,6 +318,8 @@ class ArduPilotCodec(AutopilotView):
 
     def request_mission_current(self) -> None:
         """MISSION_CURRENT, which announces a changed plan, at 1 Hz."""
+        if self.target_system is None:
+            return
         self._command(mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL, mission_link.MISSION_CURRENT,
                       mission_link.MISSION_CURRENT_INTERVAL_US)
 

@@ -31,7 +31,7 @@ import asyncio
 import json
 import math
 
-from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote
+from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote, mission_link
 from companion.adapters.px4_decode import MESSAGES, Px4Decoder
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, Fault, Position, PositionTarget, RequestControl, RequestHold, SpeedLimit,
@@ -128,6 +128,8 @@ class Px4Link:
         self._direct = MavlinkDirectAsync(self._system)
         for name in MESSAGES:
             self._spawn(self._listen(name), f"listening to {name}")
+        for name in mission_link.MISSION_MESSAGES:
+            self._spawn(self._listen_mission(name), f"listening to {name}")
         self._spawn(self._perform_intents(), "sending setpoints")
         await self._request_streams()
         await self._read_failsafe_params()
@@ -161,6 +163,37 @@ class Px4Link:
                 self._spawn(self._request_streams(), "requesting streams", forever=False)
             if events:
                 self._events.put_nowait(events)
+
+    async def _listen_mission(self, name: str) -> None:
+        """The mission protocol's answers, as records for the yard (companion.runtime.yard)."""
+        async for message in self._direct.subscribe_message(name):
+            if message.system_id != self._target_system or message.component_id != 1:
+                continue
+            record = mission_link.decode(name, json.loads(message.fields_json))
+            if record is not None:
+                self._events.put_nowait([record])
+
+    def send_mission(self, records) -> None:
+        """Send mission-protocol requests through MavlinkDirect (dropped until the autopilot is attached:
+        the download asks again after its timeout)."""
+        if records and self._direct is not None:
+            self._spawn(self._send_mission(list(records)), "sending mission requests", forever=False)
+
+    async def _send_mission(self, records) -> None:
+        from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectError, MavlinkMessage
+
+        for record in records:
+            name, fields = mission_link.encode(record, self._target_system, 1)
+            try:
+                await self._direct.send_message(MavlinkMessage(name, 0, 0, self._target_system, 1,
+                                                               json.dumps(fields)))
+            except MavlinkDirectError as exc:
+                self._events.put_nowait([LinkNote(self.clock.now_s(), "refused", f"{name}: {exc}")])
+
+    def use_frame(self, frame: LocalFrame) -> None:
+        """Targets and positions about another mission origin from now on (a mission read anew)."""
+        self.frame = frame
+        self.decoder.use_frame(frame)
 
     async def _read_failsafe_params(self) -> None:
         """Log what PX4 does if this daemon stops: leave Offboard after COM_OF_LOSS_T, then its actions."""

@@ -49,6 +49,81 @@ def check_url(autopilot: str, url: str, where: str) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from companion.config import read_template
+
+    template = read_template(args.mission)
+    if template is not None:
+        return _run_from_autopilot(args, *template)
+    return _run_file(args)
+
+
+def _run_dir(log_dir: str) -> Path:
+    """A fresh run-YYYYmmdd-HHMMSS directory (-2, -3 ... when one of that second exists already)."""
+    base = Path(log_dir) / time.strftime("run-%Y%m%d-%H%M%S")
+    run_dir, n = base, 1
+    while run_dir.exists():
+        n += 1
+        run_dir = base.with_name(f"{base.name}-{n}")
+    return run_dir
+
+
+def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
+    """[mission] source = "autopilot": the POIs and the fence are downloaded before anything moves."""
+    import asyncio
+
+    from companion.runtime import serve_yard
+    from companion.runtime.clock import WallClock
+    from companion.runtime.latch_store import LatchStore
+    from companion.runtime.yard import YardSource
+    from companion.seeding import make_rng
+    from companion.tracklog import TrackLog
+    from companion.yard_items import mission_from_items
+
+    autopilot = args.autopilot or vehicle.autopilot
+    url = args.connect or vehicle.connect
+    where = "--connect" if args.connect else f"{args.mission}: vehicle.connect"
+    problem = check_url(autopilot, url, where)
+    if problem:
+        raise UsageError(problem)
+    configure_logging("warning" if args.quiet else args.log_level)
+    seed = data.get("mission", {}).get("seed")
+    rng, seed = make_rng(seed)
+    logs: list = []
+
+    def new_run_dir() -> Path:
+        run_dir = _run_dir(vehicle.log_dir)
+        try:
+            run_dir.mkdir(parents=True)
+        except OSError as exc:
+            raise MissionError(args.mission, "vehicle.log_dir", f"cannot write {run_dir}: {exc.strerror}") from None
+        return run_dir
+
+    def open_log(mission, run_dir: Path, previous):
+        if previous is not None:
+            previous.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": 0,
+                            "mission_replaced_by": str(run_dir)})
+            logs.remove(previous)
+        log = TrackLog(run_dir, mission)
+        logs.append(log)
+        logger.info("mission %r from the autopilot, seed %d, log %s", mission.name, seed, run_dir)
+        return log
+
+    yard = YardSource(data, str(args.mission), mission_from_items, new_run_dir, f"autopilot mission at {url}",
+                      home_is_item_0=autopilot == "ardupilot")
+    logger.info("connecting to the %s autopilot at %s; the mission and fence come from it", autopilot, url)
+    code = 1
+    try:
+        code = asyncio.run(serve_yard(str(args.mission), vehicle, autopilot, url, yard, open_log, rng, WallClock(),
+                                      latch_store=LatchStore(vehicle.log_dir)))
+    finally:
+        for log in logs:
+            summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})
+            logger.info("stopped: %d setpoints sent, %d avoidance(s); summary in %s", summary["setpoints_sent"],
+                        summary["avoidance_events"], log.directory / "summary.json")
+    return code
+
+
+def _run_file(args: argparse.Namespace) -> int:
     import asyncio
 
     from companion.config import load_mission

@@ -147,7 +147,7 @@ class YardSource:
         try:
             document = self._document(mission_items, fence_items)
             path.write_text(document_text(document, f"The yard of {self._template_path} as read from the "
-                                                    f"{self._source} autopilot: {len(mission_items)} mission "
+                                                    f"{self._source}: {len(mission_items)} mission "
                                                     f"item(s), {len(fence_items)} fence item(s)."), encoding="utf-8")
             mission = load_mission(path)
         except MissionError as exc:
