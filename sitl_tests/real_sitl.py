@@ -165,6 +165,7 @@ class Watch:
     texts: list[str] = field(default_factory=list)
     ranges: dict[int, float] = field(default_factory=dict)  # sensor id -> last distance, m
     boots: int = 0  # how often time_boot_ms went back
+    mission_replies: list = field(default_factory=list)  # MISSION_REQUEST(_INT) / MISSION_ACK to the watcher
 
 
 class Sitl:
@@ -393,6 +394,28 @@ class Sitl:
         with self.lock:
             self.link.setup_signing(key, sign_outgoing=True)
 
+    def upload(self, rows: list[tuple], mission_type: int, timeout_s: float = 20.0) -> int:
+        """Upload a list from the watcher link, as a ground station does (sitl_tests.mission_upload rows);
+        returns the MISSION_ACK result."""
+        with self.lock:
+            self.watch.mission_replies.clear()
+        self.send(self.link.mav.mission_count_send, self.system_id, 1, len(rows), mission_type)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                replies, self.watch.mission_replies[:] = list(self.watch.mission_replies), []
+            for msg in replies:
+                if msg.mission_type != mission_type:
+                    continue
+                if msg.get_type() == "MISSION_ACK":
+                    return msg.type
+                frame, command, params, lat, lon = rows[msg.seq]
+                self.send(self.link.mav.mission_item_int_send, self.system_id, 1, msg.seq, frame, command, 0, 1,
+                          *params, round(lat * 1e7), round(lon * 1e7), 0.0, mission_type)
+            self.check()
+            time.sleep(0.02)
+        raise AssertionError(f"no MISSION_ACK for the upload of {len(rows)} items within {timeout_s:g} s")
+
     def reboot(self, timeout_s: float = 30.0) -> None:
         """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN 1, forced (ArduPilot refuses a reboot while armed unless param6 is
         20190226), then what start_ardupilot does: ArduPilot SITL re-execs itself with its command line, so it
@@ -470,6 +493,8 @@ class Sitl:
                     w.texts.append(msg.text)
                 elif kind == "DISTANCE_SENSOR":
                     w.ranges[msg.id] = msg.current_distance / 100.0
+                elif kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK") and msg.target_system == 254:
+                    w.mission_replies.append(msg)
             if rebooted:  # a new boot streams its defaults again
                 try:
                     self.request_streams()
