@@ -24,7 +24,7 @@ WAITING = {State.CONNECTING: "waiting for a HEARTBEAT from the autopilot",
 EVENT_LEVELS = {"ack": logging.DEBUG, "plan_segment": logging.DEBUG, "plan_reseed": logging.DEBUG,
                 "plan_fence_steer": logging.DEBUG, "range_stale": logging.WARNING, "reboot": logging.WARNING,
                 "refused": logging.WARNING, "far_behind": logging.WARNING,
-                "autopilot_avoidance": logging.WARNING}
+                "autopilot_avoidance": logging.WARNING, "yard_failed": logging.WARNING, "yard_invalid": logging.ERROR}
 WORRYING_STATES = (State.LINK_LOST.value,)
 
 
