@@ -49,3 +49,18 @@ def test_ardupilot_reports_a_healthy_geofence_when_none_has_failed():
     status = client.last("SYS_STATUS")
     assert status.onboard_control_sensors_health & M.MAV_SYS_STATUS_GEOFENCE
     assert not status.onboard_control_sensors_present & M.MAV_SYS_STATUS_GEOFENCE  # no fence is loaded
+
+
+@pytest.mark.parametrize("answers", [True, False])
+def test_parameter_reads_go_unanswered_when_told(answers):
+    rover, client = booted(answers_params=answers)
+    client.send(client.mav.param_request_list_encode(1, 1))
+    client.send(client.mav.param_request_read_encode(1, 1, b"WP_SPEED", -1))
+    client.run(1.0)
+    names = {m.param_id for m in client.received.get("PARAM_VALUE", [])}
+    assert (names == {p.name for p in rover.personality.params}) if answers else names == set()
+
+
+def test_no_param_answers_option():
+    assert parse_args(["--no-param-answers", "--out", "udpout:127.0.0.1:14550"]).no_param_answers
+    assert not parse_args(["--out", "udpout:127.0.0.1:14550"]).no_param_answers

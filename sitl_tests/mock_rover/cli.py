@@ -105,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-passphrase", metavar="TEXT",
                    help="MAVLink 2 signing with key sha256(TEXT), as MAVProxy's `signing setup TEXT`; unsigned "
                         "input is refused (default: no signing)")
+    p.add_argument("--no-param-answers", action="store_true",
+                   help="leave PARAM_REQUEST_LIST and PARAM_REQUEST_READ unanswered (a link that refuses parameter "
+                        "reads)")
     p.add_argument("--out", action="append", type=_url, required=True, metavar="URL",
                    help="udpout:HOST:PORT (send to a ground station there), udpin:HOST:PORT (listen, reply to "
                         "the last sender) or tcpin:HOST:PORT (listen); port 0 picks a free one; repeatable")
@@ -149,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         frame = sim.frame
     home, heading = args.home if args.home else (world.home or RoverConfig().home, 0.0)
     config = RoverConfig(personality=args.personality, home=home, heading_deg=heading, frame=args.frame or frame,
-                         seed=args.seed, system_id=args.sysid,
+                         seed=args.seed, system_id=args.sysid, answers_params=not args.no_param_answers,
                          signing_key=_key(args.signing_passphrase) if args.signing_passphrase else None)
     rover = MockRover(config, world)
     stop = threading.Event()

@@ -61,6 +61,9 @@ class RoverConfig:
     # ArduPilot builds of mid-2025 (the SITL this mock is checked against) send no COMMAND_ACK for a SET_MODE
     # message (GCS_MAVLINK::handle_set_mode); later ones ack it as command 11. PX4 always acks it as 176.
     ack_set_mode: bool = False
+    # False: PARAM_REQUEST_LIST and PARAM_REQUEST_READ go unanswered, as behind a router that filters them or on
+    # a link whose autopilot keeps its parameters to itself (what `chaos-patrol doctor` must report in one line).
+    answers_params: bool = True
     # MAVLink 2 signing: with a 32-byte key, unsigned input is refused and output is signed.
     signing_key: bytes | None = None
     physics_dt_s: float = 0.02

@@ -549,11 +549,11 @@ class MockRover:
                 if self.config.ack_set_mode or isinstance(self.personality, PX4Rover):
                     self._ack(port, msg, self.personality.set_mode_ack_command, ACCEPTED if ok else FAILED)
         elif kind == "PARAM_REQUEST_LIST":
-            if self._for_me(msg.target_system):
+            if self._for_me(msg.target_system) and self.config.answers_params:
                 for i in range(len(self._param_order)):
                     self._emit(port, self._param_value(i))
         elif kind == "PARAM_REQUEST_READ":
-            if self._for_me(msg.target_system):
+            if self._for_me(msg.target_system) and self.config.answers_params:
                 i = msg.param_index
                 if i < 0:
                     pid = _param_id(msg.param_id)
