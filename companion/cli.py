@@ -1,7 +1,8 @@
 """chaos-patrol: patrol points of interest with a rover on Lorenz/Chen chaotic trajectories.
 
-Check a mission file, plan its trajectory without a vehicle, simulate the patrol against the bundled mock
-rover, or run the daemon on a rover's companion computer; `schema` gives editors the mission format.
+Check a mission file, ask the autopilot what it still needs (`doctor`), plan the trajectory without a vehicle,
+simulate the patrol against the bundled mock rover, or run the daemon on a rover's companion computer; `schema`
+gives editors the mission format.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from companion.errors import MissionError, UsageError
 
 # Each module provides `add_parser(subparsers)` and `run(args) -> int`, and imports what only its run needs
 # (matplotlib, mavsdk, pymavlink, the planner) inside run, so `--help` and `check` start fast.
-COMMANDS = ("check", "plan", "run", "sim", "report", "compare", "schema")
+COMMANDS = ("check", "doctor", "plan", "run", "sim", "report", "compare", "schema")
 EPILOG = "Run `chaos-patrol COMMAND --help` for a command's options. Bad input ends in one line and exit code 2."
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 
