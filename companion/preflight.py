@@ -263,8 +263,7 @@ def ap_fence(o: Observation, m: Mission) -> list[Finding]:
         out.append(Finding(False, "FENCE_ENABLE", "1", why_fence, now="0"))
     if action is not None and action != AP_FENCE_HOLD:
         out.append(Finding(False, "FENCE_ACTION", f"{AP_FENCE_HOLD} (Hold)",
-                           f"on a breach the rover should stop where it is, not "
-                           f"{AP_FENCE_ACTIONS.get(action, 'act by an unknown action').lower()}",
+                           "on a breach the rover should stop where it is, not drive off on its own",
                            now=f"{action} ({AP_FENCE_ACTIONS.get(action, 'unknown')})"))
     if enable and kinds is not None:
         if not kinds & (AP_FENCE_CIRCLE | AP_FENCE_POLYGON):

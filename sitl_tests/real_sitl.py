@@ -165,6 +165,7 @@ class Watch:
     texts: list[str] = field(default_factory=list)
     ranges: dict[int, float] = field(default_factory=dict)  # sensor id -> last distance, m
     boots: int = 0  # how often time_boot_ms went back
+    health: int = 0  # SYS_STATUS onboard_control_sensors_health, last heard
 
 
 class Sitl:
@@ -470,6 +471,8 @@ class Sitl:
                     w.texts.append(msg.text)
                 elif kind == "DISTANCE_SENSOR":
                     w.ranges[msg.id] = msg.current_distance / 100.0
+                elif kind == "SYS_STATUS":
+                    w.health = msg.onboard_control_sensors_health
             if rebooted:  # a new boot streams its defaults again
                 try:
                     self.request_streams()
