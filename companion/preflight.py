@@ -327,15 +327,15 @@ def ap_steering(o: Observation, m: Mission) -> list[Finding]:
     assigned = set(functions.values())
     omni = _int(p, "FRAME_TYPE") in AP_OMNI_FRAME_TYPES
     left, right = AP_THROTTLE_LEFT in assigned, AP_THROTTLE_RIGHT in assigned
-    if left != right:
-        missing = AP_THROTTLE_RIGHT if left else AP_THROTTLE_LEFT
-        return [Finding(True, "SERVOn_FUNCTION", f"{missing} (Throttle{'Right' if left else 'Left'}) on the other "
-                                                 f"track's output",
-                        "only one of ThrottleLeft (73) and ThrottleRight (74) is assigned: Rover then drives neither "
-                        "as skid steering nor as a car")]
     skid = (left and right) or omni
     car = not skid and AP_STEERING in assigned and AP_THROTTLE in assigned
     if not skid and not car:
+        if left != right:
+            missing = AP_THROTTLE_RIGHT if left else AP_THROTTLE_LEFT
+            return [Finding(True, "SERVOn_FUNCTION", f"{missing} (Throttle{'Right' if left else 'Left'}) on the "
+                                                     f"other track's output",
+                            "only one of ThrottleLeft (73) and ThrottleRight (74) is assigned: Rover is skid-steered "
+                            "with both only, and no GroundSteering (26) and Throttle (70) make it a car")]
         return [Finding(True, "SERVOn_FUNCTION", "26 (GroundSteering) and 70 (Throttle), or 73 and 74 (skid)",
                         "no output steers the rover")]
     found = "skid" if skid else "ackermann"
