@@ -256,10 +256,10 @@ class _Reader:
             distance_sensors=dict(s["distance_sensors"]), obstacle_distance=s.get("obstacle_distance", False),
             fence_items=s.get("fence_items"), position=s.get("position"))
         return Probe(observation, self.target[0], len(self.params), self.param_count or 0,
-                     firmware_text(self.autopilot, self.version), time.monotonic() - self.start_s, self._missing())
+                     firmware_text(self.version), time.monotonic() - self.start_s, self._missing())
 
 
-def firmware_text(autopilot: str, flight_sw_version: int | None) -> str | None:
+def firmware_text(flight_sw_version: int | None) -> str | None:
     """AUTOPILOT_VERSION's flight_sw_version as major.minor.patch (both autopilots pack it the same way)."""
     if not flight_sw_version:
         return None
