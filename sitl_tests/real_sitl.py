@@ -168,6 +168,7 @@ class Watch:
     ranges: dict[int, float] = field(default_factory=dict)  # sensor id -> last distance, m
     boots: int = 0  # how often time_boot_ms went back
     mission_replies: list = field(default_factory=list)  # MISSION_REQUEST(_INT) / MISSION_ACK to the watcher
+    health: int = 0  # SYS_STATUS onboard_control_sensors_health, last heard
 
 
 class Sitl:
@@ -497,6 +498,8 @@ class Sitl:
                     w.ranges[msg.id] = msg.current_distance / 100.0
                 elif kind in ("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK") and msg.target_system == 254:
                     w.mission_replies.append(msg)
+                elif kind == "SYS_STATUS":
+                    w.health = msg.onboard_control_sensors_health
             if rebooted:  # a new boot streams its defaults again
                 try:
                     self.request_streams()
