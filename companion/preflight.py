@@ -315,6 +315,24 @@ def ap_range_sensors(o: Observation, m: Mission) -> list[Finding]:
     return out
 
 
+AP_AVOID_USE_PROXIMITY = 2  # AVOID_ENABLE's bit for proximity sensors (AC_Avoid.h); the firmware default is 3
+
+
+def ap_own_avoidance(o: Observation, m: Mission) -> list[Finding]:
+    """Rover's simple avoidance against a proximity sensor changes every GUIDED speed demand: it backs the rover
+    away from anything within AVOID_MARGIN and stops it short of what lies ahead (AC_Avoid.cpp), so that the
+    daemon's turns never finish (measured on SITL's lidar: 90 s shuttling on one heading, docs/real-autopilots.md)."""
+    p = o.params
+    enable = _int(p, "AVOID_ENABLE")
+    proximity = [x for x in AP_PROXIMITY if _int(p, f"{x}_TYPE") not in (None, 0)]
+    if enable is None or not enable & AP_AVOID_USE_PROXIMITY or not proximity:
+        return []
+    return [Finding(True, "AVOID_ENABLE", f"{enable & ~AP_AVOID_USE_PROXIMITY} (without its proximity bit)",
+                    f"with {_types(p, proximity)} Rover's own avoidance backs the rover away from anything within "
+                    f"AVOID_MARGIN and stops it short of what lies ahead, overriding the daemon's turns round "
+                    f"obstacles", now=str(enable))]
+
+
 def _types(params: Mapping[str, float], prefixes: list[str]) -> str:
     return ", ".join(f"{x}_TYPE = {_int(params, x + '_TYPE')}" for x in prefixes)
 
@@ -462,8 +480,8 @@ def _opt(value: float | None) -> str | None:
 Rule = Callable[[Observation, Mission], list[Finding]]
 COMMON_RULES: tuple[Rule, ...] = (autopilot_matches, gps_and_origin, streams, prearm, signing, near_pois)
 RULES: dict[str, tuple[Rule, ...]] = {
-    ARDUPILOT: (ap_frame, ap_link_protocol, *COMMON_RULES, ap_speed, ap_fence, ap_range_sensors, ap_steering,
-                ap_arming),
+    ARDUPILOT: (ap_frame, ap_link_protocol, *COMMON_RULES, ap_speed, ap_fence, ap_range_sensors, ap_own_avoidance,
+                ap_steering, ap_arming),
     PX4: (px4_link, *COMMON_RULES, px4_offboard_loss, px4_geofence, px4_distance_sensor, px4_steering),
 }
 

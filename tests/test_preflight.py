@@ -14,7 +14,7 @@ AP_READY = {
     "SERIAL0_PROTOCOL": 2, "SERIAL1_PROTOCOL": 2, "MAV1_POSITION": 1, "CRUISE_SPEED": 2.0, "CRUISE_THROTTLE": 50,
     "SPEED_MAX": 0, "WP_SPEED": 1.25, "FENCE_ENABLE": 1, "FENCE_ACTION": 2, "FENCE_TYPE": 6, "RNGFND1_TYPE": 20,
     "RNGFND1_ORIENT": 0, "PRX1_TYPE": 0, "SERVO1_FUNCTION": 26, "SERVO3_FUNCTION": 70, "SERVO2_FUNCTION": 0,
-    "FRAME_TYPE": 0, "ARMING_CHECK": 1,
+    "FRAME_TYPE": 0, "ARMING_CHECK": 1, "AVOID_ENABLE": 3,
 }
 PX4_READY = {"COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 5, "NAV_RCL_ACT": 2, "GF_ACTION": 2, "GF_MAX_HOR_DIST": 0,
              "CA_AIRFRAME": 5, "MAV_PROTO_VER": 2}
@@ -156,19 +156,27 @@ def test_ardupilot_fence_is_advice():
 def test_obstacles_need_a_configured_rangefinder_or_proximity_sensor():
     f = only(findings(observation(params={"RNGFND1_TYPE": 0}, distance_sensors={}), mission()), "RNGFND1_TYPE")
     assert f.blocking and "100 SITL" in f.value
-    lidar = observation(params={"RNGFND1_TYPE": 0, "PRX1_TYPE": 5}, distance_sensors={10: 0, 11: 1})
+    lidar = observation(params={"RNGFND1_TYPE": 0, "PRX1_TYPE": 5, "AVOID_ENABLE": 1}, distance_sensors={10: 0, 11: 1})
     assert findings(lidar, mission()) == []
 
 
 def test_a_configured_sensor_must_report():
     f = only(findings(observation(distance_sensors={}), mission()), "DISTANCE_SENSOR")
     assert f.blocking and "RNGFND1_TYPE = 20" in f.why and "reboot" in f.why
-    silent_lidar = observation(params={"RNGFND1_TYPE": 0, "PRX1_TYPE": 5}, distance_sensors={})
+    silent_lidar = observation(params={"RNGFND1_TYPE": 0, "PRX1_TYPE": 5, "AVOID_ENABLE": 1}, distance_sensors={})
     assert "PRX1_TYPE = 5" in only(findings(silent_lidar, mission()), "DISTANCE_SENSOR").why
     # A lidar in open ground sends no sector yet: its driver's health bit says it reports.
     healthy = dataclasses.replace(silent_lidar, sensors_present=preflight.PREARM_CHECK | preflight.SENSOR_PROXIMITY,
                                   sensors_health=preflight.PREARM_CHECK | preflight.SENSOR_PROXIMITY)
     assert findings(healthy, mission()) == []
+
+
+def test_rovers_own_proximity_avoidance_blocks_with_a_proximity_sensor():
+    lidar = {"RNGFND1_TYPE": 0, "PRX1_TYPE": 5}
+    f = only(findings(observation(params=lidar, distance_sensors={10: 0}), mission()), "AVOID_ENABLE")
+    assert f.blocking and f.value.startswith("1 ") and f.now == "3" and "AVOID_MARGIN" in f.why
+    assert findings(observation(params={**lidar, "AVOID_ENABLE": 1}, distance_sensors={10: 0}), mission()) == []
+    assert about(findings(observation(), mission()), "AVOID_ENABLE") == []  # a rangefinder alone: not used
 
 
 def test_a_rangefinder_pointing_down_blocks():
