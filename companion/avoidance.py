@@ -447,6 +447,12 @@ class Avoidance:
             return self._arcing(s, pose)
         if self._start_reverse(s, pose, REVERSE_SEEN_MAX_M, straight=False):
             return self._reversing(s, pose)
+        # The last step heads for its way out turning either way: the long way round when the short arc is
+        # blocked (a PX4 car, which cannot back up, stood 80 s by a wall end with a free arc on its other side).
+        if self.rung is Rung.LONGEST_RANGE and self._arc_free(s, pose, 1.0, -self._turn_sign, ARC_CHECK_RAD):
+            self._turn_sign = -self._turn_sign
+            self._start_arc(s, pose)
+            return self._arcing(s, pose)
         # No room behind and the arc is blocked: nothing on this step of the ladder can move the rover, so
         # the next one starts now rather than after the rest of this one's share spent standing.
         if self.rung is not Rung.LONGEST_RANGE:

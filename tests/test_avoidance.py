@@ -168,6 +168,22 @@ def test_a_car_that_can_neither_arc_nor_back_up_goes_up_the_ladder_at_once():
     assert "avoid_escalate" in notes and a.rung is not Rung.MANOEUVRE
 
 
+def test_a_car_without_reverse_at_the_last_step_goes_the_long_way_round_when_the_short_arc_is_blocked():
+    # Both arcs blocked, and a PX4 car cannot back up: the ladder climbs to its last step, which aims for the
+    # way out a right-hand beam sees 12 m along. By then the return on the left has been forgotten, the right
+    # arc still runs into the one on the right: it loops left round to the way out rather than stand.
+    both, right_only = memory_with([(1.9, -0.3), (1.9, 0.3)]), memory_with([(1.9, -0.3)])
+    beams = (np.array([0.0, math.pi / 4]), np.radians([5.0, 5.0]), np.array([1.5, 12.0]))
+    a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=False, boxed_in_s=6.0))
+    t = 0.0
+    while a.rung is not Rung.LONGEST_RANGE:
+        assert a.step(Surroundings(t, BLOCKED, UNKNOWN, None, both, beams=beams), 0.0, 0.0, 0.0, 0.0) == STOP
+        t += 0.1
+    cmd = a.step(Surroundings(t, BLOCKED, UNKNOWN, None, right_only, beams=beams), 0.0, 0.0, 0.0, 0.0)
+    assert isinstance(cmd, Drive) and cmd.speed_m_s > 0 and cmd.yaw_rate_rad_s > 0, cmd
+    assert a.phase is Phase.ARCING
+
+
 def test_ackermann_backs_up_faster_when_a_rear_sensor_sees_free_space():
     m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
     a = Avoidance(0.0, config(Steering.ACKERMANN))
