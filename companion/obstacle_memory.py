@@ -7,6 +7,11 @@ rover swings past it. A return is projected from the pose at the time it arrived
 A fresh beam that now sees further than a remembered point along it erases the point: the obstacle moved
 or was a misreading. Points are merged on a grid of GRID_M so a wall seen at 10 Hz stays a few hundred points.
 
+A return ages only while the rover moves: standing still (a hold, a wait for a stale sensor) its beams see
+no more than before, and a wall end beside a narrow beam, forgotten after a minute's hold, was driven into
+the moment the rover moved again. What has gone while it stood is erased the usual way, by a beam seeing
+through it.
+
 The body is a disc of radius `half_width_m` (half of `[vehicle] width_m`); every query asks whether some
 point lies closer than half_width_m + clearance_m to the body somewhere along a motion. Sans-IO: times come
 in as t_s, poses as (east_m, north_m, yaw_rad) with yaw ENU (from east, counter-clockwise).
@@ -14,6 +19,7 @@ in as t_s, poses as (east_m, north_m, yaw_rad) with yaw ENU (from east, counter-
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -42,13 +48,28 @@ class ObstacleMemory:
         self._t = np.zeros(0)  # when each was last seen
         self._pending: list[tuple[Beams, float, float, float]] = []  # records not yet applied
         self._merged = True  # at most one point per grid cell
+        self._still_total_s = 0.0  # time spent standing still so far, which does not age the points ...
+        self._still_since_s: float | None = None  # ... and since when the rover stands, if it does
+
+    def standing(self, t_s: float, still: bool) -> None:
+        """Whether the rover stands still from t_s on (the points do not age meanwhile)."""
+        if still and self._still_since_s is None:
+            self._still_since_s = t_s
+        elif not still and self._still_since_s is not None:
+            self._still_total_s += max(0.0, t_s - self._still_since_s)
+            self._still_since_s = None
+
+    def _age_s(self, t_s: float) -> float:
+        """t_s on the memory's own clock, which stops while the rover stands still."""
+        standing = 0.0 if self._still_since_s is None else max(0.0, t_s - self._still_since_s)
+        return t_s - self._still_total_s - standing
 
     def record(self, beams: Beams, east_m: float, north_m: float, yaw_rad: float) -> None:
         """Remember the returns of one range message seen from this pose; erase what it sees through.
 
         Range messages come at up to 90 Hz and the memory is read at the tick rate, so records wait and are
         applied together, with the outcome of applying them one by one, when the memory is next read."""
-        self._pending.append((beams, east_m, north_m, yaw_rad))
+        self._pending.append((dataclasses.replace(beams, t_s=self._age_s(beams.t_s)), east_m, north_m, yaw_rad))
         if len(self._pending) >= MAX_PENDING:
             self._apply_pending()
 
@@ -93,7 +114,7 @@ class ObstacleMemory:
     def points(self, t_s: float) -> np.ndarray:
         """The remembered points (N x 2, east and north) not older than memory_s."""
         self._apply_pending()
-        fresh = t_s - self._t <= self.memory_s
+        fresh = self._age_s(t_s) - self._t <= self.memory_s
         if not fresh.all():
             self._xy, self._t = self._xy[fresh], self._t[fresh]
         return self._xy
@@ -112,7 +133,7 @@ class ObstacleMemory:
         self._apply_pending()
         new = np.reshape(np.asarray(points, dtype=float), (-1, 2))
         self._xy = np.vstack([new, self._xy])
-        self._t = np.concatenate([np.full(len(new), t_s), self._t])
+        self._t = np.concatenate([np.full(len(new), self._age_s(t_s)), self._t])
         self._merged = False
 
     def forget(self) -> None:

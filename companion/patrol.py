@@ -41,6 +41,7 @@ from companion.obstacles import ObstacleView, Sector
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.planner import Planner
 from companion.seen_ground import SeenGround
+from geo.angles import wrap_pi
 
 
 HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
@@ -351,7 +352,8 @@ class Patrol:
             case PositionDoubted():
                 v.pose = None
             case Position():
-                v.pose = event
+                last, v.pose = v.pose, event
+                self.memory.standing(event.t_s, last is not None and _still(last, event))
                 if self._keeps_to_seen_ground:
                     self.seen.occupy(event.t_s, event.east_m, event.north_m, self.mission.vehicle.width_m / 2)
             case DistanceSensor():
@@ -874,6 +876,15 @@ class Patrol:
             target = self._reachable(pose, target)
         self.target = target
         self._emit(self.target)
+
+
+STILL_M = 0.02  # a pose this close to the last one, at a standstill and ...
+STILL_YAW_RAD = math.radians(1.0)  # ... turned no more than this, is the rover standing still
+
+
+def _still(last: Position, now: Position) -> bool:
+    return (abs(now.speed_m_s) < STOPPED_SPEED_M_S and math.hypot(now.east_m - last.east_m, now.north_m - last.north_m)
+            < STILL_M and abs(wrap_pi(now.yaw_rad - last.yaw_rad)) < STILL_YAW_RAD)
 
 
 def _turn_room_m(fence, pose: Position, radius_m: float, side: float) -> float:

@@ -22,6 +22,25 @@ def test_a_post_that_has_left_the_beam_still_counts_while_the_rover_swings_past(
     assert memory.points(16.5).shape == (0, 2)  # short-lived
 
 
+def test_returns_do_not_age_while_the_rover_stands_still():
+    # A post seen, the beam turned away from it, then a two-minute hold: still remembered when the rover
+    # moves again, and forgotten memory_s of moving later. A beam seeing through it still erases it.
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    forward_rangefinder(view, memory, 0.0, 180)
+    forward_rangefinder(view, memory, 1.0, 1201, yaw=math.radians(40))
+    memory.standing(2.0, True)
+    forward_rangefinder(view, memory, 60.0, 1201, yaw=math.radians(40))  # beams while holding
+    memory.standing(122.0, False)
+    assert len(memory.points(125.0)) and memory.path_blocked(125.0, straight_path(0.0, 0.0, 0.0, 2.5))
+    assert not memory.path_blocked(136.5, straight_path(0.0, 0.0, 0.0, 2.5))  # 15 s of moving since it was seen
+    memory.standing(140.0, True)
+    forward_rangefinder(view, memory, 141.0, 180)
+    forward_rangefinder(view, memory, 150.0, 900)  # standing, a beam sees through where the post was
+    points = memory.points(150.0)
+    in_beam = np.abs(np.arctan2(points[:, 1], points[:, 0])) <= math.radians(5.0)
+    assert in_beam.any() and np.all(np.hypot(points[in_beam, 0], points[in_beam, 1]) > 8.0)
+
+
 def test_a_beam_that_sees_further_erases_what_it_sees_through():
     view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
     forward_rangefinder(view, memory, 0.0, 180)
