@@ -28,12 +28,14 @@ DRIVE = 0x07 | 0x20 | 0x1C0 | 0x400  # speed and turn rate, reversing when vx < 
 TURN = 0x05FF  # turn rate alone (0: stop)
 GUIDED = 15
 DT_S = 0.05
-# (start s, what, type_mask, vx, NED yaw rate): drive north, stop, arc left, stop, back up turning, stop, pivot left.
+# (start s, what, type_mask, vx, NED yaw rate): drive north, stop, arc left, stop, back up turning, stop, pivot left,
+# stop, arc left slowly (the avoidance's arc from standing: 0.4 m/s on a 1.5 m radius), stop.
 PLAN = ((0, "1 m/s from standing", VELOCITY, 1.0, 0.0), (5, "stop from 1 m/s", TURN, 0.0, 0.0),
         (8, "left arc at 1 m/s", DRIVE, 1.0, -0.67), (13, "stop from the arc", TURN, 0.0, 0.0),
         (16, "back up at 0.4 m/s", DRIVE, -0.4, 0.27), (20, "stop from backing up", TURN, 0.0, 0.0),
-        (23, "turn left on the spot", TURN, 0.0, -0.79), (27, "stop turning", TURN, 0.0, 0.0))
-END_S = 30.0
+        (23, "turn left on the spot", TURN, 0.0, -0.79), (27, "stop turning", TURN, 0.0, 0.0),
+        (30, "left arc at 0.4 m/s", DRIVE, 0.4, -0.27), (36, "stop from the slow arc", TURN, 0.0, 0.0))
+END_S = 39.0
 
 
 def _step_at(t_s: float):

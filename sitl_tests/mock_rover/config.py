@@ -34,6 +34,13 @@ class RoverConfig:
     steer_max_rad: float | None = None
     steer_lag_s: float | None = None
     steer_slew_rad_s: float | None = None
+    # A turn-rate controller between the turn rate asked for and the wheels (ArduPilot's ATC_STR_RAT_FF, _P,
+    # _I, _IMAX: a steering output of -1..1, that share of full lock). None: the wheels take the angle the
+    # turn rate needs at the current speed (PX4's SIH rover).
+    steer_rate_ff: float | None = None
+    steer_rate_p: float = 0.0
+    steer_rate_i: float = 0.0
+    steer_rate_imax: float = 1.0
     lat_accel_max_m_s2: float = 2.0  # ArduPilot ATC_TURN_MAX_G ~0.2 g
     body_radius_m: float = 0.35  # footprint used for contact with obstacles
     # Boot timing: the GPS gets a 3D fix, then the EKF sets its origin and has a position.

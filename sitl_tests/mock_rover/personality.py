@@ -106,9 +106,13 @@ class ArduPilotRover(Personality):
     # SITL's rover (car and skid alike) answers a speed step after about 0.3 s and reaches 1 m/s, or stops
     # from it, about 1.5 s after the command; it starts turning within 0.2 s (bench/bench_mock_response.py).
     # Its forward rangefinder is one ray along the nose (SIM::measure_distance_at_angle_bf), RNGFND1_MAX 10.
+    # Its car steers through Rover's turn-rate controller (AR_AttitudeControl::get_steering_out_rate, SITL's
+    # rover.parm ATC_STR_RAT_FF 0.75, P and I at their 0.2 defaults): the feed-forward gives the lock a turn
+    # rate needs at about 1 m/s, so at the avoidance's 0.4 m/s the car turns much wider than it is asked.
     simulator = {"wheelbase_m": 0.5, "steer_max_rad": 0.6, "steer_lag_s": 0.3, "steer_slew_rad_s": 1.0,
                  "accel_max_m_s2": 1.0, "decel_max_m_s2": 1.0, "response_delay_s": 0.35,
-                 "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0}
+                 "rangefinder_fov_deg": 0.0, "rangefinder_max_m": 10.0,
+                 "steer_rate_ff": 0.75, "steer_rate_p": 0.2, "steer_rate_i": 0.2, "steer_rate_imax": 1.0}
     modes = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE",
              10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
     numbers = {v: k for k, v in modes.items()}

@@ -144,6 +144,7 @@ class Kinematics:
         self._free_m = 0.0  # distance the rover can travel before it could touch anything
         self._demands: deque[float] = deque()  # speed demands not yet acted on
         self._demand = 0.0  # the one acted on
+        self._steer_i = 0.0  # the turn-rate controller's integrator
 
     def forget_clearance(self) -> None:
         """The world changed: measure the clearance again at the next step."""
@@ -208,15 +209,24 @@ class Kinematics:
         rover turns only while rolling (yaw rate = v tan(steer) / wheelbase)."""
         c, s = self.config, self.state
         v = s.speed_m_s
-        if abs(v) > 0.05:
-            steer_des = math.atan(rate_des * c.wheelbase_m / v)
-        else:
+        if abs(v) <= 0.05:
             steer_des = self.steer_rad  # nothing to steer by: the wheels stay where they are
+        elif c.steer_rate_ff is not None:
+            steer_des = math.copysign(1.0, v) * self._rate_controller(dt_s, rate_des) * c.steer_max_rad
+        else:
+            steer_des = math.atan(rate_des * c.wheelbase_m / v)
         steer_des = max(-c.steer_max_rad, min(c.steer_max_rad, steer_des))
         lagged = self.steer_rad + (steer_des - self.steer_rad) * min(1.0, dt_s / c.steer_lag_s)
         slew = c.steer_slew_rad_s * dt_s
         self.steer_rad += max(-slew, min(slew, lagged - self.steer_rad))
         s.yaw_rate_rad_s = v * math.tan(self.steer_rad) / c.wheelbase_m
+
+    def _rate_controller(self, dt_s: float, rate_des: float) -> float:
+        """The steering output (-1..1) of a turn-rate controller: feed-forward plus P and I on the error."""
+        c = self.config
+        err = rate_des - self.state.yaw_rate_rad_s
+        self._steer_i = max(-c.steer_rate_imax, min(c.steer_rate_imax, self._steer_i + c.steer_rate_i * err * dt_s))
+        return max(-1.0, min(1.0, c.steer_rate_ff * rate_des + c.steer_rate_p * err + self._steer_i))
 
     def _skid_turn(self, dt_s: float, rate_des: float, rate_limit: float) -> None:
         c, s = self.config, self.state
