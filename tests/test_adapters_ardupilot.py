@@ -264,11 +264,23 @@ def test_steering_is_ackermann_once_the_outputs_heard_have_no_throttle_left_or_r
 
 def test_drive_is_speed_and_turn_rate_reversing_by_the_sign_of_vx():
     codec, ap = found()
+    codec.receive(_servo(ap, "SERVO1_FUNCTION", 73), 0.5)  # skid: the turn rate goes as asked
     codec.execute(Drive(-0.3, 0.2))
     (msg,) = ap.parse(codec.take_output())
     assert msg.type_mask == MASK_SPEED_TURN_RATE
     assert msg.vx == pytest.approx(-0.3) and msg.vy == 0.0
     assert msg.yaw_rate == pytest.approx(-0.2)  # NED: a left (ENU positive) turn is negative
+
+
+@pytest.mark.parametrize("speed, rate, sent", [(0.4, 0.4 / 1.5, 1.0 / 1.5), (-0.2, 0.2 / 1.5, 1.0 / 1.5),
+                                               (1.0, 1.0 / 1.5, 1.0 / 1.5), (2.0, 2.0 / 1.5, 2.0 / 1.5)])
+def test_a_cars_slow_turn_is_asked_as_the_same_circle_at_cruise(speed, rate, sent):
+    """Rover's turn-rate feed-forward gives the lock a rate needs at about 1 m/s; slower, the same circle is
+    asked as the rate it has at 1 m/s, so that the wheels turn as far as the circle needs."""
+    codec, ap = found()
+    codec.execute(Drive(speed, rate))
+    (msg,) = ap.parse(codec.take_output())
+    assert msg.yaw_rate == pytest.approx(-sent)
 
 
 def test_status_text_goes_to_the_ground_station():

@@ -67,6 +67,11 @@ GUIDED_TARGET_TIMEOUT_S = 3.0
 # turns never finish (on SITL's 360 degree lidar a skid-steer shuttled on one heading for good). Read at
 # start; a warning names the parameter to change.
 AVOIDANCE_PARAMS = ("AVOID_ENABLE", "PRX1_TYPE")
+# A car steers by Rover's turn-rate controller, whose feed-forward (ATC_STR_RAT_FF) gives the lock a turn rate
+# needs at about cruise speed: at the avoidance's 0.4 m/s SITL's car turned 6 deg/s for 15 asked, a 3.8 m
+# circle for a 1.5 m one (docs/real-autopilots.md). So a car's turn is asked as the turn rate of the same
+# circle at this speed: the lock comes out right whatever the speed.
+CAR_TURN_REFERENCE_M_S = 1.0
 AVOID_USE_PROXIMITY = 2  # AVOID_ENABLE's bit for proximity sensors (AC_Avoid.h)
 
 
@@ -89,6 +94,7 @@ class ArduPilotCodec(AutopilotView):
         self._steering_asked_s = -math.inf
         self._first_servo_s: float | None = None
         self._steering_known = False
+        self._skid = False  # until the servo functions say otherwise, a car (as the patrol assumes)
         self._failsafe: dict[str, float] = {}
         self._failsafe_asked_s = -math.inf
         self._first_failsafe_s: float | None = None
@@ -202,6 +208,7 @@ class ArduPilotCodec(AutopilotView):
         if not skid and not settled:
             return []
         self._steering_known = True
+        self._skid = bool(skid)
         if skid:
             return [SteeringReport(now_s, "skid", ", ".join(skid))]
         return [SteeringReport(now_s, "ackermann", f"no throttle left/right among {len(self._servo_functions)} "
@@ -373,7 +380,10 @@ class ArduPilotCodec(AutopilotView):
             case Drive():
                 # Rover reads the direction from vx's sign alone (even in a global frame) and the speed from
                 # the vector's length; the yaw rate is NED, clockwise-positive.
-                self._target(MASK_SPEED_TURN_RATE, time_boot_ms, vx=intent.speed_m_s, yaw_rate=-intent.yaw_rate_rad_s)
+                rate = intent.yaw_rate_rad_s
+                if not self._skid and intent.speed_m_s:
+                    rate *= max(1.0, CAR_TURN_REFERENCE_M_S / abs(intent.speed_m_s))
+                self._target(MASK_SPEED_TURN_RATE, time_boot_ms, vx=intent.speed_m_s, yaw_rate=-rate)
             case StatusText():
                 self._send(self.mav.statustext_encode(intent.severity, intent.text[:50].encode()))
             case RequestControl():
