@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import ardupilotmega as M  # noqa: E402
 from sitl_tests import courses  # noqa: E402
 from sitl_tests.doctor_process import assert_one_line_exit_2, doctor  # noqa: E402
 from sitl_tests.mock_rover import MockRover, MockRoverServer, RoverConfig  # noqa: E402
+from sitl_tests.mock_rover.from_mission import CHECKLIST_PARAMS  # noqa: E402
 from sitl_tests.real_sitl import POSTS_ORIGIN  # noqa: E402
 from geo.enu import GeoPoint  # noqa: E402
 
@@ -45,8 +46,14 @@ def served(personality: str, url: str, **config) -> MockRoverServer:
 
 
 def test_mock_ardupilot_ready_for_the_posts_course(tmp_path):
+    # The mock's ArduPilot carries a proximity sensor; set up as the checklist says (CHECKLIST_PARAMS: its own
+    # avoidance off), nothing blocks. Left at the firmware's AVOID_ENABLE 3, that blocks.
     mission = courses.course_mission(tmp_path / "posts.toml", "posts", frame="skid")
     with served("ardupilot", "tcpin:127.0.0.1:0", frame="skid") as server:
+        port = server.addresses["tcpin:127.0.0.1:0"][1]
+        defaults = doctor(mission, "--connect", f"tcp:127.0.0.1:{port}")
+    assert defaults.code == 1 and [b.split(" = ")[0] for b in defaults.blocking()] == ["BLOCKS  AVOID_ENABLE"]
+    with served("ardupilot", "tcpin:127.0.0.1:0", frame="skid", params=CHECKLIST_PARAMS["ardupilot"]) as server:
         port = server.addresses["tcpin:127.0.0.1:0"][1]
         run = doctor(mission, "--connect", f"tcp:127.0.0.1:{port}")
     assert run.code == 0, run.out + run.err
