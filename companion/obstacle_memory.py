@@ -69,6 +69,8 @@ class ObstacleMemory:
 
         Range messages come at up to 90 Hz and the memory is read at the tick rate, so records wait and are
         applied together, with the outcome of applying them one by one, when the memory is next read."""
+        if not self._pending and not len(self._xy) and not beams.hit.any():
+            return  # nothing to erase and nothing to add: open ground leaves the memory empty at no cost
         self._pending.append((dataclasses.replace(beams, t_s=self._age_s(beams.t_s)), east_m, north_m, yaw_rad))
         if len(self._pending) >= MAX_PENDING:
             self._apply_pending()

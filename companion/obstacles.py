@@ -64,6 +64,7 @@ class ObstacleView:
         self._sources: dict[tuple, Beams] = {}
         self._merged: tuple[np.ndarray, ...] | None = None  # the sources' beams as one set of arrays
         self._looking_aside: set[tuple] = set()  # sources with a beam outside the sector ahead
+        self._last_sector: tuple[float, float, SectorView] | None = None  # (now_s, centre_rad, view)
 
     @classmethod
     def from_spec(cls, spec) -> "ObstacleView":
@@ -73,6 +74,8 @@ class ObstacleView:
         if key not in self._sources and (np.abs(beams.centre_rad) + beams.half_width_rad > self.half_sector_rad).any():
             self._looking_aside.add(key)
         self._sources[key] = beams
+        self._merged = None
+        self._last_sector = None
 
     @property
     def has_sensors(self) -> bool:
@@ -102,7 +105,6 @@ class ObstacleView:
         beams = Beams(now_s, np.array([wrap_pi(centre)]), np.array([half]), np.array([distance_m]),
                        np.array([current_cm < max_cm]))
         self._store(("ds", component, sensor_id), beams)
-        self._merged = None
         return beams
 
     def obstacle_distance(self, now_s: float, distances_cm, increment_deg: float, increment_f_deg: float,
@@ -130,7 +132,6 @@ class ObstacleView:
         beams = Beams(now_s, wrap_pi(bearings), np.full(len(raw), math.radians(step_deg) / 2), dist,
                        (raw <= max_cm) & (raw != UINT16_UNKNOWN))
         self._store(("od", component), beams)
-        self._merged = None
         return beams
 
     def ahead(self, now_s: float) -> SectorView:
@@ -163,6 +164,14 @@ class ObstacleView:
         """The sector `sector_deg` wide about body bearing centre_rad (clockwise from the nose)."""
         if not self._sources:
             return SectorView(Sector.UNKNOWN, None)
+        last = self._last_sector
+        if last is not None and last[0] == now_s and last[1] == centre_rad:
+            return last[2]  # a tick asks twice in one instant, with no message in between
+        view = self._sector(now_s, centre_rad)
+        self._last_sector = (now_s, centre_rad, view)
+        return view
+
+    def _sector(self, now_s: float, centre_rad: float) -> SectorView:
         if self._merged is None:
             # All sources' beams side by side (rebuilt when a message replaces one): a handful of array
             # operations per query instead of a handful per source.

@@ -123,3 +123,17 @@ def test_a_proximity_sector_is_remembered_from_half_a_step_inside_the_edges_it_s
     right_of_nose = -np.degrees(np.arctan2(points[:, 1], points[:, 0]))
     assert len(points) and right_of_nose.min() > 22.5 + 2.0 and right_of_nose.max() < 67.5 - 2.0
     assert not memory.path_blocked(0.0, straight_path(0.0, 0.0, 0.0, 4.0))
+
+
+def test_clear_readings_leave_an_empty_memory_empty_and_a_later_return_is_remembered_and_erased():
+    view, memory = ObstacleView(2.0, 4.0, 60.0, 1.0), ObstacleMemory(15.0, 0.3, 0.5)
+    for tick in range(20):
+        forward_rangefinder(view, memory, tick * 0.1, 1201)
+    assert memory.points(2.0).shape == (0, 2)
+    forward_rangefinder(view, memory, 2.1, 180)
+    assert len(memory.points(2.1))
+    forward_rangefinder(view, memory, 2.2, 180)
+    forward_rangefinder(view, memory, 2.3, 1201)  # waits with the return, and sees through it
+    points = memory.points(2.3)
+    in_beam = np.abs(np.arctan2(points[:, 1], points[:, 0])) <= math.radians(5.0)
+    assert len(points) and not in_beam.any()

@@ -162,3 +162,12 @@ def test_a_view_through_forward_rangefinders_only_sees_ahead_only():
     for orientation in range(8):
         sectors.distance_sensor(0.0, 10 + orientation, orientation, 500, 20, 1000)
     assert not sectors.sees_ahead_only
+
+
+def test_a_reading_in_the_same_instant_changes_the_sector_asked_about_again():
+    v = view()
+    v.distance_sensor(1.0, sensor_id=0, orientation=0, current_cm=900, min_cm=20, max_cm=1200)
+    assert v.ahead(1.0).state is Sector.CLEAR
+    assert v.behind(1.0).state is Sector.UNKNOWN  # another sector in the same instant is its own question
+    v.distance_sensor(1.0, sensor_id=0, orientation=0, current_cm=150, min_cm=20, max_cm=1200)
+    assert v.ahead(1.0).state is Sector.BLOCKED

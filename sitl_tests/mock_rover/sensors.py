@@ -17,6 +17,7 @@ RANGEFINDER_RAYS = 5
 # (id, orientation) = 45 degrees right, 45 degrees left, straight back.
 EXTRA_RANGEFINDERS = ((1, 1), (2, 7), (3, 4))
 M = mavlink2
+_SECTOR_ORDER = (np.arange(PROXIMITY_RAYS) - 4) % PROXIMITY_RAYS  # rays by sector: sector 0 spans rays -4..+4
 
 
 class Gps:
@@ -72,8 +73,7 @@ class RangeReadings:
 
     def sectors_45_m(self) -> np.ndarray:
         """ArduPilot's 8 proximity sectors (orientation 0..7 = 0, 45, .. 315 deg cw): min over +-22.5 deg."""
-        rays = np.roll(self.proximity_m, 4)  # sector 0 spans rays -4..+4
-        return rays.reshape(8, 9).min(axis=1)
+        return self.proximity_m[_SECTOR_ORDER].reshape(8, 9).min(axis=1)
 
 
 class RangeSensors:
