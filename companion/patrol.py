@@ -598,8 +598,8 @@ class Patrol:
         if ahead.state is Sector.BLOCKED:
             return f"obstacle {ahead.nearest_m:.2f} m ahead", False
         pose = self._v.pose
-        if pose is None:
-            return "", False
+        if pose is None or not len(self.memory.points(t_s)):
+            return "", False  # nothing remembered: no path can be blocked (the usual case on open ground)
         trigger = self.mission.obstacles.trigger_distance_m
         heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, trigger)
         # Right after a detour the nose still points the old way: the new path, checked below, is what counts.
@@ -614,7 +614,7 @@ class Patrol:
         """Body centres from the rover along the path sent and not yet passed, and the next seconds of the
         plan beyond it."""
         ahead_s = self.plan_t_s + self.config.lead_s + np.arange(0.5, PATH_CHECK_S + 0.01, 0.5)
-        planned = [(sp.east_m, sp.north_m) for sp in map(self.planner.setpoint_at, ahead_s)]
+        planned = self.planner.positions_at(ahead_s.tolist())
         return np.array([(pose.east_m, pose.north_m)] + [(e, n) for _, e, n in self._path] + planned)
 
     # -- a skid-steer that sees only straight ahead: keeping to seen ground ---------------------------

@@ -198,6 +198,27 @@ class Planner:
 
     def setpoint_at(self, t_s: float) -> Setpoint:
         """The setpoint at plan time t_s (non-decreasing; may look back up to HISTORY_S)."""
+        i, j, s, h = self._interval(t_s)
+        k = self._knots
+        east, north, ve, vn = _hermite(k, i, j, s, h)
+        cell = self._cells[k.cell[i]]
+        lin = (lambda arr: arr[i] + s * (arr[j] - arr[i])) if h > 0.0 else (lambda arr: arr[i])
+        speed = math.hypot(ve, vn)
+        yaw = math.atan2(vn, ve) if speed > 1e-9 else math.atan2(k.vn[i], k.ve[i])
+        return Setpoint(t_s, east, north, ve, vn, yaw, cell.index, cell.a.name, cell.b.name, k.system[i],
+                        lin(k.tau), lin(k.x), lin(k.y), lin(k.z))
+
+    def positions_at(self, times_s) -> list[tuple[float, float]]:
+        """(east_m, north_m) of setpoint_at at each plan time (non-decreasing), without the rest of the
+        setpoint: the path checks ask for a few of them at every tick."""
+        positions = []
+        for t_s in times_s:
+            positions.append(_position(self._knots, *self._interval(t_s)))
+        return positions
+
+    def _interval(self, t_s: float) -> tuple[int, int, float, float]:
+        """The knots about plan time t_s, planned up to there: (i, j, where between them in [0, 1], the
+        time between them)."""
         self._check_in_history(t_s)
         self._advance_to(t_s)
         k = self._knots
@@ -207,13 +228,7 @@ class Planner:
         s = 0.0 if h <= 0.0 else min(max((t_s - k.t[i]) / h, 0.0), 1.0)
         if h <= 0.0:
             i = j
-        east, north, ve, vn = _hermite(k, i, j, s, h)
-        cell = self._cells[k.cell[i]]
-        lin = (lambda arr: arr[i] + s * (arr[j] - arr[i])) if h > 0.0 else (lambda arr: arr[i])
-        speed = math.hypot(ve, vn)
-        yaw = math.atan2(vn, ve) if speed > 1e-9 else math.atan2(k.vn[i], k.ve[i])
-        return Setpoint(t_s, east, north, ve, vn, yaw, cell.index, cell.a.name, cell.b.name, k.system[i],
-                        lin(k.tau), lin(k.x), lin(k.y), lin(k.z))
+        return i, j, s, h
 
     def reseed(self, t_s: float, east_m: float, north_m: float, zhat: float | None = None) -> None:
         """Restart the chaotic system from the rover's real position at t_s (section 4.2).
@@ -902,13 +917,19 @@ def _hermite_basis(s):
     return 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
 
 
+def _position(k: _Knots, i: int, j: int, s: float, h: float) -> tuple[float, float]:
+    if h <= 0.0:
+        return k.e[i], k.n[i]
+    h00, h10, h01, h11 = _hermite_basis(s)
+    return (h00 * k.e[i] + h10 * h * k.ve[i] + h01 * k.e[j] + h11 * h * k.ve[j],
+            h00 * k.n[i] + h10 * h * k.vn[i] + h01 * k.n[j] + h11 * h * k.vn[j])
+
+
 def _hermite(k: _Knots, i: int, j: int, s: float, h: float) -> tuple[float, float, float, float]:
     if h <= 0.0:
         return k.e[i], k.n[i], k.ve[i], k.vn[i]
-    h00, h10, h01, h11 = _hermite_basis(s)
+    east, north = _position(k, i, j, s, h)
     s2 = s * s
-    east = h00 * k.e[i] + h10 * h * k.ve[i] + h01 * k.e[j] + h11 * h * k.ve[j]
-    north = h00 * k.n[i] + h10 * h * k.vn[i] + h01 * k.n[j] + h11 * h * k.vn[j]
     d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
     ve = (d00 * k.e[i] + d01 * k.e[j]) / h + d10 * k.ve[i] + d11 * k.ve[j]
     vn = (d00 * k.n[i] + d01 * k.n[j]) / h + d10 * k.vn[i] + d11 * k.vn[j]

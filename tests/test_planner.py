@@ -308,3 +308,15 @@ def test_a_start_on_a_poi_leaves_it_at_once_whatever_the_first_zhat():
         rows = run(p, 5.0)
         assert np.max(np.hypot(rows["east_m"] + 5.0, rows["north_m"])) > 1.0, f"seed {seed}"
 
+
+
+def test_positions_ahead_are_the_setpoints_positions_and_plan_the_same_path():
+    m = five_poi_mission()
+    asked, plain = Planner(m, np.random.default_rng(8)), Planner(m, np.random.default_rng(8))
+    for tick in range(3000):
+        t = tick * 0.1
+        ahead = (t + 1.5 + np.arange(0.5, 2.01, 0.5)).tolist()
+        positions = asked.positions_at(ahead)
+        setpoints = [plain.setpoint_at(a) for a in ahead]
+        assert positions == [(sp.east_m, sp.north_m) for sp in setpoints]
+        assert asked.setpoint_at(t + 1.5) == plain.setpoint_at(t + 1.5)
