@@ -62,7 +62,6 @@ class ObstacleView:
         self.half_sector_rad = math.radians(sector_deg) / 2
         self.stale_s = stale_s
         self._sources: dict[tuple, Beams] = {}
-        self._merged: tuple[np.ndarray, ...] | None = None  # the sources' beams as one set of arrays
         self._looking_aside: set[tuple] = set()  # sources with a beam outside the sector ahead
         self._last_sector: tuple[float, float, SectorView] | None = None  # (now_s, centre_rad, view)
 
@@ -74,7 +73,6 @@ class ObstacleView:
         if key not in self._sources and (np.abs(beams.centre_rad) + beams.half_width_rad > self.half_sector_rad).any():
             self._looking_aside.add(key)
         self._sources[key] = beams
-        self._merged = None
         self._last_sector = None
 
     @property
@@ -172,20 +170,27 @@ class ObstacleView:
         return view
 
     def _sector(self, now_s: float, centre_rad: float) -> SectorView:
-        if self._merged is None:
-            # All sources' beams side by side (rebuilt when a message replaces one): a handful of array
-            # operations per query instead of a handful per source.
-            sources = list(self._sources.values())
-            self._merged = tuple(np.concatenate(a) for a in zip(*(
-                (b.centre_rad, b.half_width_rad, b.distance_m, np.full(len(b.centre_rad), b.t_s)) for b in sources)))
-        centre, half, distance, t_s = self._merged
         # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it may
-        # hold the return, and a contact costs more than a needless turn.
-        overlap = np.abs(wrap_pi(centre - centre_rad)) - half < self.half_sector_rad
-        overlap &= ~np.isnan(distance)
-        if not overlap.any() or (now_s - t_s[overlap] > self.stale_s).any():
+        # hold the return, and a contact costs more than a needless turn. One source at a time, and a
+        # source of one beam (a DISTANCE_SENSOR) in plain floats: a tick asks with a handful of them.
+        nearest, covered = math.inf, False
+        for b in self._sources.values():
+            if len(b.centre_rad) == 1:
+                distance = float(b.distance_m[0])
+                if not abs(wrap_pi(float(b.centre_rad[0]) - centre_rad)) - float(b.half_width_rad[0]) \
+                        < self.half_sector_rad or math.isnan(distance):
+                    continue
+            else:
+                overlap = np.abs(wrap_pi(b.centre_rad - centre_rad)) - b.half_width_rad < self.half_sector_rad
+                overlap &= ~np.isnan(b.distance_m)
+                if not overlap.any():
+                    continue
+                distance = float(b.distance_m[overlap].min())
+            if now_s - b.t_s > self.stale_s:
+                return SectorView(Sector.UNKNOWN, None)
+            nearest, covered = min(nearest, distance), True
+        if not covered:
             return SectorView(Sector.UNKNOWN, None)
-        nearest = float(distance[overlap].min())
         if nearest < self.trigger_distance_m:
             return SectorView(Sector.BLOCKED, nearest)
         if nearest <= self.clear_distance_m:

@@ -162,3 +162,17 @@ def test_px4_obstacle_distance_sectors():
     assert ds.id == 0 and ds.orientation == 0 and ds.current_distance == 1000
     rates = np.diff([m.time_usec * 1e-6 for m in client.received["OBSTACLE_DISTANCE"]])
     assert np.allclose(rates, 0.1, atol=0.021)  # 10 Hz
+
+
+def test_open_ground_reads_as_a_world_whose_only_obstacle_is_out_of_every_range():
+    from sitl_tests.mock_rover.sensors import RangeSensors
+
+    config = MockRover(RoverConfig(range_noise_m=0.05), World()).config  # with the personality's sensor ranges
+    open_ground = RangeSensors(config, World(), np.random.default_rng(4))
+    far = RangeSensors(config, World([Circle(500.0, 500.0, 1.0)]), np.random.default_rng(4))
+    for i in range(20):
+        t, yaw, ring = 0.1 * i, 0.3 * i, i % 3 != 0
+        a, b = open_ground.sweep(t, 1.0, 2.0, yaw, ring), far.sweep(t, 1.0, 2.0, yaw, ring)
+        assert a.forward_m == b.forward_m == math.inf
+        assert np.array_equal(a.proximity_m, b.proximity_m)
+    assert open_ground.rng.random() == far.rng.random()  # the noise drawn alike

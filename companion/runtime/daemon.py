@@ -12,7 +12,7 @@ from companion.adapters import LinkNote
 from companion.config import Mission
 from companion.avoidance import STOP
 from companion.patrol import (MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, RequestHold, ShutdownRequested,
-                              Tick)
+                              Status, Tick)
 from companion.pilot_latch import LatchState
 from companion.runtime.status import StatusLine, log_event
 from companion.safety import Gate
@@ -59,8 +59,9 @@ class Daemon:
         if self.exit_code is not None:
             return  # stopped: the shell is winding down, nothing more to command or log
         self._run(self.patrol.handle(Tick(now_s)), now_s)
-        self._row(now_s)
-        self._status_line.maybe_log(now_s, self.patrol.status, self.log.summary)
+        status = self.patrol.status  # worked out once: the row and the status line read the same instant
+        self._row(now_s, status=status)
+        self._status_line.maybe_log(now_s, status, self.log.summary)
 
     def brake(self, now_s: float) -> None:
         """Stop the rover where it is, as far as the gate allows (another mission is about to take over)."""
@@ -113,8 +114,8 @@ class Daemon:
             self._latch_store.save(state)
             self._saved_latch = state
 
-    def _row(self, now_s: float, event: str = "") -> None:
-        status = self.patrol.status
+    def _row(self, now_s: float, event: str = "", status: Status | None = None) -> None:
+        status = self.patrol.status if status is None else status
         self.log.row(now_s, self.patrol.pose, self._mode, self._armed, status.state, status.cell, status.system,
                      status.target, event)
 

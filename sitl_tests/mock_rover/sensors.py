@@ -108,21 +108,9 @@ class RangeSensors:
         """
         if self._last is not None and now_s == self._last_t_s and (self._last_has_prox or not proximity):
             return self._last
-        c = self.config
-        # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east. Both
-        # sensors' rays go in one cast, each cut at its own range.
-        offsets = self._all_offsets if proximity else self._fwd_offsets
-        rays = self.world.raycast(east_m, north_m, yaw_rad - offsets, math.inf)
-        fwd = _within(rays[:RANGEFINDER_RAYS], c.rangefinder_max_m).min()
-        if c.range_noise_m > 0 and math.isfinite(fwd):
-            fwd += self.rng.normal(0.0, c.range_noise_m)
-        fwd = max(fwd, c.rangefinder_min_m)
-        if proximity:
-            prox = _within(rays[RANGEFINDER_RAYS:], c.proximity_max_m)
-            if c.range_noise_m > 0:
-                prox = np.where(np.isfinite(prox), prox + self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS), prox)
-            prox = np.maximum(prox, c.proximity_min_m)
-        else:
+        fwd, prox = self._open_ground(proximity) if not self.world.obstacles else \
+            self._cast(east_m, north_m, yaw_rad, proximity)
+        if prox is None:
             prox = self._last.proximity_m if self._last is not None else np.full(PROXIMITY_RAYS, np.inf)
         new = RangeReadings(float(fwd), prox)
         if self._last is not None:
@@ -132,6 +120,33 @@ class RangeSensors:
             )
         self._last, self._last_t_s, self._last_has_prox = new, now_s, proximity
         return new
+
+    def _open_ground(self, proximity: bool) -> tuple[float, np.ndarray | None]:
+        """_cast's outcome with no obstacle in the world, at 10 Hz without a ray cast: every ray runs out. The
+        ring's noise is drawn all the same, so that the sensors' random stream is where _cast leaves it."""
+        if not proximity:
+            return math.inf, None
+        if self.config.range_noise_m > 0:
+            self.rng.normal(0.0, self.config.range_noise_m, PROXIMITY_RAYS)
+        return math.inf, np.full(PROXIMITY_RAYS, np.inf)
+
+    def _cast(self, east_m: float, north_m: float, yaw_rad: float, proximity: bool) -> tuple[float, np.ndarray | None]:
+        """The rangefinder's reading and, with proximity, the ring's rays, cast against the world's obstacles."""
+        c = self.config
+        # Body bearings are clockwise from the nose (FRD); ENU angles are counter-clockwise from east. Both
+        # sensors' rays go in one cast, each cut at its own range.
+        offsets = self._all_offsets if proximity else self._fwd_offsets
+        rays = self.world.raycast(east_m, north_m, yaw_rad - offsets, math.inf)
+        fwd = _within(rays[:RANGEFINDER_RAYS], c.rangefinder_max_m).min()
+        if c.range_noise_m > 0 and math.isfinite(fwd):
+            fwd += self.rng.normal(0.0, c.range_noise_m)
+        fwd = max(fwd, c.rangefinder_min_m)
+        if not proximity:
+            return fwd, None
+        prox = _within(rays[RANGEFINDER_RAYS:], c.proximity_max_m)
+        if c.range_noise_m > 0:
+            prox = np.where(np.isfinite(prox), prox + self.rng.normal(0.0, c.range_noise_m, PROXIMITY_RAYS), prox)
+        return fwd, np.maximum(prox, c.proximity_min_m)
 
 
 def _within(distances_m: np.ndarray, max_range_m: float) -> np.ndarray:

@@ -79,8 +79,6 @@ class World:
     def raycast(self, east_m: float, north_m: float, angles_rad, max_range_m: float) -> np.ndarray:
         """Distance along each ENU angle (from east, CCW) to the first obstacle; inf beyond max_range_m."""
         angles = np.atleast_1d(np.asarray(angles_rad, dtype=float))
-        if not len(self._seg_a) and not len(self._circle_r):
-            return np.full(len(angles), np.inf)  # open ground: every ray runs out, and this is at 10 Hz
         d = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (N, 2)
         best = np.full(len(angles), np.inf)
         p = np.array([east_m, north_m])
