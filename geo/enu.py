@@ -49,6 +49,6 @@ class LocalFrame:
         return lat, lon, alt
 
 
-def _scalars(*values) -> bool:
-    """All plain floats: pyproj then takes its single-point path, the same numbers several times faster."""
-    return all(isinstance(v, float) for v in values)
+def _scalars(a, b) -> bool:
+    """Both plain floats: pyproj then takes its single-point path, the same numbers several times faster."""
+    return isinstance(a, float) and isinstance(b, float)  # no generator: this runs for every message

@@ -33,14 +33,17 @@ SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
 
 @functools.cache
 def _layout(msg_id: int):
-    """(message class, payload size, [(tuple index, length)] in field order) of a known message, else None:
-    the fields pymavlink's decode picks out of the unpacked payload tuple."""
+    """(message class, payload size, [(tuple index, length)] in field order, the tuple indices alone when
+    every field is a number) of a known message, else None: the fields pymavlink's decode picks out of the
+    unpacked payload tuple. A message of numbers only (most of a rover's stream) needs no array or string
+    handling."""
     msgtype = mavlink2.mavlink_map.get(msg_id)
     if msgtype is None:
         return None
     lengths = msgtype.lengths
     picks = [(sum(lengths[:order]), lengths[order]) for order in msgtype.orders]
-    return msgtype, msgtype.unpacker.size, picks
+    numbers_only = "char" not in msgtype.fieldtypes and all(length == 1 for _, length in picks)
+    return msgtype, msgtype.unpacker.size, picks, tuple(tip for tip, _ in picks) if numbers_only else None
 
 
 def _frame_bytes(buf: bytearray, i: int) -> int | None:
@@ -112,14 +115,17 @@ class ResyncingMAVLink(mavlink2.MAVLink):
     def _plain(msgbuf: bytearray):
         """The message of a checksummed, unsigned MAVLink 2 frame, as pymavlink's decode makes it."""
         msg_id = msgbuf[7] | msgbuf[8] << 8 | msgbuf[9] << 16
-        msgtype, size, picks = _layout(msg_id)
+        msgtype, size, picks, number_tips = _layout(msg_id)
         payload = msgbuf[V2_HEADER_BYTES:-CRC_BYTES]
         if len(payload) < size:
             payload.extend(bytes(size - len(payload)))  # MAVLink 2 trims trailing zeros
         t = msgtype.unpacker.unpack(payload[:size])
-        fields = [t[tip] if length == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + length])
-                  for tip, length in picks]
-        fields = [f.rstrip(b"\x00") if isinstance(f, bytes) else f for f in fields]
+        if number_tips is not None:
+            fields = [t[tip] for tip in number_tips]
+        else:
+            fields = [t[tip] if length == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + length])
+                      for tip, length in picks]
+            fields = [f.rstrip(b"\x00") if isinstance(f, bytes) else f for f in fields]
         try:
             m = msgtype(*fields)
         except Exception:  # noqa: BLE001 - pymavlink's decode refuses such a frame too

@@ -25,7 +25,10 @@ FRAMES_OBSTACLE_DISTANCE = (0, 1, 12)  # MAV_FRAME_GLOBAL, MAV_FRAME_LOCAL_NED, 
 
 
 def finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    for v in values:  # a loop, not all() over a generator: this runs for every message
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 class InputGuard:
