@@ -1,10 +1,12 @@
 """How much faster than real time `chaos-patrol sim` runs: simulated seconds per CPU second (user + system)
-of the whole command, startup and plot included, over several seeds. The target is 50x on one core.
+of the whole command, startup and plot included, over several seeds. The target is 100x on one core for
+open ground (the default mission, six POIs and no obstacle: docs/budget.md), 50x among obstacles
+(--mission config/fig12-obstacles.toml --target 50).
 
 Each run is its own process, timed by its rusage, so the figure is the CPU a user's `sim` costs; CPU time,
-not wall time, so other work on the machine changes it little.
+not wall time, so other work on the machine changes it less (it still grows when both cores are busy).
 
-    python bench/bench_sim_speed.py [--mission FILE] [--seeds 1,2,3] [--duration 1800]
+    python bench/bench_sim_speed.py [--mission FILE] [--seeds 1,2,3] [--duration 600] [--target 100]
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import subprocess
 import sys
 import tempfile
 
-TARGET_X = 50.0
+TARGET_X = 100.0
 
 
 def sim_cpu_s(mission: str, seed: int, duration_s: float) -> float:
@@ -34,9 +36,10 @@ def sim_cpu_s(mission: str, seed: int, duration_s: float) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--mission", default="config/fig12-obstacles.toml")
+    p.add_argument("--mission", default="config/open-six-pois.toml")
     p.add_argument("--seeds", default="1,2,3")
-    p.add_argument("--duration", type=float, default=1800.0)
+    p.add_argument("--duration", type=float, default=600.0)
+    p.add_argument("--target", type=float, default=TARGET_X, help="simulated seconds per CPU second to meet")
     args = p.parse_args()
     ratios = []
     for seed in (int(s) for s in args.seeds.split(",")):
@@ -44,9 +47,9 @@ def main() -> None:
         ratios.append(args.duration / cpu)
         print(f"seed {seed}: {args.duration:g} simulated s in {cpu:5.1f} CPU s = {ratios[-1]:5.1f}x real time",
               flush=True)
-    verdict = "met" if min(ratios) >= TARGET_X else "not met"
+    verdict = "met" if min(ratios) >= args.target else "not met"
     print(f"{args.mission}: {min(ratios):.1f}x / {statistics.median(ratios):.1f}x / {max(ratios):.1f}x "
-          f"(min / median / max over {len(ratios)} seeds); target {TARGET_X:g}x {verdict}")
+          f"(min / median / max over {len(ratios)} seeds); target {args.target:g}x {verdict}")
 
 
 if __name__ == "__main__":
