@@ -399,7 +399,7 @@ VEHICLE = Table("vehicle", "The autopilot link for `run` and `sim`, and the rove
     Boolean("arm", "true: arm by itself once in GUIDED/Offboard; false: wait for the pilot to arm", default=False),
     String("engage", "wait: start once the pilot selects GUIDED/Offboard; switch: select it", default="wait",
            choices=ENGAGE_MODES),
-    String("log_dir", "directory of the run-YYYYmmdd-HHMMSS/ logs (track.csv, summary.json)", default="logs"),
+    String("log_dir", "directory of the run logs, one run-NNNNNN-YYYYmmdd-HHMMSS/ per start (track.csv, summary.json)", default="logs"),
     String("signing_key_file", "ArduPilot only: MAVLink 2 signing key file, relative to the mission file"),
     Boolean("require_signing", "drop unsigned or wrongly signed input; default: true when signing_key_file is given"),
     String("steering", "auto: read from the autopilot's parameters; skid: turns on the spot; ackermann: car-like",

@@ -9,6 +9,8 @@ import sys
 import time
 from pathlib import Path
 
+from companion.runtime.run_dirs import runs
+
 
 class DaemonProcess:
     def __init__(self, mission: Path, url: str, autopilot: str, log_dir: Path, *args: str):
@@ -47,7 +49,7 @@ class DaemonProcess:
 
     def run_dir(self, root: Path | None = None) -> Path:
         """The run directory the daemon wrote (the only one under `root`, by default its log_dir)."""
-        dirs = [p for p in (root or self.log_dir).iterdir() if p.is_dir() and p.name.startswith("run-")]
+        dirs = runs(root or self.log_dir)
         assert len(dirs) == 1, f"expected one run directory, found {dirs}"
         return dirs[0]
 

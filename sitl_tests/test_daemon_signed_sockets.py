@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from companion.config import as_simulated, load_mission
+from companion.runtime.run_dirs import latest_run, runs
 from companion.signing import TIMESTAMPS_FILE
 from sitl_tests.daemon_harness import events, read_track
 from sitl_tests.mock_rover import MockRover, MockRoverServer, rover_for
@@ -125,7 +126,7 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_resumes_in_guided_only
             first.proc.kill()
         finally:
             first.stop()
-        (run_dir,) = logs.glob("run-*")
+        (run_dir,) = runs(logs)
         rows = read_track(run_dir / "track.csv")
         lost_s = (killed_wall_s - first.started_wall_s) - float(rows[-1]["t_s"])
         assert lost_s <= LOG_LOSS_S, f"{lost_s:.2f} s of log lost"
@@ -133,10 +134,9 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_resumes_in_guided_only
         with server.lock:
             refused_before = rover.ports[0].rejected_unsigned
 
-        time.sleep(1.2)  # a new run directory name (one per second)
         second = Daemon(mission_file, port)
         try:
-            wait_for(lambda: len(list(logs.glob("run-*"))) == 2, 20.0, "the restarted daemon's log")
+            wait_for(lambda: len(runs(logs)) == 2, 20.0, "the restarted daemon's log")
             # Then the pilot takes the rover and gives it back, armed in GUIDED.
             wait_for(lambda: any("autopilot found" in r["event"] for r in read_track(_newest(logs) / "track.csv")),
                      20.0, "the restarted daemon to find the autopilot")
@@ -166,4 +166,4 @@ def test_kill_9_loses_under_a_second_of_log_and_a_restart_resumes_in_guided_only
 
 
 def _newest(logs):
-    return max(logs.glob("run-*"))
+    return latest_run(logs)

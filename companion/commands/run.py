@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import time
-from pathlib import Path
 
 from companion.mission_format import AUTOPILOTS
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
@@ -130,6 +128,7 @@ def _run_file(args: argparse.Namespace) -> int:
     from companion.runtime import serve
     from companion.runtime.clock import WallClock
     from companion.runtime.latch_store import LatchStore
+    from companion.runtime.run_dirs import claim_run_dir
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
 
@@ -142,11 +141,12 @@ def _run_file(args: argparse.Namespace) -> int:
         raise UsageError(problem)
     configure_logging("warning" if args.quiet else args.log_level)
     rng, seed = make_rng(mission.seed)
-    run_dir = Path(mission.vehicle.log_dir) / time.strftime("run-%Y%m%d-%H%M%S")
     try:
+        run_dir = claim_run_dir(mission.vehicle.log_dir)
         log = TrackLog(run_dir, mission)
     except OSError as exc:
-        raise MissionError(mission.path, "vehicle.log_dir", f"cannot write {run_dir}: {exc.strerror}") from None
+        raise MissionError(mission.path, "vehicle.log_dir",
+                           f"cannot write {exc.filename or mission.vehicle.log_dir}: {exc.strerror}") from None
     logger.info("mission %r, seed %d, log %s", mission.name, seed, run_dir)
     logger.info("connecting to the %s autopilot at %s", autopilot, url)
     code = 1
