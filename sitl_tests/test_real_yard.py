@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from companion.config import load_mission
+from companion.runtime.run_dirs import runs
 from geo.enu import GeoPoint, LocalFrame
 from sitl_tests import courses, real_sitl
 from sitl_tests.daemon_process import DaemonProcess
@@ -37,7 +38,7 @@ def put_yard(sitl, pois_enu):
 
 
 def run_dirs(log_dir: Path) -> list[Path]:
-    return sorted(p for p in log_dir.glob("run-*") if (p / "mission.toml").exists())
+    return [p for p in runs(log_dir) if (p / "mission.toml").exists()]
 
 
 def pois_enu(run_dir: Path) -> list[tuple[float, float]]:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from companion.runtime.run_dirs import runs
 from geo.enu import GeoPoint, LocalFrame
 from sitl_tests import mission_upload
 from sitl_tests.mission_upload import M, fence_polygon, upload, waypoints
@@ -86,7 +87,7 @@ def wait(cond, timeout_s: float, what: str, proc=None):
 
 
 def run_dirs(log_dir: Path) -> list[Path]:
-    return sorted(p for p in log_dir.glob("run-*") if (p / "mission.toml").exists())
+    return [p for p in runs(log_dir) if (p / "mission.toml").exists()]
 
 
 def stop(proc) -> tuple[int, str]:

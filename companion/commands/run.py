@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+from pathlib import Path
 
 from companion.mission_format import AUTOPILOTS
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
@@ -55,16 +56,6 @@ def run(args: argparse.Namespace) -> int:
     return _run_file(args)
 
 
-def _run_dir(log_dir: str) -> Path:
-    """A fresh run-YYYYmmdd-HHMMSS directory (-2, -3 ... when one of that second exists already)."""
-    base = Path(log_dir) / time.strftime("run-%Y%m%d-%H%M%S")
-    run_dir, n = base, 1
-    while run_dir.exists():
-        n += 1
-        run_dir = base.with_name(f"{base.name}-{n}")
-    return run_dir
-
-
 def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     """[mission] source = "autopilot": the POIs and the fence are downloaded before anything moves."""
     import asyncio
@@ -72,6 +63,9 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     from companion.runtime import serve_yard
     from companion.runtime.clock import WallClock
     from companion.runtime.latch_store import LatchStore
+    from companion.runtime.run_dirs import claim_run_dir
+    from companion.runtime.sd_notify import Notifier
+    from companion.runtime.supervision import Supervision
     from companion.runtime.yard import YardSource
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
@@ -89,12 +83,11 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     logs: list = []
 
     def new_run_dir() -> Path:
-        run_dir = _run_dir(vehicle.log_dir)
         try:
-            run_dir.mkdir(parents=True)
+            return claim_run_dir(vehicle.log_dir)
         except OSError as exc:
-            raise MissionError(args.mission, "vehicle.log_dir", f"cannot write {run_dir}: {exc.strerror}") from None
-        return run_dir
+            raise MissionError(args.mission, "vehicle.log_dir",
+                               f"cannot write {exc.filename or vehicle.log_dir}: {exc.strerror}") from None
 
     def open_log(mission, run_dir: Path, previous):
         if previous is not None:
@@ -110,9 +103,11 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
                       home_is_item_0=autopilot == "ardupilot")
     logger.info("connecting to the %s autopilot at %s; the mission and fence come from it", autopilot, url)
     code = 1
+    clock = WallClock()
     try:
-        code = asyncio.run(serve_yard(str(args.mission), vehicle, autopilot, url, yard, open_log, rng, WallClock(),
-                                      latch_store=LatchStore(vehicle.log_dir)))
+        code = asyncio.run(serve_yard(str(args.mission), vehicle, autopilot, url, yard, open_log, rng, clock,
+                                      latch_store=LatchStore(vehicle.log_dir),
+                                      supervision=Supervision(Notifier.from_environment(), clock)))
     finally:
         for log in logs:
             summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})
@@ -129,6 +124,8 @@ def _run_file(args: argparse.Namespace) -> int:
     from companion.runtime.clock import WallClock
     from companion.runtime.latch_store import LatchStore
     from companion.runtime.run_dirs import claim_run_dir
+    from companion.runtime.sd_notify import Notifier
+    from companion.runtime.supervision import Supervision
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
 
@@ -150,9 +147,11 @@ def _run_file(args: argparse.Namespace) -> int:
     logger.info("mission %r, seed %d, log %s", mission.name, seed, run_dir)
     logger.info("connecting to the %s autopilot at %s", autopilot, url)
     code = 1
+    clock = WallClock()
     try:
-        code = asyncio.run(serve(mission, autopilot, url, log, rng, WallClock(),
-                                 latch_store=LatchStore(mission.vehicle.log_dir)))
+        code = asyncio.run(serve(mission, autopilot, url, log, rng, clock,
+                                 latch_store=LatchStore(mission.vehicle.log_dir),
+                                 supervision=Supervision(Notifier.from_environment(), clock)))
     finally:
         summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})
     logger.info("stopped: %d setpoints sent, %d avoidance(s); summary in %s", summary["setpoints_sent"],

@@ -26,16 +26,20 @@ UNKNOWN_ORIGIN = LocalFrame(GeoPoint(0.0, 0.0, 0.0))
 
 
 async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: np.random.Generator, clock,
-                handle_signals: bool = True, duration_s: float | None = None, latch_store=None) -> int:
+                handle_signals: bool = True, duration_s: float | None = None, latch_store=None,
+                supervision=None) -> int:
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
-    latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot)."""
+    latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot);
+    supervision: a runtime.supervision.Supervision telling systemd how the daemon is (None: nothing)."""
     link, adapter = await _connect(mission.path, mission.vehicle, autopilot, url, mission.frame, clock, log)
     daemon = Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
-    return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s)
+    return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s,
+                     supervision=supervision)
 
 
 async def serve_yard(template_path: str, vehicle: VehicleSpec, autopilot: str, url: str, yard, open_log, rng, clock,
-                     handle_signals: bool = True, duration_s: float | None = None, latch_store=None) -> int:
+                     handle_signals: bool = True, duration_s: float | None = None, latch_store=None,
+                     supervision=None) -> int:
     """As serve, with the mission read from the autopilot (companion.runtime.yard.YardSource): nothing moves
     until a whole yard has been read and checked; a changed yard replaces the patrol's mission.
     open_log(mission, run_dir, previous TrackLog or None) gives each mission's track log."""
@@ -47,7 +51,7 @@ async def serve_yard(template_path: str, vehicle: VehicleSpec, autopilot: str, u
         return Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
 
     return await run(None, link, clock, handle_signals=handle_signals, duration_s=duration_s, yard=yard,
-                     make_daemon=make_daemon, period_s=1.0 / vehicle.setpoint_rate_hz)
+                     make_daemon=make_daemon, period_s=1.0 / vehicle.setpoint_rate_hz, supervision=supervision)
 
 
 async def _connect(path: str, vehicle: VehicleSpec, autopilot: str, url: str, frame: LocalFrame, clock,

@@ -15,8 +15,10 @@ from companion.mission_download import MissionAck, MissionCount, MissionCurrent
 from companion.mission_items import MissionItem
 from companion.runtime.daemon import Daemon
 from companion.runtime.status import log_event
+from companion.runtime.supervision import CONTROL_LOOP, LINK_READER, Supervision
 
 HEARTBEAT_PERIOD_S = 1.0
+READING_YARD = "reading the mission and fence from the autopilot"
 
 
 class MavlinkLink:
@@ -67,8 +69,9 @@ class _Loops:
     (companion.runtime.yard) the daemon is made from the mission it reads, and made anew when it changes;
     until the first mission is read there is no daemon, and nothing but heartbeats goes out."""
 
-    def __init__(self, daemon: Daemon | None, link, clock, yard=None, make_daemon=None, period_s: float = 0.1):
-        self.daemon, self.link, self.clock = daemon, link, clock
+    def __init__(self, daemon: Daemon | None, link, clock, supervision: Supervision, yard=None, make_daemon=None,
+                 period_s: float = 0.1):
+        self.daemon, self.link, self.clock, self.supervision = daemon, link, clock, supervision
         self.yard, self.make_daemon, self.period_s = yard, make_daemon, period_s
         self.done = asyncio.Event()
         self.exit_code: int | None = None  # set when the shell decides the code (the yard went wrong)
@@ -79,6 +82,7 @@ class _Loops:
             self.done.set()
 
     def stop(self) -> None:
+        self.supervision.stopping()
         if self.daemon is None:
             self.exit_code = 0
             self.done.set()
@@ -88,7 +92,8 @@ class _Loops:
 
     async def reader(self) -> None:
         while True:
-            events = await self.link.next_events(self.clock.now_s)
+            with self.supervision.waiting(LINK_READER):
+                events = await self.link.next_events(self.clock.now_s)
             now_s = self.clock.now_s()
             if self.yard is not None:
                 self.link.send_mission([out for e in events if isinstance(e, MISSION_RECORDS)
@@ -131,9 +136,15 @@ class _Loops:
             if self.yard is not None:
                 self.link.send_mission(self.yard.poll(clock.now_s()))
                 self.follow_yard(clock.now_s())
+            now_s = clock.now_s()
             if self.daemon is not None:
-                self.daemon.on_tick(clock.now_s())
+                self.daemon.on_tick(now_s)
             self.settle()
+            self.supervision.beat(CONTROL_LOOP)
+            if self.daemon is not None:
+                self.supervision.on_tick(now_s, self.daemon.patrol.status, self.daemon.log.summary)
+            else:
+                self.supervision.say(READING_YARD)
             if self.done.is_set():
                 break
             next_s += period
@@ -163,11 +174,13 @@ class _Loops:
 
 
 async def run(daemon: Daemon | None, link, clock, handle_signals: bool = True, duration_s: float | None = None,
-              yard=None, make_daemon=None, period_s: float = 0.1) -> int:
+              yard=None, make_daemon=None, period_s: float = 0.1, supervision: Supervision | None = None) -> int:
     """Run until the patrol exits; returns its exit code. duration_s: ask for a clean stop after that long.
     With a yard, `daemon` is None and make_daemon(mission, run_dir, previous daemon or None) makes each one;
-    a first yard that breaks the mission rules raises its MissionError before anything has moved."""
-    loops = _Loops(daemon, link, clock, yard, make_daemon, period_s)
+    a first yard that breaks the mission rules raises its MissionError before anything has moved.
+    supervision: what systemd is told (None: nothing)."""
+    supervision = supervision or Supervision(None, clock)
+    loops = _Loops(daemon, link, clock, supervision, yard, make_daemon, period_s)
     loop = asyncio.get_running_loop()
     if handle_signals:
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -176,6 +189,7 @@ async def run(daemon: Daemon | None, link, clock, handle_signals: bool = True, d
     if duration_s is not None:
         tasks.append(asyncio.create_task(loops.stop_after(duration_s)))
     waiter = asyncio.create_task(loops.done.wait())
+    supervision.start()
     try:
         finished, _ = await asyncio.wait(tasks + [waiter], return_when=asyncio.FIRST_COMPLETED)
         for task in finished:
@@ -185,6 +199,7 @@ async def run(daemon: Daemon | None, link, clock, handle_signals: bool = True, d
                 loops.fail_safe()
                 raise task.exception()
     finally:
+        supervision.stop()
         waiter.cancel()
         for task in tasks:
             task.cancel()

@@ -35,6 +35,18 @@ def log_event(kind: str, detail: str) -> None:
     logger.log(level, "%s: %s", kind, detail)
 
 
+def describe(status: Status, summary) -> str:
+    """What the daemon waits for, or how the patrol is going; summary: as for StatusLine.maybe_log."""
+    waiting = WAITING.get(status.state)
+    if waiting is not None:
+        return waiting
+    s = summary()
+    visited = sum(1 for p in s["pois"].values() if p["visits"] > 0)
+    cell = f", cell {status.cell}" if status.cell else ""
+    return (f"{status.state.value}{cell}, {visited} of {len(s['pois'])} POIs visited, {s['distance_m']:.0f} m driven, "
+            f"{s['avoidance_events']} avoidance(s)")
+
+
 class StatusLine:
     """Decides when the periodic line is due and words it."""
 
@@ -55,15 +67,8 @@ class StatusLine:
         if now_s < self._next_s:
             return
         self._next_s = now_s + self._period(status.state)
-        waiting = WAITING.get(status.state)
-        if waiting is not None:
-            logger.info("%s", waiting)
-            return
-        s = summary()
-        visited = sum(1 for p in s["pois"].values() if p["visits"] > 0)
-        cell = f", cell {status.cell}" if status.cell else ""
-        logger.info("status: %s%s, %d of %d POIs visited, %.0f m driven, %d avoidance(s)", status.state.value,
-                    cell, visited, len(s["pois"]), s["distance_m"], s["avoidance_events"])
+        text = describe(status, summary)
+        logger.info("%s", text if status.state in WAITING else f"status: {text}")
 
     @staticmethod
     def _period(state: State) -> float:
