@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 from companion.commands.plan import make_planner
 from companion.commands.report import Path2D, evaluate
 from companion.errors import MissionError
+from companion.extras import require
 
 if TYPE_CHECKING:
     from companion.config import Mission
@@ -98,6 +99,7 @@ def summarise(runs: list[dict]) -> dict[str, dict[str, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    require("plot", "compare")
     for name, value, low in (("--duration", args.duration, 0), ("--seeds", args.seeds, 0),
                              ("--workers", args.workers, 0)):
         if not value > low:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number
 from companion.errors import UsageError
+from companion.extras import require
 
 SETPOINT_RATE_HZ = 10.0
 CHUNK_S = 600.0  # planned and written at a time: long enough to spread numpy's per-call cost
@@ -43,6 +44,7 @@ def make_planner(mission, strategy: str, rng):
 
 
 def run(args: argparse.Namespace) -> int:
+    require("plot", "plan")
     import numpy as np
 
     from companion.config import load_mission

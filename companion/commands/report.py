@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from companion.errors import MissionError
+from companion.extras import require
 
 if TYPE_CHECKING:  # the measures load when the command runs, so that `chaos-patrol --help` answers at once
     import numpy as np
@@ -121,6 +122,7 @@ def _round(x: float, digits: int = 2) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    require("plot", "report")
     from companion.config import load_mission
 
     mission = load_mission(args.mission)

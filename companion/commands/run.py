@@ -9,6 +9,7 @@ from pathlib import Path
 from companion.mission_format import AUTOPILOTS
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
 from companion.errors import MissionError, UsageError
+from companion.extras import require
 
 logger = logging.getLogger(LOGGER_NAME)
 
@@ -74,6 +75,8 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     autopilot = args.autopilot or vehicle.autopilot
     url = args.connect or vehicle.connect
     where = "--connect" if args.connect else f"{args.mission}: vehicle.connect"
+    if autopilot == "px4":
+        require("px4", "run with PX4")
     problem = check_url(autopilot, url, where)
     if problem:
         raise UsageError(problem)
@@ -133,6 +136,8 @@ def _run_file(args: argparse.Namespace) -> int:
     autopilot = args.autopilot or mission.vehicle.autopilot
     url = args.connect or mission.vehicle.connect
     where = "--connect" if args.connect else f"{mission.path}: vehicle.connect"
+    if autopilot == "px4":
+        require("px4", "run with PX4")
     problem = check_url(autopilot, url, where)
     if problem:
         raise UsageError(problem)

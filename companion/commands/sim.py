@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number, speedup_factor
 from companion.errors import MissionError
+from companion.extras import require
 from companion.mission_format import AUTOPILOTS
 
 if TYPE_CHECKING:  # the command's heavy imports wait until it runs, so that `--help` answers at once
@@ -111,6 +112,7 @@ def _refusal(args: argparse.Namespace, personality: str) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    require("plot", "sim")
     from companion.config import as_simulated, load_mission
     from companion.console import polled_progress
     from companion.plot import plot_track
@@ -122,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
     if mission.sim is None:
         raise MissionError(mission.path, "sim", "a [sim] section (home, obstacles) is required by `chaos-patrol sim`")
     personality = args.personality or mission.vehicle.autopilot
+    if personality == "px4":
+        require("px4", "sim with PX4")
     refusal = _refusal(args, personality)
     if refusal is not None:
         print(f"chaos-patrol: sim: {refusal}", file=sys.stderr)
