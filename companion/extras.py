@@ -9,7 +9,8 @@ from companion.errors import UsageError
 
 # The on-board install is the daemon for ArduPilot, `check` and `schema`; these extras add the rest.
 EXTRAS = {
-    "plot": ("matplotlib", "scipy", "tqdm"),  # plan, sim, report, compare: plots, predictability, progress bars
+    "plot": ("matplotlib", "tqdm"),  # plan and sim: plots and progress bars
+    "report": ("matplotlib", "tqdm", "scipy"),  # report and compare: the plots and the predictability measures
     "px4": ("mavsdk",),  # the PX4 link, for run and sim
 }
 

@@ -11,7 +11,7 @@ from companion.extras import EXTRAS
 from sitl_tests.mock_rover import MockRoverServer, rover_for
 
 FIG12 = "config/fig12-obstacles.toml"
-BLOCKED = sorted(name for names in EXTRAS.values() for name in names)
+BLOCKED = sorted({name for names in EXTRAS.values() for name in names})
 # The daemon's entry point with the extras' modules made unimportable, as in an install without them.
 WITHOUT_EXTRAS = ("import sys; sys.modules.update(dict.fromkeys({blocked!r})); from companion.cli import main; "
                   "sys.exit(main(sys.argv[1:]))")

@@ -10,7 +10,7 @@ from companion.extras import EXTRAS
 from test_cli_bad_input import assert_one_line_exit_2, run_cli
 
 FIG12 = "config/fig12-obstacles.toml"
-EVERY_EXTRA_MODULE = [name for names in EXTRAS.values() for name in names]
+EVERY_EXTRA_MODULE = sorted({name for names in EXTRAS.values() for name in names})
 
 
 def command_lines(out):
@@ -25,8 +25,8 @@ def command_lines(out):
 
 
 @pytest.mark.parametrize("command, missing, extra", [
-    ("plan", "matplotlib", "plot"), ("sim", "matplotlib", "plot"), ("report", "scipy", "plot"),
-    ("compare", "tqdm", "plot"), ("sim-px4", "mavsdk", "px4"), ("run-px4", "mavsdk", "px4"),
+    ("plan", "matplotlib", "plot"), ("sim", "tqdm", "plot"), ("report", "scipy", "report"),
+    ("compare", "matplotlib", "report"), ("sim-px4", "mavsdk", "px4"), ("run-px4", "mavsdk", "px4"),
 ])
 def test_a_missing_extra_is_named_in_one_line(tmp_path, monkeypatch, command, missing, extra):
     monkeypatch.setitem(sys.modules, missing, None)

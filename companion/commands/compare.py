@@ -99,7 +99,7 @@ def summarise(runs: list[dict]) -> dict[str, dict[str, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    require("plot", "compare")
+    require("report", "compare")
     for name, value, low in (("--duration", args.duration, 0), ("--seeds", args.seeds, 0),
                              ("--workers", args.workers, 0)):
         if not value > low:

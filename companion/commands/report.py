@@ -122,7 +122,7 @@ def _round(x: float, digits: int = 2) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    require("plot", "report")
+    require("report", "report")
     from companion.config import load_mission
 
     mission = load_mission(args.mission)
