@@ -93,6 +93,7 @@ def test_ready_once_when_the_autopilot_is_heard_and_status_when_it_changes(abstr
     supervision.on_tick(0.4, Status(State.LINK_LOST), summary)
     supervision.on_tick(0.5, Status(State.PATROLLING, cell="A-B"), summary)
     supervision.stopping()
+    supervision.on_tick(0.6, Status(State.STOPPING, cell="A-B"), summary)
     receiver.settimeout(0.0)
     rest = []
     while True:

@@ -49,6 +49,7 @@ class Supervision:
         now_s = clock.now_s()
         self._loops = {name: _Loop(now_s) for name in (CONTROL_LOOP, LINK_READER)}
         self._ready = False
+        self._stopping = False
         self._status = ""
         self._status_key: tuple | None = None
         self._status_due_s = 0.0
@@ -74,8 +75,8 @@ class Supervision:
 
     def on_tick(self, now_s: float, status: Status, summary) -> None:
         """After each control tick: READY=1 once the autopilot is heard, and STATUS= when it changes."""
-        if self._notifier is None:
-            return
+        if self._notifier is None or self._stopping:
+            return  # once stopping, STATUS= keeps saying so
         key = (status.state, status.cell)
         if key == self._status_key and now_s < self._status_due_s:
             return
@@ -96,6 +97,7 @@ class Supervision:
             self._notifier.send(*lines, *more)
 
     def stopping(self) -> None:
+        self._stopping = True
         if self._notifier is not None:
             self._notifier.send("STOPPING=1", "STATUS=stopping: handing the rover back")
 
