@@ -111,3 +111,13 @@ def test_outside_systemd_no_thread_and_nothing_sent():
     supervision.on_tick(0.0, Status(State.PATROLLING), summary)
     supervision.stopping()
     assert supervision._thread is None
+
+
+def test_before_there_is_a_patrol_the_status_says_what_the_daemon_does(abstract_socket):
+    address, receiver = abstract_socket
+    supervision = Supervision(Notifier(address), FakeClock())
+    supervision.say("reading the mission and fence from the autopilot")
+    supervision.say("reading the mission and fence from the autopilot")  # unchanged: not sent again
+    supervision.on_tick(1.0, Status(State.WAITING_FIX), summary)
+    assert receiver.recv(4096) == b"STATUS=reading the mission and fence from the autopilot"
+    assert receiver.recv(4096) == b"STATUS=waiting for a 3-D GPS fix and the EKF origin\nREADY=1"
