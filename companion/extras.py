@@ -7,7 +7,7 @@ import importlib.util
 
 from companion.errors import UsageError
 
-# The on-board install is the daemon for ArduPilot, `check` and `schema`; these extras add the rest.
+# The on-board install is the daemon for ArduPilot, `doctor`, `check` and `schema`; these extras add the rest.
 EXTRAS = {
     "plot": ("matplotlib", "tqdm"),  # plan and sim: plots and progress bars
     "report": ("matplotlib", "tqdm", "scipy"),  # report and compare: the plots and the predictability measures

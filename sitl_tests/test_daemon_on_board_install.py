@@ -1,5 +1,5 @@
-"""The on-board install: `run` drives an ArduPilot rover with no extra installed (every extra's modules
-blocked in the daemon's process), and stops cleanly on SIGTERM."""
+"""The on-board install: `run` drives an ArduPilot rover and `doctor` checks either autopilot with no extra
+installed (every extra's modules blocked in their process)."""
 
 import signal
 import subprocess
@@ -8,7 +8,9 @@ import time
 
 from companion.config import as_simulated, load_mission
 from companion.extras import EXTRAS
-from sitl_tests.mock_rover import MockRoverServer, rover_for
+from sitl_tests import courses
+from sitl_tests.mock_rover import MockRover, MockRoverServer, RoverConfig, rover_for
+from sitl_tests.test_doctor import BOOT_S, HOME, free_udp_port
 
 FIG12 = "config/fig12-obstacles.toml"
 BLOCKED = sorted({name for names in EXTRAS.values() for name in names})
@@ -45,3 +47,22 @@ def test_run_for_ardupilot_needs_no_extra(tmp_path):
                 proc.kill()
     assert proc.returncode == 0, err
     assert "Traceback" not in err
+
+
+def _doctor_without_extras(mission, url: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", WITHOUT_EXTRAS.format(blocked=BLOCKED), "doctor", str(mission),
+                           "--connect", url], capture_output=True, text=True, timeout=60.0)
+
+
+def test_doctor_needs_no_extra_for_either_autopilot(tmp_path):
+    for autopilot, frame in (("ardupilot", "skid"), ("px4", "ackermann")):
+        mission = courses.course_mission(tmp_path / f"{autopilot}.toml", "open", autopilot=autopilot)
+        port = free_udp_port()
+        rover = MockRover(RoverConfig(personality=autopilot, home=HOME, frame=frame))
+        while rover.now_s < BOOT_S:
+            rover.step(0.1)
+        url = f"udpin://127.0.0.1:{port}" if autopilot == "px4" else f"udpin:127.0.0.1:{port}"
+        with MockRoverServer(rover, [f"udpout:127.0.0.1:{port}"]):
+            done = _doctor_without_extras(mission, url)
+        assert done.returncode in (0, 1), done.stderr  # a verdict on the autopilot, not a missing module
+        assert done.stdout.startswith(autopilot) and "Traceback" not in done.stderr, done.stdout + done.stderr
