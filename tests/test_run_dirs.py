@@ -1,9 +1,10 @@
 """Run directories: one of its own for every start, whatever the board's clock says."""
 
 import multiprocessing
+import subprocess
+import sys
 import time
 
-from companion.cli import main
 from companion.runtime.run_dirs import COUNTER_FILE, claim_run_dir, latest_run, run_number, runs
 
 NOON = time.struct_time((2025, 6, 1, 12, 0, 0, 6, 152, 0))
@@ -84,11 +85,14 @@ def test_daemons_starting_together_take_turns(tmp_path):
     assert names == [f"run-{n:06d}-20250601-120000" for n in range(1, starts + 1)]
 
 
-def test_run_says_in_one_line_when_its_log_directory_cannot_be_written(tmp_path, capsys):
+def test_run_says_in_one_line_when_its_log_directory_cannot_be_written(tmp_path):
     blocked = tmp_path / "a-file"
     blocked.write_text("")
     mission = tmp_path / "mission.toml"
     mission.write_text(open("config/single-poi.toml").read() + f'\n[vehicle]\nlog_dir = "{blocked}"\n')
-    assert main(["run", str(mission), "--connect", "udpin:127.0.0.1:0"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "vehicle.log_dir" in err[0] and str(blocked) in err[0]
+    # A process of its own: `run` sets up its log lines on stderr before it makes the run directory.
+    done = subprocess.run([sys.executable, "-m", "companion.cli", "run", str(mission), "--connect",
+                           "udpin:127.0.0.1:0"], capture_output=True, text=True, timeout=60)
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(err) == 1, done.stderr
+    assert "vehicle.log_dir" in err[0] and str(blocked) in err[0]
