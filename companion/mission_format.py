@@ -6,7 +6,7 @@ declarations into the JSON Schema (draft-07) that editors use to check and compl
 against eq. 2.8, ...) are code in companion.config; the schema holds what each key says on its own, the
 required keys, and the keys that exclude each other.
 
-Light on purpose: `chaos-patrol schema` and `--help` import this without numpy or shapely.
+Light on purpose: `chaos-patrol schema` and `--help` import this without numpy, shapely or pyproj.
 """
 
 from __future__ import annotations

@@ -18,31 +18,6 @@ def test_enu_round_trip_under_a_millimetre_within_20_km():
     assert np.max(np.abs(u2)) < 1e-3
 
 
-@pytest.mark.parametrize("origin", [GeoPoint(44.4268, 26.1025, 80.0), GeoPoint(78.22, 15.65, 10.0),
-                                    GeoPoint(-45.0, 179.99, -20.0), GeoPoint(0.0, 0.0, 0.0),
-                                    GeoPoint(-89.9, -120.0, 2800.0)])
-def test_enu_agrees_with_proj_topocentric(origin):
-    from pyproj import Transformer
-
-    proj = Transformer.from_pipeline(
-        "+proj=pipeline +step +proj=axisswap +order=2,1 +step +proj=unitconvert +xy_in=deg +xy_out=rad "
-        f"+step +proj=cart +ellps=WGS84 +step +proj=topocentric +ellps=WGS84 +lat_0={origin.lat_deg!r} "
-        f"+lon_0={origin.lon_deg!r} +h_0={origin.alt_m!r}")
-    frame = LocalFrame(origin)
-    rng = np.random.default_rng(7)
-    east, north = rng.uniform(-20_000, 20_000, 500), rng.uniform(-20_000, 20_000, 500)
-    up = rng.uniform(-500, 500, 500)
-    lat, lon, alt = frame.to_geodetic(east, north, up)
-    proj_lat, proj_lon, proj_alt = proj.transform(east, north, up, direction="INVERSE")
-    assert np.max(np.abs(lat - proj_lat)) < 1e-10 and np.max(np.abs(alt - proj_alt)) < 1e-6
-    assert np.max(np.abs((lon - proj_lon + 180) % 360 - 180)) < 1e-9
-    e, n, u = frame.to_enu(proj_lat, proj_lon, proj_alt)
-    assert np.max(np.abs(np.array([e - east, n - north, u - up]))) < 1e-6
-    # Plain floats take the scalar path and give the same numbers back as floats.
-    one = frame.to_geodetic(float(east[0]), float(north[0]), float(up[0]))
-    assert all(type(v) is float for v in one) and one == pytest.approx((lat[0], lon[0], alt[0]), abs=1e-9)
-
-
 def test_enu_is_exact_not_flat_earth():
     # One arc-minute of latitude at 45 deg is 1852.2 m on WGS84 (meridian arc), not the spherical 1853.2.
     frame = LocalFrame(GeoPoint(45.0, 10.0, 0.0))

@@ -252,6 +252,6 @@ def test_a_bound_changed_in_the_declaration_changes_the_loader_and_the_schema(mo
 def test_the_format_module_imports_nothing_heavy():
     code = ("import sys, companion.mission_format; "
             "print(sorted({m.split('.')[0] for m in sys.modules} & "
-            "{'numpy', 'scipy', 'shapely', 'matplotlib', 'mavsdk', 'pymavlink'}))")
+            "{'numpy', 'scipy', 'shapely', 'pyproj', 'matplotlib', 'mavsdk', 'pymavlink'}))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert proc.stdout.strip() == "[]", proc.stderr
