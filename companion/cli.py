@@ -1,8 +1,8 @@
 """chaos-patrol: patrol points of interest with a rover on Lorenz/Chen chaotic trajectories.
 
-Check a mission file, ask the autopilot what it still needs (`doctor`), plan the trajectory without a vehicle,
-simulate the patrol against the bundled mock rover, or run the daemon on a rover's companion computer; `schema`
-gives editors the mission format.
+Import the yard from a ground station's files, check a mission file, ask the autopilot what it still needs
+(`doctor`), plan the trajectory without a vehicle, simulate the patrol against the bundled mock rover, or run
+the daemon on a rover's companion computer; `schema` gives editors the mission format.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from companion.errors import MissionError, UsageError
 
 # Each module provides `add_parser(subparsers)` and `run(args) -> int`, and imports what only its run needs
 # (matplotlib, mavsdk, pymavlink, the planner) inside run, so `--help` and `check` start fast.
-COMMANDS = ("check", "doctor", "plan", "run", "sim", "report", "compare", "schema")
+COMMANDS = ("import", "check", "doctor", "plan", "run", "sim", "report", "compare", "schema")
+MODULES = {"import": "import_yard"}  # a command whose name is a Python keyword
 EPILOG = "Run `chaos-patrol COMMAND --help` for a command's options. Bad input ends in one line and exit code 2."
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 
@@ -60,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action=VersionAction)
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        module = importlib.import_module(f"companion.commands.{name}")
+        module = importlib.import_module(f"companion.commands.{MODULES.get(name, name)}")
         sub = module.add_parser(subparsers)
         sub.formatter_class = HelpFormatter
         sub.set_defaults(handler=module.run)

@@ -92,9 +92,13 @@ engage = "switch"
 [obstacles]
 boxed_in_s = {boxed_in_s}
 
+{keep_outs}
 [sim]
 {sensors}obstacles = [{obstacles}]
 """
+# How a world's obstacles reach the mission: "undeclared" (met by the range sensors alone), "declared" (also
+# each as a [[keep_out]] of the same shape), or "open" (none: the open ground the others are judged against).
+GROUNDS = ("undeclared", "declared", "open")
 
 
 def layout_for(personality: str, seed: int) -> str:
@@ -110,14 +114,24 @@ def _toml_obstacle(o) -> str:
     return "{ polygon_enu = [" + ", ".join(f"[{e + MIDPOINT_EAST_M}, {n}]" for e, n in o.vertices_enu) + "] }"
 
 
+def _toml_keep_out(o, margin_m: float | None) -> str:
+    shape = _toml_obstacle(o)[2:-2]  # the same key and value, as a [[keep_out]] table
+    margin = "" if margin_m is None else f"margin_m = {margin_m}\n"
+    return f"[[keep_out]]\n{shape}\n{margin}"
+
+
 def write_mission(path: Path, world: str, seed: int, sensors: str, boxed_in_s: float = 60.0,
-                  turn_radius_m: float | None = None) -> Path:
-    """The world's mission; turn_radius_m: [vehicle] turn_radius_m (None: the mission format's default)."""
+                  turn_radius_m: float | None = None, ground: str = "undeclared",
+                  keep_out_margin_m: float | None = None) -> Path:
+    """The world's mission; turn_radius_m: [vehicle] turn_radius_m (None: the mission format's default);
+    ground: one of GROUNDS; keep_out_margin_m: the declared keep-outs' margin_m (None: the fence's)."""
     sensors_line = "" if sensors == "default" else f'sensors = "{sensors}"\n'
     turn_radius = "" if turn_radius_m is None else f"turn_radius_m = {turn_radius_m}\n"
+    obstacles = [] if ground == "open" else WORLDS[world]
+    keep_outs = "".join(_toml_keep_out(o, keep_out_margin_m) for o in obstacles) if ground == "declared" else ""
     path.write_text(MISSION.format(world=world, seed=seed, sensors=sensors_line, boxed_in_s=boxed_in_s,
-                                   turn_radius=turn_radius,
-                                   obstacles=", ".join(_toml_obstacle(o) for o in WORLDS[world])),
+                                   turn_radius=turn_radius, keep_outs=keep_outs,
+                                   obstacles=", ".join(_toml_obstacle(o) for o in obstacles)),
                     encoding="utf-8")
     return path
 
@@ -192,11 +206,13 @@ def script(run, world: str, duration_s: float):
 
 def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
               boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float = PX4_SPEEDUP,
-              turn_radius_m: float | None = None) -> WorldResult:
+              turn_radius_m: float | None = None, ground: str = "undeclared",
+              keep_out_margin_m: float | None = None) -> WorldResult:
     """One run of the daemon in a world: in lockstep against the ArduPilot mock, or for PX4 over loopback
-    UDP through mavsdk at `speedup` times the wall clock."""
+    UDP through mavsdk at `speedup` times the wall clock. ground, keep_out_margin_m: as write_mission's."""
     out.mkdir(parents=True, exist_ok=True)
-    mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s, turn_radius_m)
+    mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s, turn_radius_m, ground,
+                            keep_out_margin_m)
     if personality == "ardupilot":
         run = LockstepRun(mission, out, frame=frame)
     else:

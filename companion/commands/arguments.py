@@ -73,3 +73,20 @@ def make_out_dir(path: Path) -> Path:
     except OSError as exc:
         raise UsageError(f"--out: cannot make {path}: {exc.strerror}") from None
     return path
+
+
+def add_qgc_plan_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--qgc-plan", metavar="FILE", help="also write the yard as a QGroundControl .plan: the POIs as "
+                   "waypoints, the fence, the keep-outs (names, margins and cells under its \"chaosPatrol\" key)")
+
+
+def write_qgc_plan(path: str | None, mission) -> None:
+    """The --qgc-plan file, if asked for; a failure to write it is one line."""
+    if path is None:
+        return
+    from companion.yard_files import plan_text
+
+    try:
+        Path(path).write_text(plan_text(mission), encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"--qgc-plan: cannot write {path}: {exc.strerror}") from None

@@ -7,7 +7,8 @@ import math
 from collections import Counter
 from pathlib import Path
 
-from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number
+from companion.commands.arguments import (add_qgc_plan_option, make_out_dir, out_dir, positive_seconds, seed_number,
+                                         write_qgc_plan)
 from companion.errors import UsageError
 from companion.extras import require
 
@@ -31,6 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--strategy", default="chaotic", metavar="NAME",
                    help="chaotic (the method) or a straight-line baseline: tour (shortest waypoint loop), "
                         "random (uniform next POI), maxent-walk (maximum-entropy chain over POIs)")
+    add_qgc_plan_option(p)
     return p
 
 
@@ -55,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
     out = make_out_dir(args.out)
+    write_qgc_plan(args.qgc_plan, mission)
     print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
     planner = make_planner(mission, args.strategy, rng)

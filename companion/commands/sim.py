@@ -19,7 +19,8 @@ import socket
 import sys
 from typing import TYPE_CHECKING
 
-from companion.commands.arguments import make_out_dir, out_dir, positive_seconds, seed_number, speedup_factor
+from companion.commands.arguments import (add_qgc_plan_option, make_out_dir, out_dir, positive_seconds, seed_number,
+                                         speedup_factor, write_qgc_plan)
 from companion.errors import MissionError
 from companion.extras import require
 from companion.mission_format import AUTOPILOTS
@@ -55,6 +56,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
     p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
                    help="output directory (made if missing; files in it are replaced)")
+    add_qgc_plan_option(p)
     return p
 
 
@@ -132,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     realtime = args.realtime or personality == "px4"
     out = make_out_dir(args.out)
+    write_qgc_plan(args.qgc_plan, mission)
     mission = as_simulated(mission, personality, out)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
     rover = _mock().rover_for(mission, personality, seed)
