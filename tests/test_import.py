@@ -90,7 +90,7 @@ def test_import_of_an_export_gives_the_same_mission(tmp_path):
         assert zones[z.name].margin_m == z.margin_m
         assert zones[z.name].shape.symmetric_difference(z.shape).area < 1e-2
     doc = json.loads(plan.read_text())
-    assert doc["chaosPatrol"]["cells"] == [["A", "B"], ["B", "A"]]  # the ring over two POIs
+    assert doc["chaosPatrol"]["cells"] == [["A", "B"]]  # two POIs: one cell
     assert [i["command"] for i in doc["mission"]["items"]] == [16, 16]
 
 
