@@ -2,6 +2,7 @@
 every setpoint stays in, and drawn by every plot and GeoJSON output."""
 
 import json
+import math
 import textwrap
 
 import pytest
@@ -116,3 +117,20 @@ def test_check_plan_png_and_geojson_show_the_keep_outs(tmp_path, capsys):
     assert zones[0]["properties"]["radius_m"] == 0.5 and len(zones[0]["geometry"]["coordinates"][0]) == 65
     assert len(zones[1]["geometry"]["coordinates"][0]) == 4
     assert (tmp_path / "out" / "plan.png").stat().st_size > 0
+
+
+def test_the_gate_refuses_a_target_or_a_heading_into_a_keep_out():
+    from companion.avoidance import STOP, Heading
+    from companion.patrol import Heartbeat, NavStatus, Position, PositionTarget
+    from companion.safety import Gate
+
+    fence = Fence([(-20, -20), (20, -20), (20, 20), (-20, 20)], 1.0, (KeepOut("pond", 1.0, circle_enu=(5, 0, 1)),))
+    gate = Gate(fence, 1.0, arm=True, engage="switch")
+    gate.observe(Heartbeat(0.0, True, "GUIDED", True))
+    gate.observe(NavStatus(0.0, True, True))
+    gate.observe(Position(0.0, 2.5, 0.0, 0.0, 1.0))  # 1.5 m west of the pond's margin, heading east
+    into = gate.check(PositionTarget(4.5, 0.0, 1.0, 0.0, 0.0), 0.1)
+    assert into.intent == STOP and "outside the fence" in into.reason
+    assert gate.check(PositionTarget(2.0, 3.0, 0.5, 0.0, 0.0), 0.1).reason == ""
+    assert gate.check(Heading(0.0, 2.0), 0.1).intent == STOP  # 2 m/s stops 3 m on: inside the margin
+    assert gate.check(Heading(math.pi, 2.0), 0.1).reason == ""  # away from it
