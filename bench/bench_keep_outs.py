@@ -100,8 +100,9 @@ def main() -> None:
         for line in Path(args.results).read_text(encoding="utf-8").splitlines():
             r = json.loads(line)
             runs[tuple(r["job"])] = r
-    jobs = [(w, "declared", f, s, args.duration, args.margin) for f in frames for w in worlds for s in seeds]
-    jobs += [("post", "open", f, s, args.duration, None) for f in frames for s in seeds]
+    # Open ground first, then seed by seed: a benchmark cut short still covers every world and frame.
+    jobs = [("post", "open", f, s, args.duration, None) for s in seeds for f in frames]
+    jobs += [(w, "declared", f, s, args.duration, args.margin) for s in seeds for w in worlds for f in frames]
     todo = [j for j in jobs if j not in runs]
     with ProcessPoolExecutor(args.jobs) as pool:
         for r in pool.map(_one, todo):
