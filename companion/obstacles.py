@@ -51,6 +51,16 @@ class Beams:
     half_width_rad: np.ndarray
     distance_m: np.ndarray  # nan = this beam says nothing
     hit: np.ndarray  # True where something was seen at distance_m; False = nothing within range
+    # True where the return is a declared keep-out's (companion.patrol marks them): the planner keeps the path
+    # off it, so beyond the view's known_floor_m it starts no avoidance. None: nothing marked.
+    known: np.ndarray | None = None
+
+    def unexplained(self) -> "Beams":
+        """The beams with each known return turned into a reading that proves the way clear up to it, as a
+        reading of nothing within range does: what the obstacle memory keeps."""
+        if self.known is None or not self.known.any():
+            return self
+        return Beams(self.t_s, self.centre_rad, self.half_width_rad, self.distance_m, self.hit & ~self.known)
 
 
 
@@ -58,6 +68,9 @@ class Beams:
 class ObstacleView:
     def __init__(self, trigger_distance_m: float, clear_distance_m: float, sector_deg: float, stale_s: float):
         self.trigger_distance_m = trigger_distance_m
+        # A keep-out's return this close still blocks the way: the path was planned a margin off it, so the
+        # rover is where it was never sent.
+        self.known_floor_m = trigger_distance_m / 2
         self.clear_distance_m = clear_distance_m
         self.half_sector_rad = math.radians(sector_deg) / 2
         self.stale_s = stale_s
@@ -132,6 +145,11 @@ class ObstacleView:
         self._store(("od", component), beams)
         return beams
 
+    def explain(self, beams: Beams, known: np.ndarray) -> None:
+        """Mark the returns of beams (as stored) that a declared keep-out explains."""
+        beams.known = known
+        self._last_sector = None
+
     def ahead(self, now_s: float) -> SectorView:
         """The sector ahead of the nose, `sector_deg` wide."""
         return self.sector(now_s, 0.0)
@@ -172,7 +190,8 @@ class ObstacleView:
     def _sector(self, now_s: float, centre_rad: float) -> SectorView:
         # Any beam reaching into the sector counts: a coarse 45 degree proximity sector that overlaps it may
         # hold the return, and a contact costs more than a needless turn. One source at a time, and a
-        # source of one beam (a DISTANCE_SENSOR) in plain floats: a tick asks with a handful of them.
+        # source of one beam (a DISTANCE_SENSOR) in plain floats: a tick asks with a handful of them. A
+        # keep-out's return beyond the floor shows the way clear up to the keep-out, which the plan keeps off.
         nearest, covered = math.inf, False
         for b in self._sources.values():
             if len(b.centre_rad) == 1:
@@ -180,12 +199,17 @@ class ObstacleView:
                 if not abs(wrap_pi(float(b.centre_rad[0]) - centre_rad)) - float(b.half_width_rad[0]) \
                         < self.half_sector_rad or math.isnan(distance):
                     continue
+                if b.known is not None and b.known[0] and distance > self.known_floor_m:
+                    distance = math.inf
             else:
                 overlap = np.abs(wrap_pi(b.centre_rad - centre_rad)) - b.half_width_rad < self.half_sector_rad
                 overlap &= ~np.isnan(b.distance_m)
                 if not overlap.any():
                     continue
-                distance = float(b.distance_m[overlap].min())
+                distances = b.distance_m[overlap]
+                if b.known is not None:
+                    distances = np.where(b.known[overlap] & (distances > self.known_floor_m), math.inf, distances)
+                distance = float(distances.min())
             if now_s - b.t_s > self.stale_s:
                 return SectorView(Sector.UNKNOWN, None)
             nearest, covered = min(nearest, distance), True

@@ -229,6 +229,10 @@ SPEED_LIMIT_FACTOR = 1.25  # the autopilot may go this much faster than the miss
 # Rangefinders only: the body's disc (width_m / 2) plus this must lie on ground seen free, else a skid looks. A
 # body's corners reach past that disc and the pose is centimetres off: 0.1 m left nothing to spare.
 SEEN_MARGIN_M = 0.2
+# A return within this of a declared keep-out is the keep-out's (range noise, a circle drawn as a polygon),
+# judged at this many points across a beam's width.
+KNOWN_TOLERANCE_M = 0.3
+KNOWN_ARC_POINTS = 5
 
 
 @dataclass(frozen=True)
@@ -384,6 +388,10 @@ class Patrol:
         if beams is None or pose is None:
             return
         at = measured_from or pose
+        fence = self.mission.fence
+        if fence is not None and fence.keep_outs:
+            self.view.explain(beams, _explained(beams, fence, at.east_m, at.north_m, at.yaw_rad))
+            beams = beams.unexplained()
         self.memory.record(beams, at.east_m, at.north_m, at.yaw_rad)
         if self._keeps_to_seen_ground:
             self.seen.paint(beams, at.east_m, at.north_m, at.yaw_rad)
@@ -621,9 +629,18 @@ class Patrol:
 
     def _unseen(self, t_s: float, path: np.ndarray):
         """The nearest spot of ground not seen free that the body would cover along the first
-        trigger_distance_m of path, or None."""
-        found = self.seen.first_unseen(t_s, _resampled(path, self.mission.obstacles.trigger_distance_m),
-                                       self._seen_radius_m())
+        trigger_distance_m of path, before it reaches a declared keep-out, or None."""
+        points = _resampled(path, self.mission.obstacles.trigger_distance_m)
+        fence = self.mission.fence
+        if fence is not None and fence.keep_outs:
+            # Ground the body would cover only once it reaches a declared keep-out is the planner's to keep
+            # off, not the rover's to look at: the keep-out shows no ground free, and the look would end in
+            # an avoidance of it.
+            reach = fence.near_keep_out(points, self._seen_radius_m() + KNOWN_TOLERANCE_M)
+            points = points[:int(np.argmax(reach))] if reach.any() else points
+            if not len(points):
+                return None
+        found = self.seen.first_unseen(t_s, points, self._seen_radius_m())
         return None if found is None else found[1]
 
     def _seen_radius_m(self) -> float:
@@ -885,6 +902,18 @@ STILL_YAW_RAD = math.radians(1.0)  # ... turned no more than this, is the rover 
 def _still(last: Position, now: Position) -> bool:
     return (abs(now.speed_m_s) < STOPPED_SPEED_M_S and math.hypot(now.east_m - last.east_m, now.north_m - last.north_m)
             < STILL_M and abs(wrap_pi(now.yaw_rad - last.yaw_rad)) < STILL_YAW_RAD)
+
+
+def _explained(beams, fence, east_m: float, north_m: float, yaw_rad: float) -> np.ndarray:
+    """Which returns a declared keep-out explains: some point of the beam's arc at the return's distance lies
+    within KNOWN_TOLERANCE_M of one (a wide sector's return may come from anywhere across it)."""
+    across = np.linspace(-1.0, 1.0, KNOWN_ARC_POINTS)
+    bearings = beams.centre_rad[:, None] + beams.half_width_rad[:, None] * across[None, :]
+    enu = yaw_rad - bearings  # body bearings are clockwise from the nose
+    distance = np.nan_to_num(beams.distance_m, nan=0.0)[:, None]
+    points = np.stack([east_m + distance * np.cos(enu), north_m + distance * np.sin(enu)], axis=-1)
+    near = fence.near_keep_out(points.reshape(-1, 2), KNOWN_TOLERANCE_M).reshape(points.shape[:2])
+    return beams.hit & ~np.isnan(beams.distance_m) & near.any(axis=1)
 
 
 def _turn_room_m(fence, pose: Position, radius_m: float, side: float) -> float:

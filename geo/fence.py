@@ -105,6 +105,12 @@ class Fence:
             return True
         return self._forbidden is not None and bool(shapely.intersects_xy(self._forbidden, east_m, north_m))
 
+    def near_keep_out(self, points_enu: np.ndarray, tolerance_m: float) -> np.ndarray:
+        """For each point (N x 2): whether it lies within tolerance_m of a keep-out itself (not its margin)."""
+        if self._forbidden is None:
+            return np.zeros(len(points_enu), dtype=bool)
+        return shapely.dwithin(self._forbidden, shapely.points(points_enu), tolerance_m)
+
     def clearance_m(self, east_m: float, north_m: float) -> float:
         """How far a point inside the area lies from its boundary (the fence's and the keep-outs'): every
         point closer to it than this is inside too, so a path moving less than this needs no further test."""

@@ -134,3 +134,24 @@ def test_the_gate_refuses_a_target_or_a_heading_into_a_keep_out():
     assert gate.check(PositionTarget(2.0, 3.0, 0.5, 0.0, 0.0), 0.1).reason == ""
     assert gate.check(Heading(0.0, 2.0), 0.1).intent == STOP  # 2 m/s stops 3 m on: inside the margin
     assert gate.check(Heading(math.pi, 2.0), 0.1).reason == ""  # away from it
+
+
+def test_a_keep_outs_return_starts_no_avoidance_beyond_the_floor_and_is_not_remembered():
+    import numpy as np
+
+    from companion.obstacles import Beams, ObstacleView, Sector
+    from companion.patrol import _explained
+
+    fence = Fence([(-20, -20), (20, -20), (20, 20), (-20, 20)], 1.0, (KeepOut("post", 2.0, circle_enu=(5, 0, 0.5)),))
+    view = ObstacleView(2.0, 4.0, 60.0, 1.0)
+    for distance, state in ((1.5, Sector.CLEAR), (0.8, Sector.BLOCKED)):
+        # Facing east from distance short of the post's west face: its return, beyond the floor or not.
+        beams = view.distance_sensor(0.0, 0, 0, int(distance * 100), 20, 800)
+        view.explain(beams, _explained(beams, fence, 4.5 - distance, 0.0, 0.0))
+        assert beams.known.tolist() == [True] and view.ahead(0.0).state is state
+        assert beams.unexplained().hit.tolist() == [False]  # the memory keeps no return of it
+        # The same return far from any keep-out: an undeclared obstacle.
+        beams = view.distance_sensor(0.0, 0, 0, int(distance * 100), 20, 800)
+        view.explain(beams, _explained(beams, fence, -10.0, 0.0, 0.0))
+        assert beams.known.tolist() == [False] and view.ahead(0.0).state is Sector.BLOCKED
+    assert np.array_equal(fence.near_keep_out(np.array([[4.3, 0.0], [3.0, 0.0]]), 0.3), [True, False])
