@@ -10,7 +10,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-import shapely  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from companion.cells import Poi, build_cells  # noqa: E402

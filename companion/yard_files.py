@@ -25,7 +25,7 @@ from typing import Any
 from companion.errors import MissionError
 from companion.mission_items import MISSION_TYPE_FENCE, MissionItem
 from companion.yard_items import (FENCE_CIRCLE_EXCLUSION, FENCE_CIRCLE_INCLUSION, FENCE_POLYGON_EXCLUSION,
-                                  FENCE_POLYGON_INCLUSION, FENCE_RETURN_POINT, POSITION_COMMANDS, mission_from_items)
+                                  FENCE_POLYGON_INCLUSION, POSITION_COMMANDS, mission_from_items)
 from geo.enu import GeoPoint
 
 WPL_HEADER = "QGC WPL 110"
@@ -114,6 +114,8 @@ def read_plan(text: str, source: str) -> Yard:
     fence = plan.get("geoFence", {})
     if not isinstance(fence, dict):
         raise MissionError(source, "geoFence", "must be an object")
+    if fence.get("version", 1) == 1:
+        fence = {}  # QGroundControl ignores a version 1 fence (the old single polygon) too
     extra = plan.get(PLAN_KEY, {})
     extra = extra if isinstance(extra, dict) else {}
     zone_names, zone_margins = extra.get("keepOutNames", []), extra.get("keepOutMargins_m", [])
@@ -174,9 +176,16 @@ def _plan_item(item: Any, i: int, source: str) -> MissionItem:
     if item.get("type") != "SimpleItem":
         raise MissionError(source, where, f"type must be SimpleItem or ComplexItem, got {item.get('type')!r}")
     params = item.get("params")
-    if not isinstance(params, list) or len(params) != 7 or \
+    # QGroundControl's older item form (still read by it): four params and the position as "coordinate".
+    coordinate = item.get("coordinate")
+    count = 4 if coordinate is not None else 7
+    if not isinstance(params, list) or len(params) != count or \
             not all(p is None or _is_number(p) for p in params):
-        raise MissionError(source, f"{where}.params", "must be an array of 7 numbers (or null)")
+        raise MissionError(source, f"{where}.params", f"must be an array of {count} numbers (or null)")
+    if coordinate is not None:
+        if not isinstance(coordinate, list) or len(coordinate) != 3 or not all(_is_number(v) for v in coordinate):
+            raise MissionError(source, f"{where}.coordinate", "must be [lat, lon, alt]")
+        params = params + coordinate
     if not (_is_int(item.get("command")) and _is_int(item.get("frame"))):
         raise MissionError(source, where, "needs an integer command and frame")
     p = [math.nan if v is None else float(v) for v in params]

@@ -138,3 +138,14 @@ def test_bad_mission_planner_files_are_one_line(tmp_path, capsys, name, text, wh
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and name in err and where in err and rule in err, err
     assert not (tmp_path / "m.toml").exists()
+
+
+def test_qgcs_older_item_form_and_version_1_fence_are_read_as_qgroundcontrol_reads_them(tmp_path):
+    plan = json.loads(json.dumps(QGC_PLAN))
+    for item in plan["mission"]["items"]:  # params 1-4, and the position as "coordinate"
+        item["params"], item["coordinate"] = item["params"][:4], [v or 0 for v in item["params"][4:]]
+    plan["geoFence"] = {"polygon": [], "version": 1}  # QGroundControl ignores it
+    (tmp_path / "old.plan").write_text(json.dumps(plan))
+    assert main(["import", str(tmp_path / "old.plan"), "--out", str(tmp_path / "m.toml")]) == 0
+    m = load_mission(tmp_path / "m.toml")
+    assert [p.name for p in m.pois] == ["wp2", "wp3"] and m.fence is None

@@ -139,7 +139,7 @@ def test_the_gate_refuses_a_target_or_a_heading_into_a_keep_out():
 def test_a_keep_outs_return_starts_no_avoidance_beyond_the_floor_and_is_not_remembered():
     import numpy as np
 
-    from companion.obstacles import Beams, ObstacleView, Sector
+    from companion.obstacles import ObstacleView, Sector
     from companion.patrol import _explained
 
     fence = Fence([(-20, -20), (20, -20), (20, 20), (-20, 20)], 1.0, (KeepOut("post", 2.0, circle_enu=(5, 0, 0.5)),))
