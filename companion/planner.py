@@ -77,6 +77,9 @@ STEER_CANDIDATES = 24
 FENCE_CRAMPED_STEERS = 60
 FENCE_CRAMPED_S = 30.0
 STEER_MIN_COS = 0.5  # a re-drawn zhat must turn the velocity within 60 degrees of the inward normal
+# Steered this often at one instant, the next step still leaving the area (beside a keep-out, where the
+# area is concave, a large zhat turns the path back out within the step): no zhat will do here.
+STEER_RETRIES = 8
 # At a system or cell switch the new segment starts heading within 45 degrees of the old one, so the rover is
 # never asked for a turn sharper than it can steer; a due system switch may wait this long for such a point.
 SWITCH_MAX_TURN_RAD = math.radians(45.0)
@@ -153,6 +156,7 @@ class Planner:
         self._arc_m = 0.0
         self._reseeds: list[tuple[float, float, float, float]] = []  # (t_s, east_m, north_m, arc_m)
         self._steer_failures = 0
+        self._steered_at_s, self._steers_here = -math.inf, 0  # the plan time of the last steer, and how often
         self._fence_steers: deque[float] = deque()  # plan times of this cell's recent fence steers
         self._dwell_since_s = None
         self._upcoming_cell: Cell | None = None  # drawn at a due cell switch that waits for its heading
@@ -779,10 +783,12 @@ class Planner:
             steers.clear()
             self._cell_end_s = self._t_s
             self._event("fence_steer", f"cell {self.cell.label} cramped by the fence: ending it")
+        self._steers_here = self._steers_here + 1 if self._steered_at_s == self._t_s else 1
+        self._steered_at_s = self._t_s
         x, y, _ = self._state
         n_e, n_n = self._fence.inward_normal(east_out, north_out)
         nx, ny = self.cell.frame.rotate_to_local(n_e, n_n)
-        new_z = self._zhat_turning_to(x, y, nx, ny)
+        new_z = self._zhat_turning_to(x, y, nx, ny) if self._steers_here <= STEER_RETRIES else None
         if new_z is not None:
             self._set_state(x, y, new_z)
             self._append_knot()

@@ -155,3 +155,18 @@ def test_a_keep_outs_return_starts_no_avoidance_beyond_the_floor_and_is_not_reme
         view.explain(beams, _explained(beams, fence, -10.0, 0.0, 0.0))
         assert beams.known.tolist() == [False] and view.ahead(0.0).state is Sector.BLOCKED
     assert np.array_equal(fence.near_keep_out(np.array([[4.3, 0.0], [3.0, 0.0]]), 0.3), [True, False])
+
+
+def test_the_planner_never_stalls_beside_a_keep_out(tmp_path):
+    """Beside a keep-out the area is concave: a re-drawn zhat can turn the path back out within the step, at
+    the same instant, for ever (the obstacle worlds' 2 m box, seed 1, at 1383 s). The steering gives up on
+    zhat after STEER_RETRIES and switches system, then steps back."""
+    import numpy as np
+
+    from companion.planner import Planner
+
+    m = load_mission(write(tmp_path, MISSION + '\n[schedule]\nkind = "chain"\n'
+                                                '\n[[keep_out]]\npolygon_enu = [[4, -1], [6, -1], [6, 1], [4, 1]]\n'))
+    planner = Planner(m, np.random.default_rng(1))
+    rows = planner.sample(np.arange(0.0, 1500.0, 0.1))
+    assert m.fence.distances_m(np.column_stack([rows["east_m"], rows["north_m"]])).max() < 0.05
