@@ -2,6 +2,7 @@
 every setpoint stays in, and drawn by every plot and GeoJSON output."""
 
 import json
+import math
 import textwrap
 
 import pytest
@@ -116,3 +117,56 @@ def test_check_plan_png_and_geojson_show_the_keep_outs(tmp_path, capsys):
     assert zones[0]["properties"]["radius_m"] == 0.5 and len(zones[0]["geometry"]["coordinates"][0]) == 65
     assert len(zones[1]["geometry"]["coordinates"][0]) == 4
     assert (tmp_path / "out" / "plan.png").stat().st_size > 0
+
+
+def test_the_gate_refuses_a_target_or_a_heading_into_a_keep_out():
+    from companion.avoidance import STOP, Heading
+    from companion.patrol import Heartbeat, NavStatus, Position, PositionTarget
+    from companion.safety import Gate
+
+    fence = Fence([(-20, -20), (20, -20), (20, 20), (-20, 20)], 1.0, (KeepOut("pond", 1.0, circle_enu=(5, 0, 1)),))
+    gate = Gate(fence, 1.0, arm=True, engage="switch")
+    gate.observe(Heartbeat(0.0, True, "GUIDED", True))
+    gate.observe(NavStatus(0.0, True, True))
+    gate.observe(Position(0.0, 2.5, 0.0, 0.0, 1.0))  # 1.5 m west of the pond's margin, heading east
+    into = gate.check(PositionTarget(4.5, 0.0, 1.0, 0.0, 0.0), 0.1)
+    assert into.intent == STOP and "outside the fence" in into.reason
+    assert gate.check(PositionTarget(2.0, 3.0, 0.5, 0.0, 0.0), 0.1).reason == ""
+    assert gate.check(Heading(0.0, 2.0), 0.1).intent == STOP  # 2 m/s stops 3 m on: inside the margin
+    assert gate.check(Heading(math.pi, 2.0), 0.1).reason == ""  # away from it
+
+
+def test_a_keep_outs_return_starts_no_avoidance_beyond_the_floor_and_is_not_remembered():
+    import numpy as np
+
+    from companion.obstacles import ObstacleView, Sector
+    from companion.patrol import _explained
+
+    fence = Fence([(-20, -20), (20, -20), (20, 20), (-20, 20)], 1.0, (KeepOut("post", 2.0, circle_enu=(5, 0, 0.5)),))
+    view = ObstacleView(2.0, 4.0, 60.0, 1.0)
+    for distance, state in ((1.5, Sector.CLEAR), (0.8, Sector.BLOCKED)):
+        # Facing east from distance short of the post's west face: its return, beyond the floor or not.
+        beams = view.distance_sensor(0.0, 0, 0, int(distance * 100), 20, 800)
+        view.explain(beams, _explained(beams, fence, 4.5 - distance, 0.0, 0.0))
+        assert beams.known.tolist() == [True] and view.ahead(0.0).state is state
+        assert beams.unexplained().hit.tolist() == [False]  # the memory keeps no return of it
+        # The same return far from any keep-out: an undeclared obstacle.
+        beams = view.distance_sensor(0.0, 0, 0, int(distance * 100), 20, 800)
+        view.explain(beams, _explained(beams, fence, -10.0, 0.0, 0.0))
+        assert beams.known.tolist() == [False] and view.ahead(0.0).state is Sector.BLOCKED
+    assert np.array_equal(fence.near_keep_out(np.array([[4.3, 0.0], [3.0, 0.0]]), 0.3), [True, False])
+
+
+def test_the_planner_never_stalls_beside_a_keep_out(tmp_path):
+    """Beside a keep-out the area is concave: a re-drawn zhat can turn the path back out within the step, at
+    the same instant, for ever (the obstacle worlds' 2 m box, seed 1, at 1383 s). The steering gives up on
+    zhat after STEER_RETRIES and switches system, then steps back."""
+    import numpy as np
+
+    from companion.planner import Planner
+
+    m = load_mission(write(tmp_path, MISSION + '\n[schedule]\nkind = "chain"\n'
+                                                '\n[[keep_out]]\npolygon_enu = [[4, -1], [6, -1], [6, 1], [4, 1]]\n'))
+    planner = Planner(m, np.random.default_rng(1))
+    rows = planner.sample(np.arange(0.0, 1500.0, 0.1))
+    assert m.fence.distances_m(np.column_stack([rows["east_m"], rows["north_m"]])).max() < 0.05
