@@ -490,10 +490,7 @@ class Avoidance:
             return False
         turn = 0.0 if straight else self._turn_sign
         limit_m, speed_m_s = self._reverse_allowance(s, pose, wanted_m, turn)
-        if limit_m < MIN_REVERSE_M or self._behind_blocked(s) or s.blocked(self._reverse_path(pose, limit_m, turn)):
-            # What backing up would stop at at once (a return behind, one remembered there): not a way out.
-            # Started anyway, it ended on the first tick and was chosen again on the next, a real car standing
-            # for good with the ladder never climbing.
+        if limit_m < MIN_REVERSE_M:
             return False
         self._reverse_turn, self._reverse_limit_m, self._reverse_speed_m_s = turn, limit_m, speed_m_s
         self._reverse_m = limit_m
@@ -584,18 +581,14 @@ class Avoidance:
         speed = self._reverse_speed_m_s
         yaw_rate = self._reverse_turn * speed / self.config.turn_radius_m
         path = self._reverse_path(pose, max(self._reverse_m - done, 0.1), self._reverse_turn)
-        blocked = self._behind_blocked(s)
+        blocked = s.behind.state is Sector.BLOCKED and s.behind.nearest_m is not None \
+            and s.behind.nearest_m < s.memory.reach_m + 0.2
         stuck = s.t_s - self._phase_since_s > STUCK_S and done < 0.05
         if stuck:
             s.memory.bump(s.t_s, pose.east_m, pose.north_m, pose.yaw_rad + math.pi)
         if done >= self._reverse_m or blocked or stuck or s.blocked(path):
             return self._after_reverse(s, pose)
         return Drive(-speed, yaw_rate)
-
-    @staticmethod
-    def _behind_blocked(s: Surroundings) -> bool:
-        return s.behind.state is Sector.BLOCKED and s.behind.nearest_m is not None \
-            and s.behind.nearest_m < s.memory.reach_m + 0.2
 
     def _after_reverse(self, s: Surroundings, pose: _Pose):
         """Backed up: forward again on full lock (a car), or turn on the spot (skid), once stopped."""

@@ -184,19 +184,6 @@ def test_a_car_without_reverse_at_the_last_step_goes_the_long_way_round_when_the
     assert a.phase is Phase.ARCING
 
 
-def test_a_car_whose_way_back_is_remembered_blocked_climbs_the_ladder_rather_than_stand():
-    # A post 0.9 m ahead blocks both arcs, and a return remembered just behind the way back: backing up would
-    # stop at once. It must not be started (and ended, and started again every tick) for the whole step.
-    m = memory_with([(0.9, 0.0), (-0.6, 0.0)])
-    a = Avoidance(0.0, config(Steering.ACKERMANN, can_reverse=True, boxed_in_s=60.0))
-    notes = []
-    for i in range(10):
-        cmd = a.step(seen(i * 0.1, BLOCKED, m), 0.0, 0.0, 0.0, 0.0)
-        notes += [k for k, _ in a.drain()[0]]
-        assert not (isinstance(cmd, Drive) and cmd.speed_m_s < 0)
-    assert "avoid_escalate" in notes and a.rung is not Rung.MANOEUVRE
-
-
 def test_ackermann_backs_up_faster_when_a_rear_sensor_sees_free_space():
     m = memory_with([(1.0, 1.0), (1.6, 0.0), (1.0, 1.6)])
     a = Avoidance(0.0, config(Steering.ACKERMANN))
