@@ -48,6 +48,21 @@ def check_url(autopilot: str, url: str, where: str) -> str | None:
     return None
 
 
+def _link(args: argparse.Namespace, vehicle, mission_path) -> tuple[str, str]:
+    """(autopilot, URL) from the command line or the mission, checked, with logging set up: one line and
+    exit 2 for a bad URL or a missing extra, before anything connects."""
+    autopilot = args.autopilot or vehicle.autopilot
+    url = args.connect or vehicle.connect
+    where = "--connect" if args.connect else f"{mission_path}: vehicle.connect"
+    if autopilot == "px4":
+        require("px4", "run with PX4")
+    problem = check_url(autopilot, url, where)
+    if problem:
+        raise UsageError(problem)
+    configure_logging("warning" if args.quiet else args.log_level)
+    return autopilot, url
+
+
 def run(args: argparse.Namespace) -> int:
     from companion.config import read_template
 
@@ -72,15 +87,7 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     from companion.tracklog import TrackLog
     from companion.yard_items import mission_from_items
 
-    autopilot = args.autopilot or vehicle.autopilot
-    url = args.connect or vehicle.connect
-    where = "--connect" if args.connect else f"{args.mission}: vehicle.connect"
-    if autopilot == "px4":
-        require("px4", "run with PX4")
-    problem = check_url(autopilot, url, where)
-    if problem:
-        raise UsageError(problem)
-    configure_logging("warning" if args.quiet else args.log_level)
+    autopilot, url = _link(args, vehicle, args.mission)
     seed = data.get("mission", {}).get("seed")
     rng, seed = make_rng(seed)
     logs: list = []
@@ -133,15 +140,7 @@ def _run_file(args: argparse.Namespace) -> int:
     from companion.tracklog import TrackLog
 
     mission = load_mission(args.mission)
-    autopilot = args.autopilot or mission.vehicle.autopilot
-    url = args.connect or mission.vehicle.connect
-    where = "--connect" if args.connect else f"{mission.path}: vehicle.connect"
-    if autopilot == "px4":
-        require("px4", "run with PX4")
-    problem = check_url(autopilot, url, where)
-    if problem:
-        raise UsageError(problem)
-    configure_logging("warning" if args.quiet else args.log_level)
+    autopilot, url = _link(args, mission.vehicle, mission.path)
     rng, seed = make_rng(mission.seed)
     try:
         run_dir = claim_run_dir(mission.vehicle.log_dir)
