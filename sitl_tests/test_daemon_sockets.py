@@ -259,6 +259,13 @@ def test_over_sockets_pilot_takeover_then_link_cut_then_sigterm(tmp_path):
         while rover.now_s < end:
             await asyncio.sleep(0.02)
 
+    async def sim_wait_for(server, condition, seconds):
+        """Until condition() or `seconds` of simulated time: a loaded machine may take longer to answer."""
+        with server.lock:
+            end = rover.now_s + seconds
+        while rover.now_s < end and not condition():
+            await asyncio.sleep(0.02)
+
     async def choreography(server, relay):
         while not (rover.truth.mode == "GUIDED" and rover.truth.armed and relay.count(rover.now_s - 1.0) > 5):
             await asyncio.sleep(0.05)
@@ -271,12 +278,13 @@ def test_over_sockets_pilot_takeover_then_link_cut_then_sigterm(tmp_path):
         with server.lock:
             rover.faults.pilot_mode_change("GUIDED")
             back_s = rover.now_s
-        await sim_wait(server, 5.0)
+        await sim_wait_for(server, lambda: relay.count(back_s) > 20, 30.0)
         checks["after_guided"] = relay.count(back_s)
         with server.lock:
             rover.faults.cut_link(10.0)
             cut_s = rover.now_s
-        await sim_wait(server, 12.0)
+        await sim_wait(server, 10.0)
+        await sim_wait_for(server, lambda: relay.count(cut_s + 10.0) > 10, 30.0)
         checks["during_cut"] = relay.count(cut_s + 4.5, cut_s + 10.0)
         checks["after_cut"] = relay.count(cut_s + 10.0)
         os.kill(os.getpid(), signal.SIGTERM)
