@@ -1,15 +1,15 @@
 """Every obstacle world, both frames, many seeds: contacts, POI visits and time avoiding, as the table in docs/benchmarks.md.
 
 Each run is the daemon against the mock rover (sitl_tests/obstacle_worlds.py) for DURATION simulated
-seconds: the ArduPilot mock in lockstep, the PX4 mock over loopback UDP through mavsdk at --speedup times
-the wall clock (mavsdk paces its setpoint stream on the wall clock, so a PX4 run takes DURATION / SPEEDUP
-wall seconds whatever the CPU; x5 by default, as at x10 a loaded machine's gaps stopped the rover for a
-stale position several times a run). The seeds cycle through the personality's four sensor layouts (seed i
+seconds, in lockstep (PX4 through companion.adapters.px4_codec, the bytes mavsdk would send); with
+--speedup K over loopback UDP at K times the wall clock instead, PX4 through mavsdk itself (which paces its
+setpoint stream on the wall clock, so a run takes DURATION / K wall seconds whatever the CPU; at x10 a
+loaded machine's gaps stopped the rover for a stale position several times a run). The seeds cycle through the personality's four sensor layouts (seed i
 carries layout i mod 4), so every layout is in every world and frame. Runs go to a pool of JOBS processes.
 
     python bench/bench_obstacle_worlds.py [--personality ardupilot|px4|both] [--frames skid,ackermann]
                                           [--seeds 20] [--first-seed 1] [--duration 1800] [--jobs 2]
-                                          [--worlds post,box,...] [--speedup 5] [--turn-radius M]
+                                          [--worlds post,box,...] [--speedup K] [--turn-radius M]
                                           [--results runs.jsonl] [--keep DIR]
 
 With --results, every run is appended to the file as a JSON line as soon as it ends, and runs already in it
@@ -116,8 +116,9 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=1800.0)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--worlds", default=",".join(WORLDS))
-    p.add_argument("--speedup", type=float, default=PX4_SPEEDUP,
-                   help=f"PX4: simulated seconds per wall second (default {PX4_SPEEDUP:g}; `sim` allows up to 10)")
+    p.add_argument("--speedup", type=float, metavar="K",
+                   help=f"over loopback UDP at K times the wall clock instead of lockstep, PX4 through mavsdk "
+                        f"(x{PX4_SPEEDUP:g} is what a loaded machine keeps up with)")
     p.add_argument("--turn-radius", type=float, metavar="M",
                    help="[vehicle] turn_radius_m of the missions (default: the mission format's)")
     p.add_argument("--results", help="JSON-lines file of runs: appended to, and runs already in it are kept")
@@ -149,8 +150,8 @@ def main() -> None:
         layouts = LAYOUTS[pers]
         cycle = ", ".join(f"{layouts[s % len(layouts)]} on seed {s}" for s in list(seeds)[:len(layouts)])
         print(f"\n{pers}: {args.duration / 60:.0f} simulated minutes per run, seeds {seeds[0]}-{seeds[-1]}, layouts "
-              f"cycling ({cycle}, ...)" + (f"; over loopback UDP through mavsdk at x{args.speedup:g}"
-                                          if pers == "px4" else "; in lockstep"))
+              f"cycling ({cycle}, ...)" + (f"; over loopback UDP at x{args.speedup:g}" if args.speedup
+                                          else "; in lockstep"))
     print()
     print(table(results, args.seeds, args.duration))
     stale = [r for r in results if r.stale_positions]

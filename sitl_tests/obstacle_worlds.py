@@ -42,7 +42,7 @@ SENSORS = ("rangefinder", "rangefinders", "proximity", "obstacle_distance")
 # a forward DISTANCE_SENSOR and the OBSTACLE_DISTANCE.
 PX4_SENSORS = ("rangefinder", "rangefinders", "default", "obstacle_distance")
 LAYOUTS = {"ardupilot": SENSORS, "px4": PX4_SENSORS}
-# Simulated seconds per wall second for PX4. At x10 (the most `sim` allows) on two cores shared with other
+# Simulated seconds per wall second for PX4 through mavsdk. At x10 (the most `sim` allows) on two cores shared with other
 # work, 100 ms of wall time without a position message - a simulated second, the daemon's limit - came 1-10
 # times in every ten-minute run (60 in 12 runs), and each time the patrol stopped as for a stale position
 # and dropped the avoidance it was in; at x5, once in 12 runs.
@@ -205,16 +205,16 @@ def script(run, world: str, duration_s: float):
 
 
 def run_world(world: str, frame: str, sensors: str, seed: int, duration_s: float, out: Path,
-              boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float = PX4_SPEEDUP,
+              boxed_in_s: float = 60.0, personality: str = "ardupilot", speedup: float | None = None,
               turn_radius_m: float | None = None, ground: str = "undeclared",
               keep_out_margin_m: float | None = None) -> WorldResult:
-    """One run of the daemon in a world: in lockstep against the ArduPilot mock, or for PX4 over loopback
-    UDP through mavsdk at `speedup` times the wall clock. ground, keep_out_margin_m: as write_mission's."""
+    """One run of the daemon in a world: in lockstep against the mock, or with `speedup` over loopback UDP
+    at that many times the wall clock (PX4 through mavsdk). ground, keep_out_margin_m: as write_mission's."""
     out.mkdir(parents=True, exist_ok=True)
     mission = write_mission(out / "mission.toml", world, seed, sensors, boxed_in_s, turn_radius_m, ground,
                             keep_out_margin_m)
-    if personality == "ardupilot":
-        run = LockstepRun(mission, out, frame=frame)
+    if speedup is None:
+        run = LockstepRun(mission, out, personality=personality, frame=frame)
     else:
         run = SocketRun(mission, out, duration_s, personality=personality, frame=frame, speedup=speedup)
     held_still = run.drive(script(run, world, duration_s))

@@ -1,4 +1,4 @@
-"""The daemon against the mock ArduPilot rover in lockstep: the paper's scenarios and the safety cases.
+"""The daemon against the mock rover in lockstep: the paper's scenarios and the safety cases.
 
 Long simulated runs (30 minutes of Figure 12) take seconds because the daemon and the rover share the
 rover's simulated clock through a memory port; the socket tests are in test_daemon_sockets.py.
@@ -63,6 +63,31 @@ def test_pilot_takeover_no_setpoint_until_guided_again(tmp_path):
     rows = read_track(tmp_path / "track.csv")
     assert events(rows, "state: patrolling -> paused") or events(rows, "state: avoiding -> paused")
     run.finish()
+
+
+def _px4_takeover(out):
+    run = LockstepRun(FIG12, out, personality="px4")
+    run.run_until_state("patrolling", 30.0)
+    run.run(60.0)
+    switched_s = run.rover.now_s
+    run.rover.faults.pilot_mode_change("POSCTL")
+    run.run(10.0)
+    return run, switched_s
+
+
+def test_px4_in_lockstep_patrols_offboard_yields_to_the_pilot_and_repeats_itself(tmp_path):
+    # PX4 through the codec that sends what mavsdk would: the same seed gives the same track.
+    run, switched_s = _px4_takeover(tmp_path / "a")
+    assert run.state == "paused"
+    assert {s.rover_mode for s in run.port.setpoints(0.0, switched_s) if s.t_s > 10.0} == {"OFFBOARD"}
+    # From the next HEARTBEAT on, only holds where it stands: PX4 lets the pilot give Offboard back only while
+    # setpoints stream.
+    late = run.port.setpoints(switched_s + 1.2, run.rover.now_s)
+    assert late and {(s.msg.vx, s.msg.vy) for s in late} == {(0.0, 0.0)}
+    assert run.finish()["distance_m"] > 30.0
+    again, _ = _px4_takeover(tmp_path / "b")
+    again.finish()
+    assert (tmp_path / "a" / "track.csv").read_bytes() == (tmp_path / "b" / "track.csv").read_bytes()
 
 
 def test_link_cut_for_10_s_stops_commanding_then_resumes_from_the_rover(tmp_path):

@@ -11,8 +11,8 @@ import pytest
 
 from sitl_tests.mock_rover import MockRover, RoverConfig
 from sitl_tests.mock_rover.sensors import layout_messages
-from sitl_tests.obstacle_worlds import (FRAMES, PX4_TURN_RADIUS_M, SENSORS, STALL_LIMIT_S, WORLDS, layout_for,
-                                        run_world)
+from sitl_tests.obstacle_worlds import (FRAMES, PX4_SPEEDUP, PX4_TURN_RADIUS_M, SENSORS, STALL_LIMIT_S, WORLDS,
+                                        layout_for, run_world)
 
 # One short run per world, the frames alternating and the layouts rotating, so that CI sees each of them.
 QUICK = [("post", "skid", "obstacle_distance"), ("box", "ackermann", "proximity"), ("wall", "skid", "rangefinders"),
@@ -77,7 +77,7 @@ def test_a_px4_car_patrols_a_world_through_mavsdk(tmp_path):
     # The PX4 mock over loopback UDP, the daemon through mavsdk: the car meets the post on the A-B line and
     # has only forward arcs to get round it.
     r = run_world("post", "ackermann", "rangefinders", seed=1, duration_s=300.0, out=tmp_path, personality="px4",
-                  turn_radius_m=PX4_TURN_RADIUS_M)
+                  turn_radius_m=PX4_TURN_RADIUS_M, speedup=PX4_SPEEDUP)
     assert r.personality == "px4" and r.out_of_control_s < 1.0
     assert r.time_avoiding_s > 0 and sum(r.visits.values()) >= 2, r
     # A stop for a stale position (the wall clock's gap on a loaded machine) drops the avoidance it was in.

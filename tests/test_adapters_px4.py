@@ -7,8 +7,8 @@ import pytest
 
 from companion.adapters import LinkNote
 from companion.adapters.px4_decode import Px4Decoder
-from companion.adapters.px4 import (ARC_LEAD_S, ARC_MAX_RAD, Px4Link, arc_heading,
-                                    steering_of_airframe)
+from companion.adapters.px4 import Px4Link, steering_of_airframe
+from companion.adapters.px4_offboard import ARC_LEAD_S, ARC_MAX_RAD, arc_heading
 from companion.avoidance import Drive
 from companion.patrol import DistanceSensor, Fault, Heartbeat, NavStatus, ObstacleDistance, Position, Rebooted
 from geo.enu import GeoPoint, LocalFrame

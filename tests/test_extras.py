@@ -17,7 +17,7 @@ def command_lines(out):
     return {
         "plan": ["plan", FIG12, "--duration", "10", "--out", str(out)],
         "sim": ["sim", FIG12, "--duration", "10", "--out", str(out)],
-        "sim-px4": ["sim", FIG12, "--duration", "10", "--personality", "px4", "--out", str(out)],
+        "sim-px4": ["sim", FIG12, "--duration", "10", "--personality", "px4", "--realtime", "--out", str(out)],
         "report": ["report", "track.csv", "--mission", FIG12, "--out", str(out)],
         "compare": ["compare", FIG12, "--duration", "10", "--out", str(out)],
         "run-px4": ["run", FIG12, "--autopilot", "px4", "--connect", "udpin://127.0.0.1:14540"],

@@ -4,6 +4,8 @@
   the runtime moves the bytes over UDP, TCP or serial.
 - `px4.Px4Link`: PX4 through mavsdk (telemetry, Offboard, actions), with range messages through mavsdk's
   MavlinkDirect plugin.
+- `px4_codec.Px4Codec`: sans-IO, the bytes mavsdk would exchange with PX4, for the lockstep simulation;
+  it shares the decoding (`px4_decode`) and the setpoints (`px4_offboard`) with the mavsdk driver.
 
 Adapters translate and never decide: which mode to ask for and when, what to send each tick, all come from
 the patrol state machine. What they report beyond the patrol's events (command acks, autopilot text) is a

@@ -13,12 +13,8 @@ What it relies on from PX4 and mavsdk:
   stream PX4 needs before (and, COM_OF_LOSS_T, during) Offboard; `start()` switches to Offboard and
   fails while PX4 refuses; mavsdk stops streaming by itself 3 s after the vehicle left Offboard;
 - patrol targets go as local NED position + velocity (feed-forward) + yaw about the EKF origin that
-  GPS_GLOBAL_ORIGIN reports, and as global positions with yaw until it is known;
-- PX4 rovers take position and velocity setpoints only (no yaw-rate-only target, which PX4 rejects as
-  invalid and counts as no setpoint): a turn on the spot is a slow velocity pointing 75 degrees to the
-  side, which a differential rover pivots towards, a forward arc is a velocity pointing ahead of the nose
-  by the turn rate times ARC_LEAD_S, and a stop is a position setpoint where the rover is. Velocities
-  cannot make a PX4 rover reverse (an Ackermann one circles forward instead), so none is ever asked for;
+  GPS_GLOBAL_ORIGIN reports, and as global positions with yaw until it is known
+  (companion.adapters.px4_offboard, which the lockstep codec shares);
 - the steering is the control allocator's airframe, CA_AIRFRAME: 5 Rover (Ackermann), 6 Rover
   (Differential), read through mavsdk's Param plugin;
 - HOLD is `action.hold()` (custom_mode 0x03040000, AUTO/LOITER).
@@ -29,18 +25,15 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 
 from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote, mission_link
 from companion.adapters.px4_decode import MESSAGES, Px4Decoder
-from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
-from companion.patrol import (Arm, Fault, Position, PositionTarget, RequestControl, RequestHold, SpeedLimit,
-                              SteeringReport)
-from geo.angles import compass_deg
+from companion.adapters.px4_offboard import (SETPOINT_INTENTS, GlobalTarget, LocalTarget, OffboardSetpoints,
+                                             VelocityTarget)
+from companion.avoidance import StatusText
+from companion.patrol import Arm, Fault, RequestControl, RequestHold, SpeedLimit, SteeringReport
 from geo.enu import LocalFrame
 
-TURN_SPEED_M_S = 0.1  # a slow velocity this far to the side makes a differential rover pivot on the spot
-TURN_ANGLE_RAD = math.radians(75.0)  # beyond its pivot angle (60 deg), short of overshooting the turn
 AUTOPILOT_WAIT_S = 2.0
 # What PX4 does on Offboard loss (COM_OBL_RC_ACT) and, with no RC, on RC loss (NAV_RCL_ACT).
 PX4_ACTIONS = {
@@ -48,19 +41,12 @@ PX4_ACTIONS = {
                        4: "Land", 5: "Hold", 6: "Terminate", 7: "Disarm"},
     "NAV_RCL_ACT": {0: "none", 1: "Hold", 2: "Return", 3: "Land", 5: "Terminate", 6: "Disarm"},
 }
-ARC_LEAD_S = 1.0  # an arc's velocity points where the turn rate would bring the nose this much later
-ARC_MAX_RAD = math.radians(60.0)
 CA_AIRFRAME_STEERING = {5: "ackermann", 6: "skid"}
 
 
 def steering_of_airframe(ca_airframe: int) -> str | None:
     """The steering a PX4 CA_AIRFRAME value means, None for anything that is not a 2-D rover frame."""
     return CA_AIRFRAME_STEERING.get(ca_airframe)
-
-
-def arc_heading(yaw_rad: float, intent: Drive) -> float:
-    """The ENU heading a PX4 velocity setpoint points along to drive a forward arc at the intent's rate."""
-    return yaw_rad + max(-ARC_MAX_RAD, min(ARC_MAX_RAD, intent.yaw_rate_rad_s * ARC_LEAD_S))
 
 
 class Px4Link:
@@ -78,7 +64,7 @@ class Px4Link:
         self._system = None
         self._offboard = self._action = self._direct = None
         self._target_system: int | None = None
-        self._stop_at: Position | None = None
+        self._setpoints = OffboardSetpoints()
 
     @classmethod
     async def connect(cls, url: str, frame: LocalFrame, clock) -> "Px4Link":
@@ -243,36 +229,26 @@ class Px4Link:
 
     async def _perform_intents(self) -> None:
         from mavsdk.asyncio.plugins.offboard import PositionGlobalYaw, PositionNedYaw, VelocityNedYaw
-
         from mavsdk.exceptions import MavsdkError
 
         while True:
             intent = await self._intents.get()
-            if isinstance(intent, (PositionTarget, TurnOnSpot, Heading, Drive)) and not self._intents.empty():
+            if isinstance(intent, SETPOINT_INTENTS) and not self._intents.empty():
                 continue  # a newer command is queued behind this setpoint: it is stale already
-            if isinstance(intent, Drive) and intent.speed_m_s <= 0:
-                intent = STOP  # PX4 cannot back up: the patrol never asks, and a stop is the safe reading
-            if not (isinstance(intent, TurnOnSpot) and intent.yaw_rate_rad_s == 0.0):
-                self._stop_at = None
             try:
+                if isinstance(intent, SETPOINT_INTENTS):
+                    match self._setpoints.setpoint(intent, self.decoder.pose, self.frame, self.decoder.ekf_frame):
+                        case GlobalTarget() as t:
+                            await self._offboard.set_position_global(PositionGlobalYaw(
+                                t.lat_deg, t.lon_deg, 0.0, t.yaw_deg, PositionGlobalYaw.AltitudeType.REL_HOME))
+                        case LocalTarget() as t:
+                            await self._offboard.set_position_velocity_ned(
+                                PositionNedYaw(t.north_m, t.east_m, 0.0, t.yaw_deg),
+                                VelocityNedYaw(t.vel_north_m_s, t.vel_east_m_s, 0.0, t.yaw_deg))
+                        case VelocityTarget() as t:
+                            await self._offboard.set_velocity_ned(VelocityNedYaw(t.vel_north_m_s, t.vel_east_m_s,
+                                                                                 0.0, t.yaw_deg))
                 match intent:
-                    case PositionTarget() if self.decoder.ekf_frame is not None:
-                        await self._position_velocity(PositionNedYaw, VelocityNedYaw, intent)
-                    case PositionTarget():
-                        await self._position(PositionGlobalYaw, intent.east_m, intent.north_m, intent.yaw_rad)
-                    case TurnOnSpot() if intent.yaw_rate_rad_s == 0.0 and self.decoder.pose is not None:
-                        # Latch the stop point: a hold target following the rover would drag it along.
-                        if self._stop_at is None:
-                            self._stop_at = self.decoder.pose
-                        await self._position(PositionGlobalYaw, self._stop_at.east_m, self._stop_at.north_m,
-                                             self._stop_at.yaw_rad)
-                    case TurnOnSpot() if self.decoder.pose is not None:
-                        side = self.decoder.pose.yaw_rad + math.copysign(TURN_ANGLE_RAD, intent.yaw_rate_rad_s)
-                        await self._velocity(VelocityNedYaw, side, TURN_SPEED_M_S)
-                    case Heading():
-                        await self._velocity(VelocityNedYaw, intent.yaw_rad, intent.speed_m_s)
-                    case Drive() if intent.speed_m_s > 0 and self.decoder.pose is not None:
-                        await self._velocity(VelocityNedYaw, arc_heading(self.decoder.pose.yaw_rad, intent), intent.speed_m_s)
                     case StatusText():
                         await self._statustext(intent)
                     case RequestControl():
@@ -291,23 +267,6 @@ class Px4Link:
 
         fields = {"severity": intent.severity, "text": intent.text[:50], "id": 0, "chunk_seq": 0}
         await self._direct.send_message(MavlinkMessage("STATUSTEXT", 0, 0, 0, 0, json.dumps(fields)))
-
-    async def _position(self, cls, east_m: float, north_m: float, yaw_enu_rad: float) -> None:
-        lat, lon, _ = self.frame.to_geodetic(east_m, north_m)
-        await self._offboard.set_position_global(cls(float(lat), float(lon), 0.0, compass_deg(yaw_enu_rad),
-                                                     cls.AltitudeType.REL_HOME))
-
-    async def _position_velocity(self, pos_cls, vel_cls, t: PositionTarget) -> None:
-        """Local NED about PX4's EKF origin, with the path's velocity as feed-forward and its yaw."""
-        lat, lon, _ = self.frame.to_geodetic(t.east_m, t.north_m)
-        east, north, _ = self.decoder.ekf_frame.to_enu(lat, lon)
-        yaw_deg = compass_deg(t.yaw_rad)
-        await self._offboard.set_position_velocity_ned(pos_cls(float(north), float(east), 0.0, yaw_deg),
-                                                       vel_cls(t.vel_north_m_s, t.vel_east_m_s, 0.0, yaw_deg))
-
-    async def _velocity(self, cls, yaw_enu_rad: float, speed_m_s: float) -> None:
-        await self._offboard.set_velocity_ned(cls(speed_m_s * math.sin(yaw_enu_rad), speed_m_s * math.cos(yaw_enu_rad),
-                                                  0.0, compass_deg(yaw_enu_rad)))
 
     def flush(self) -> None:
         """Intents are performed by the worker task as they come."""

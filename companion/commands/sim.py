@@ -5,11 +5,12 @@ DIR/track.png and DIR/summary.json, where each contact of the mock's body with a
 event row, an entry of summary.json's `contacts_at` and a mark on the map. There is no pilot in a
 simulation, so the daemon selects GUIDED/Offboard and arms by itself.
 
-By default (ArduPilot) the daemon and the mock advance in lockstep on the mock's simulated clock through a
-memory port: as fast as the CPU allows, and the same seed gives the same track.csv byte for byte whatever
-the machine's load. `--realtime` serves the mock on loopback UDP paced at `--speedup` times the wall clock
-instead, so a ground station can watch. PX4 always runs that way: mavsdk paces its own setpoint stream on
-the wall clock, and above PX4_MAX_SPEEDUP its gaps trip the mock's 1 s Offboard-loss failsafe.
+The daemon and the mock advance in lockstep on the mock's simulated clock through a memory port: as fast
+as the CPU allows, and the same seed gives the same track.csv byte for byte whatever the machine's load.
+PX4 goes there through companion.adapters.px4_codec, the bytes mavsdk would send. `--realtime` serves the
+mock on loopback UDP paced at `--speedup` times the wall clock instead, so a ground station can watch; PX4
+then runs through mavsdk itself, which paces its own setpoint stream on the wall clock: above
+PX4_MAX_SPEEDUP its gaps trip the mock's 1 s Offboard-loss failsafe.
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "sim", help="run the daemon against the mock rover in the mission's [sim] world",
         description="Run the real daemon against the bundled mock rover in the obstacles of the mission's [sim] "
                     "section for S simulated seconds; the daemon selects GUIDED/Offboard and arms by itself. "
-                    "ArduPilot runs in lockstep (as fast as the CPU allows, the same seed gives the same "
-                    "track.csv); --realtime and PX4 run over loopback UDP. Writes DIR/track.csv, DIR/track.png "
+                    "It runs in lockstep (as fast as the CPU allows, the same seed gives the same track.csv); "
+                    "--realtime runs over loopback UDP, PX4 then through mavsdk. Writes DIR/track.csv, DIR/track.png "
                     "and DIR/summary.json.")
     p.add_argument("mission", help="mission file (TOML) with a [sim] section")
     p.add_argument("--duration", type=positive_seconds, required=True, metavar="S",
@@ -50,7 +51,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=seed_number, default=None, metavar="N", help="random seed of the patrol and the "
                    "mock (default: the mission's, else fresh entropy)")
     p.add_argument("--realtime", action="store_true", help="serve the mock on loopback UDP, paced by the wall "
-                   "clock, instead of lockstep (always so for PX4)")
+                   "clock, instead of lockstep (PX4: through mavsdk)")
     p.add_argument("--speedup", type=speedup_factor, default=1.0, metavar="K", help="with --realtime: simulated seconds "
                    f"per wall second (default 1; PX4 at most {PX4_MAX_SPEEDUP:g})")
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
@@ -108,7 +109,7 @@ def _refusal(args: argparse.Namespace, personality: str) -> str | None:
     if personality == "px4" and args.speedup > PX4_MAX_SPEEDUP:
         return (f"--speedup: PX4 runs through mavsdk on the wall clock and keeps Offboard only up to "
                 f"x{PX4_MAX_SPEEDUP:g}, got x{args.speedup:g}")
-    if args.speedup != 1.0 and not args.realtime and personality != "px4":
+    if args.speedup != 1.0 and not args.realtime:
         return "--speedup: only with --realtime (lockstep runs as fast as the CPU allows)"
     return None
 
@@ -126,13 +127,13 @@ def run(args: argparse.Namespace) -> int:
     if mission.sim is None:
         raise MissionError(mission.path, "sim", "a [sim] section (home, obstacles) is required by `chaos-patrol sim`")
     personality = args.personality or mission.vehicle.autopilot
-    if personality == "px4":
-        require("px4", "sim with PX4")
+    if personality == "px4" and args.realtime:
+        require("px4", "sim --realtime with PX4")
     refusal = _refusal(args, personality)
     if refusal is not None:
         print(f"chaos-patrol: sim: {refusal}", file=sys.stderr)
         return 2
-    realtime = args.realtime or personality == "px4"
+    realtime = args.realtime
     out = make_out_dir(args.out)
     write_qgc_plan(args.qgc_plan, mission)
     mission = as_simulated(mission, personality, out)

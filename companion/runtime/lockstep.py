@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Callable
 
 from companion.adapters.ardupilot import ArduPilotCodec
+from companion.adapters.px4_codec import Px4Codec
 from companion.runtime.daemon import Daemon
 
 if TYPE_CHECKING:
@@ -23,7 +24,7 @@ HEARTBEAT_PERIOD_S = 1.0
 
 class Lockstep:
     def __init__(self, daemon: Daemon, port, step: Callable[[float], None], now_s: Callable[[], float],
-                 physics_dt_s: float = 0.02):
+                 physics_dt_s: float = 0.02, keep_streaming: Callable[[float], None] | None = None):
         self.daemon = daemon
         self.port = port
         self._step = step
@@ -33,6 +34,7 @@ class Lockstep:
         self._next_tick_s = now_s()
         self._next_heartbeat_s = now_s()
         self.connected = True  # False: the daemon hears nothing and its bytes go nowhere
+        self._keep_streaming = keep_streaming  # PX4: what mavsdk repeats on its own timer
 
     def run_for(self, duration_s: float, until: Callable[[], bool] | None = None) -> None:
         """Advance duration_s of simulated time (or until `until()` or the daemon exits)."""
@@ -55,6 +57,8 @@ class Lockstep:
         if t >= self._next_tick_s - 1e-9:
             self._next_tick_s += self.tick_period_s
             d.on_tick(t)
+        if self._keep_streaming is not None:
+            self._keep_streaming(t)
         self._send(codec.take_output())
 
     def shutdown(self) -> None:
@@ -68,10 +72,14 @@ class Lockstep:
 
 def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None,
                     latch_store=None, signing=None) -> Lockstep:
-    """The ArduPilot daemon and an in-process rover (the mock's interface: open_memory_port, step, now_s) on
-    one simulated clock, through a memory port (or the given one); signing: a SigningSetup for a signed
-    link."""
+    """The daemon for the mission's autopilot and an in-process rover (the mock's interface: open_memory_port,
+    step, now_s) on one simulated clock, through a memory port (or the given one); signing: a SigningSetup
+    for a signed ArduPilot link. PX4 goes through Px4Codec, the bytes mavsdk would send."""
+    port = rover.open_memory_port("companion") if port is None else port
+    if mission.vehicle.autopilot == "px4":
+        codec = Px4Codec(mission.frame)
+        daemon = Daemon(mission, codec, log, rng, prestream=True, latch_store=latch_store)
+        return Lockstep(daemon, port, rover.step, lambda: rover.now_s, keep_streaming=codec.advance)
     codec = ArduPilotCodec(mission.frame, signing=signing)
     daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
-    port = rover.open_memory_port("companion") if port is None else port
     return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
