@@ -10,7 +10,8 @@ Kinds of schedule:
   cells (companion.maxent; a move's time is the next cell's time) tilted towards the POI that has waited longest: p(c) ~ p_maxent(c) exp(IDLE_TILT w_c),
   w_c the idleness of c's new POI over the largest among the choices. Among all draws that bring in as much
   waiting on average, this is the one of largest entropy relative to the maximum-entropy chain (a Gibbs
-  tilt), so IDLE_TILT alone trades unpredictability for idleness;
+  tilt), so IDLE_TILT alone trades unpredictability for idleness (the watchfulness dial scales it:
+  companion.watchfulness);
 - custom: the mission's own list of pairs, in order, repeated.
 
 One real POI and no synthetic one: a synthetic POI is placed at a random bearing and distance inside the
@@ -115,11 +116,25 @@ def cell_time_s(mission: "Mission", a: Poi, b: Poi) -> float:
 
 def overdue_s(mission: "Mission") -> float | None:
     """maxent with cell_end = "visits": the idleness past which a POI left out of the current cell is
-    overdue, the longest bound of eq. (2.8) among the cells (no cell needs longer to do its job); None for
-    the other schedules, whose next cell does not depend on who waits."""
-    if mission.schedule.kind != "maxent" or mission.schedule.cell_end != "visits" or needs_auto_synthetic(mission):
+    overdue, the longest bound of eq. (2.8) among the cells (no cell needs longer to do its job); with
+    `watchfulness`, the dial's fraction of that bound. None for the other schedules, whose next cell does not
+    depend on who waits, and at watchfulness 0."""
+    dial = mission.schedule.watchfulness
+    if mission.schedule.kind != "maxent" or needs_auto_synthetic(mission):
         return None
-    return max(min_cell_time_s(a, b, mission.speed_m_s) for a, b in build_cells(mission))
+    if dial is not None:
+        fraction = dial.overdue_fraction
+    else:
+        fraction = 1.0 if mission.schedule.cell_end == "visits" else None
+    if fraction is None:
+        return None
+    return fraction * max(min_cell_time_s(a, b, mission.speed_m_s) for a, b in build_cells(mission))
+
+
+def idle_tilt(mission: "Mission") -> float:
+    """maxent: the weight of idleness in the draw, IDLE_TILT or the watchfulness dial's share of it."""
+    dial = mission.schedule.watchfulness
+    return IDLE_TILT if dial is None else dial.tilt(IDLE_TILT)
 
 
 def cell_chain(mission: "Mission") -> tuple[list[tuple[Poi, Poi]], np.ndarray]:
@@ -168,6 +183,7 @@ class Schedule:
         self._rng = rng
         self._fence = mission.fence
         self._cells, self._chain = cell_chain(mission)
+        self._idle_tilt = idle_tilt(mission)
         self._position = -1  # index into self._cells of the current cell
         self._detours: list[tuple[Poi, Poi]] = []
         self._visits = 0
@@ -232,7 +248,7 @@ class Schedule:
                    for i in options]
             idle = np.array([handover.idle_s.get(p.name, 0.0) for p in new])
             if idle.max() > 0.0:
-                weights = weights * np.exp(IDLE_TILT * (idle / idle.max() - 1.0))
+                weights = weights * np.exp(self._idle_tilt * (idle / idle.max() - 1.0))
         self._position = int(self._rng.choice(options, p=weights / weights.sum()))
         return self._cells[self._position]
 

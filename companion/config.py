@@ -23,6 +23,7 @@ from companion.cells import Poi, build_cells, min_cell_time_s, needs_auto_synthe
 from companion.errors import MissionError
 from companion.mission_format import type_name
 from companion.signing_key import PX4_CANNOT_SIGN, SigningKeyError, load_key
+from companion.watchfulness import Watchfulness
 from geo.enu import GeoPoint, LocalFrame
 from geo.fence import Fence, KeepOut, shrink
 
@@ -60,6 +61,7 @@ class ScheduleSpec:
     synthetic_distance_m: tuple[float, float] = fmt.SCHEDULE.default_of("synthetic_distance_m")
     cell_end: str = fmt.SCHEDULE.default_of("cell_end")
     visits_per_cell: int = fmt.SCHEDULE.default_of("visits_per_cell")
+    watchfulness: Watchfulness | None = None  # None: not given, the schedule as cell_end says
 
 
 @dataclass(frozen=True)
@@ -345,7 +347,13 @@ def _read_schedule(t: _Table, pois: list[Poi]) -> ScheduleSpec:
     visits_per_cell = t.get("visits_per_cell")
     if t.has("visits_per_cell") and cell_end != "visits":
         raise t.error("visits_per_cell", f"only used with cell_end = \"visits\", not {cell_end!r}")
-    return ScheduleSpec(kind, cells, cell_time_s, synthetic_distance_m, cell_end, visits_per_cell)
+    level = t.get("watchfulness")
+    if level is not None and kind != "maxent":
+        raise t.error("watchfulness", f"only used with kind = \"maxent\", not {kind!r}")
+    if level is not None and cell_end != "time":
+        raise t.error("watchfulness", f"sets when a cell ends itself: leave cell_end at \"time\", not {cell_end!r}")
+    return ScheduleSpec(kind, cells, cell_time_s, synthetic_distance_m, cell_end, visits_per_cell,
+                        None if level is None else Watchfulness(level))
 
 
 def _read_chaos(t: _Table) -> ChaosSpec:

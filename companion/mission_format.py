@@ -340,6 +340,10 @@ SCHEDULE = Table("schedule", "Which cells (pairs of POIs) the rover patrols, in 
     String("cell_end", "time: a cell lasts cell_time_s (the paper's rule); visits: it also ends once both its POIs "
                        "were visited visits_per_cell times", default="time", choices=CELL_ENDS),
     Integer("visits_per_cell", "cell_end = \"visits\" only: visits of each POI that end a cell", default=2, ge=1),
+    Number("watchfulness", "kind = \"maxent\" only, with cell_end = \"time\": 0 is the paper's method (cells of "
+                           "their time, the maximum-entropy draw untilted), 1 the most watchful patrol (the draw "
+                           "tilted to the POI waiting longest, seeks, cells that end once another POI is overdue); "
+                           "absent: the schedule as cell_end says", ge=0.0, le=1.0),
 ))
 
 LORENZ = Table("lorenz", "Lorenz system parameters", (

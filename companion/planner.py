@@ -16,10 +16,10 @@ is re-expressed in the new cell frame and zhat carries over; equilibrium traps a
 periodic motion, detected from the emitted path, first ends the segment early and, if it persists in the
 cell, brings in a synthetic POI and the two cells (A, S), (S, B) of section 5.
 
-Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"): the planner counts visits on its
-knots (companion.metrics, the rule every command uses; with other schedules only once re-seeded), or on the
-rover's real path once the patrol reports it (`rover_at`: a car passes wide of the plan's tight turns round
-a POI, an avoidance turns the rover away from a pass the plan made), ends a
+Cells for surveillance (schedule.kind = "maxent" or cell_end = "visits"; with `watchfulness`, above 0): the
+planner counts visits on its knots (companion.metrics, the rule every command uses; with other schedules
+only once re-seeded), or on the rover's real path once the patrol reports it (`rover_at`: a car passes wide
+of the plan's tight turns round a POI, an avoidance turns the rover away from a pass the plan made), ends a
 cell once both POIs were seen enough (with maxent, seen once while a POI outside the cell is overdue), tells
 the schedule where the rover is and how long each POI has waited, and steers zhat towards the POI a new cell
 starts away from until its first visit, then towards the other if the cell has not seen it. With every
@@ -165,7 +165,9 @@ class Planner:
         self._homing = False
         self._seek: _Seek | None = None
         self._switched_at_s = -math.inf  # plan time of the last system or cell switch
-        self._seeks_new_cell = mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits"
+        self._dial = mission.schedule.watchfulness
+        self._seeks_new_cell = (self._dial.seeks if self._dial is not None else
+                                mission.schedule.kind == "maxent" or mission.schedule.cell_end == "visits")
         pois = [(p.name, p.east_m, p.north_m) for p in mission.pois]
         self._plan_visits = VisitCounter(pois, mission.visit_radius_m)  # visits on the plan
         self._driven = VisitCounter(pois, mission.visit_radius_m)  # on the rover's real path, if it reports it
@@ -185,6 +187,8 @@ class Planner:
         self._knots = _Knots()
         self._set_state(x, y, z)
         self._append_knot()
+        if self._dial is not None:  # the dial's first cell steers for its POIs as every later one does
+            self._start_seek(east, north)
 
     # -- public operations -------------------------------------------------------------------------
 
@@ -522,12 +526,18 @@ class Planner:
         if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
             self._next_due_check_s = self._t_s + DUE_CHECK_S
             self._seek_poi_unseen_past_bound()
-        if self._mission.schedule.cell_end != "visits" or None in self._cell_visits_from:
+        on_visits = self._mission.schedule.cell_end == "visits"
+        if not (on_visits or self._overdue_s is not None) or None in self._cell_visits_from:
             return
-        seen = min(self._visits_of(p.name) - start for p, start in zip((self.cell.a, self.cell.b),
-                                                                        self._cell_visits_from))
-        if seen >= self._mission.schedule.visits_per_cell or (seen >= 1 and self._outside_poi_overdue()):
+        seen = self._seen_in_cell()
+        if (on_visits and seen >= self._mission.schedule.visits_per_cell) or (seen >= 1 and
+                                                                               self._outside_poi_overdue()):
             self._cell_end_s = min(self._cell_end_s, self._t_s)
+
+    def _seen_in_cell(self) -> int:
+        """Visits in the cell of its POI seen less."""
+        return min(self._visits_of(p.name) - start for p, start in zip((self.cell.a, self.cell.b),
+                                                                        self._cell_visits_from))
 
     def _outside_poi_overdue(self) -> bool:
         """maxent: a POI outside the cell has waited longer than the budget, so one visit of each cell POI
@@ -544,7 +554,11 @@ class Planner:
         if not self._seeks_new_cell:
             return None
         idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
-        kept = max((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
+        # With the dial, a cell that saw both POIs hands over from the one it saw last, where the rover is:
+        # going back for the other would keep the overdue POI the next cell is for waiting.
+        last_seen = (self._dial is not None and None not in self._cell_visits_from
+                     and self._seen_in_cell() >= 1)
+        kept = (min if last_seen else max)((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
         return Handover(kept.name, idle)
 
     def _start_homing_if_far(self, x: float, y: float) -> None:
