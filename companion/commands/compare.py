@@ -1,6 +1,11 @@
 """`chaos-patrol compare MISSION --duration S --seeds K --out DIR`: every strategy and schedule on one
 mission, K seeds each, in parallel processes: DIR/compare.json (`<strategy>.<metric>.{mean,min,max}`),
 DIR/compare.md and DIR/compare.png (worst idleness against the 30 s forecast error, a point per strategy).
+
+With `--dial 0,0.5,1` the variants are instead the maxent schedule at those settings of its watchfulness
+dial (companion.watchfulness), `maxent + visits` and the straight-line baselines, and compare.png draws the
+trade-off: worst and mean idleness against visit entropy and the 30 s forecast error, the dial's points
+joined into a curve, the others as points on the same axes.
 """
 
 from __future__ import annotations
@@ -24,12 +29,14 @@ SAMPLE_RATE_HZ = 10.0
 CHUNK_S = 60.0
 # (strategy, schedule changes): the method under every schedule and cell end, then the straight-line baselines.
 VARIANTS = {
-    **{f"chaotic {kind}{' + visits' if end == 'visits' else ''}": ("chaotic", {"kind": kind, "cell_end": end})
+    **{f"chaotic {kind}{' + visits' if end == 'visits' else ''}": ("chaotic", {"kind": kind, "cell_end": end,
+                                                                               "watchfulness": None})
        for kind in ("chain", "ring", "random", "maxent") for end in ("time", "visits")},
     "tour": ("tour", {}),
     "random walk": ("random", {}),
     "maxent walk": ("maxent-walk", {}),
 }
+DIAL_REFERENCES = ("chaotic maxent + visits", "tour", "random walk", "maxent walk")
 METRICS = ("worst_idle_s", "mean_idle_s", "entropy_rate_bits", "forecast_5", "forecast_10", "forecast_30",
            "forecast_60", "coverage", "path_m", "farthest_from_poi_m", "lyapunov_per_s", "all_visited")
 
@@ -41,7 +48,39 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=10, metavar="K", help="seeds 1..K for every strategy (default 10)")
     p.add_argument("--workers", type=int, default=2, metavar="N", help="parallel processes (default 2)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--dial", type=dial_levels, metavar="W,W,...",
+                   help="instead of every schedule: maxent at these watchfulness settings (0 to 1), against "
+                        "maxent + visits and the baselines, and the trade-off curve in compare.png")
     return p
+
+
+def dial_levels(text: str) -> tuple[float, ...]:
+    """--dial: comma-separated watchfulness settings, each from 0 to 1, at least one."""
+    levels = []
+    for item in text.split(","):
+        try:
+            level = float(item)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be numbers 0 to 1 separated by commas, got {item!r}") from None
+        if not 0.0 <= level <= 1.0:
+            raise argparse.ArgumentTypeError(f"a watchfulness is from 0 to 1, got {item!r}")
+        levels.append(level)
+    return tuple(sorted(set(levels)))
+
+
+def dial_variant(level: float) -> str:
+    return f"maxent, watchfulness {level:g}"
+
+
+def variants_of(dial: tuple[float, ...] | None) -> dict[str, tuple[str, dict]]:
+    """The variants compare runs: every schedule and baseline, or the dial's settings and the references."""
+    if dial is None:
+        return VARIANTS
+    from companion.watchfulness import Watchfulness
+
+    dial_variants = {dial_variant(w): ("chaotic", {"kind": "maxent", "cell_end": "time",
+                                                   "watchfulness": Watchfulness(w)}) for w in dial}
+    return {**dial_variants, **{v: VARIANTS[v] for v in DIAL_REFERENCES}}
 
 
 def sample_path(planner, duration_s: float) -> Path2D:
@@ -60,20 +99,20 @@ def sample_path(planner, duration_s: float) -> Path2D:
     return Path2D(times, np.concatenate(east), np.concatenate(north))
 
 
-def variant_mission(mission: Mission, variant: str) -> Mission:
+def variant_mission(mission: Mission, changes: dict) -> Mission:
     from companion.config import with_schedule
 
-    changes = VARIANTS[variant][1]
     return with_schedule(mission, **changes) if changes else mission
 
 
-def run_one(mission_path: str, variant: str, seed: int, duration_s: float) -> dict:
+def run_one(mission_path: str, spec: tuple[str, dict], seed: int, duration_s: float) -> dict:
+    """One run of a variant, (strategy, schedule changes)."""
     import numpy as np
 
     from companion.config import load_mission
 
-    mission = variant_mission(load_mission(mission_path), variant)
-    planner = make_planner(mission, VARIANTS[variant][0], np.random.default_rng(seed))
+    mission = variant_mission(load_mission(mission_path), spec[1])
+    planner = make_planner(mission, spec[0], np.random.default_rng(seed))
     return evaluate(mission, sample_path(planner, duration_s))
 
 
@@ -108,10 +147,11 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import load_mission
 
     mission = load_mission(args.mission)
+    specs = variants_of(args.dial)
     variants = []
-    for variant in VARIANTS:
+    for variant, spec in specs.items():
         try:
-            variant_mission(mission, variant)
+            variant_mission(mission, spec[1])
             variants.append(variant)
         except MissionError as exc:
             print(f"skipping {variant}: {exc.rule}")
@@ -124,7 +164,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm  # only when it runs, so that `chaos-patrol --help` stays quick
 
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = {pool.submit(run_one, args.mission, v, seed, args.duration): v for v, seed in jobs}
+        futures = {pool.submit(run_one, args.mission, specs[v], seed, args.duration): v for v, seed in jobs}
         for future in tqdm(as_completed(futures), total=len(futures), desc="compare", unit="run",
                            disable=not sys.stderr.isatty()):
             results[futures[future]].append(future.result())
@@ -133,7 +173,11 @@ def run(args: argparse.Namespace) -> int:
     table = markdown_table(summary)
     (out / "compare.md").write_text(f"{mission.name}: {args.seeds} seeds of {args.duration:g} s at "
                                     f"{mission.speed_m_s:g} m/s, mean (min-max)\n\n{table}", encoding="utf-8")
-    plot_compare(out / "compare.png", summary, f"{mission.name}: {args.seeds} seeds of {args.duration:g} s")
+    title = f"{mission.name}: {args.seeds} seeds of {args.duration:g} s"
+    if args.dial is None:
+        plot_compare(out / "compare.png", summary, title)
+    else:
+        plot_trade_off(out / "compare.png", summary, args.dial, title)
     print(table)
     print(f"wrote {out / 'compare.json'}, {out / 'compare.md'}, {out / 'compare.png'}")
     return 0
@@ -175,6 +219,54 @@ def plot_compare(png: Path, summary: dict, title: str) -> None:
     ax.set_title(f"{title} (bars: min-max over seeds)", fontsize=10)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
+def plot_trade_off(png: Path, summary: dict, dial: tuple[float, ...], title: str) -> None:
+    """Worst and mean idleness (rows) against visit entropy and the 30 s forecast error (columns): the dial's
+    settings as a curve labelled with their watchfulness, the other variants as points."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9), sharex="col", sharey="row")
+    curve = [dial_variant(w) for w in dial if dial_variant(w) in summary]
+    axis_labels = {"entropy_rate_bits": "visit entropy (bits; higher: next POI harder to guess)",
+                   "forecast_30": "30 s forecast error / no skill (higher: harder to predict)",
+                   "worst_idle_s": "worst idleness (s; lower: watched more often)",
+                   "mean_idle_s": "mean idleness (s)"}
+    for row, y_key in enumerate(("worst_idle_s", "mean_idle_s")):
+        for col, x_key in enumerate(("entropy_rate_bits", "forecast_30")):
+            ax = axes[row][col]
+            xs = [summary[v][x_key]["mean"] for v in curve]
+            ys = [summary[v][y_key]["mean"] for v in curve]
+            ax.plot(xs, ys, "-", color="black", lw=1.2, zorder=1)
+            for v in summary:
+                x, y = summary[v][x_key], summary[v][y_key]
+                on_curve = v in curve
+                ax.errorbar(x["mean"], y["mean"], xerr=[[x["mean"] - x["min"]], [x["max"] - x["mean"]]],
+                            yerr=[[y["mean"] - y["min"]], [y["max"] - y["mean"]]], capsize=2, lw=0.6,
+                            fmt="o" if on_curve else "s", color="black" if on_curve else None,
+                            mfc=None if on_curve else "none", label=None if on_curve else v, zorder=2)
+            for v, w, x, y in zip(curve, dial, xs, ys):
+                ax.annotate(f"{w:g}", (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8)
+            ax.set_yscale("log")  # from the tour's minute to the paper's half hour
+            ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.yaxis.set_major_formatter(ScalarFormatter())
+            ax.yaxis.set_minor_formatter(NullFormatter())
+            ax.grid(True, which="both", lw=0.3)
+            if row == 1:
+                ax.set_xlabel(axis_labels[x_key])
+            if col == 0:
+                ax.set_ylabel(axis_labels[y_key])
+    axes[0][0].plot([], [], "o-", color="black", label="maxent at the watchfulness marked")
+    axes[0][0].legend(fontsize=8, loc="best")
+    fig.suptitle(f"{title}: watched more often (down) against harder to predict (right); bars: min-max over "
+                 f"seeds", fontsize=10)
     fig.tight_layout()
     fig.savefig(png, dpi=100)
     plt.close(fig)
