@@ -351,7 +351,7 @@ def _read_schedule(t: _Table, pois: list[Poi]) -> ScheduleSpec:
     if level is not None and kind != "maxent":
         raise t.error("watchfulness", f"only used with kind = \"maxent\", not {kind!r}")
     if level is not None and cell_end != "time":
-        raise t.error("watchfulness", f"sets when a cell ends itself: leave cell_end at \"time\", not {cell_end!r}")
+        raise t.error("watchfulness", f"decides when a cell ends: cell_end must be \"time\", not {cell_end!r}")
     return ScheduleSpec(kind, cells, cell_time_s, synthetic_distance_m, cell_end, visits_per_cell,
                         None if level is None else Watchfulness(level))
 

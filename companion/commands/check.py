@@ -60,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     ends = ("" if m.schedule.cell_end == "time" else
             f"; a cell also ends once both its POIs were visited {m.schedule.visits_per_cell} times")
     print(f"schedule {kind}: {order}{ends}")
+    if m.schedule.watchfulness is not None:
+        print(_watchfulness(m))
     if not needs_auto_synthetic(m):
         print(_return_times(m))
     print(f"chaos: {' / '.join(m.chaos.order)} segments of {m.chaos.segment_time_s[0]:g}-"
@@ -74,6 +76,20 @@ def run(args: argparse.Namespace) -> int:
             shape = f"polygon of {len(zone.polygon_enu)} vertices"
         print(f"keep-out {zone.name!r}: {shape}, margin {zone.margin_m:g} m")
     return 0
+
+
+def _watchfulness(m: Mission) -> str:
+    """What the dial's setting does on this mission."""
+    from companion.cells import idle_tilt, overdue_s
+
+    dial = m.schedule.watchfulness
+    if not dial.seeks:
+        return (f"watchfulness {dial.level:g}: the paper's method, every cell lasts its time and the draw is the "
+                f"maximum-entropy chain untilted")
+    budget_s = overdue_s(m)
+    ends = "" if budget_s is None else (f", a cell ends once it has seen both its POIs while another has waited "
+                                        f"{budget_s:.0f} s")
+    return f"watchfulness {dial.level:g}: idleness tilt {idle_tilt(m):g}, every cell steers for its POIs{ends}"
 
 
 def _return_times(m: Mission) -> str:

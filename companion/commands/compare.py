@@ -234,7 +234,7 @@ def plot_trade_off(png: Path, summary: dict, dial: tuple[float, ...], title: str
     from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
 
     fig, axes = plt.subplots(2, 2, figsize=(13, 9), sharex="col", sharey="row")
-    curve = [dial_variant(w) for w in dial if dial_variant(w) in summary]
+    curve = {dial_variant(w): w for w in dial if dial_variant(w) in summary}
     axis_labels = {"entropy_rate_bits": "visit entropy (bits; higher: next POI harder to guess)",
                    "forecast_30": "30 s forecast error / no skill (higher: harder to predict)",
                    "worst_idle_s": "worst idleness (s; lower: watched more often)",
@@ -242,17 +242,19 @@ def plot_trade_off(png: Path, summary: dict, dial: tuple[float, ...], title: str
     for row, y_key in enumerate(("worst_idle_s", "mean_idle_s")):
         for col, x_key in enumerate(("entropy_rate_bits", "forecast_30")):
             ax = axes[row][col]
-            xs = [summary[v][x_key]["mean"] for v in curve]
-            ys = [summary[v][y_key]["mean"] for v in curve]
-            ax.plot(xs, ys, "-", color="black", lw=1.2, zorder=1)
-            for v in summary:
+            # A run too short for a measure (the 30 s forecast needs minutes of past) leaves its point out.
+            drawn = [v for v in summary if x_key in summary[v] and y_key in summary[v]]
+            points = [(w, summary[v][x_key]["mean"], summary[v][y_key]["mean"]) for v, w in curve.items()
+                      if v in drawn]
+            ax.plot([x for _, x, _ in points], [y for _, _, y in points], "-", color="black", lw=1.2, zorder=1)
+            for v in drawn:
                 x, y = summary[v][x_key], summary[v][y_key]
                 on_curve = v in curve
                 ax.errorbar(x["mean"], y["mean"], xerr=[[x["mean"] - x["min"]], [x["max"] - x["mean"]]],
                             yerr=[[y["mean"] - y["min"]], [y["max"] - y["mean"]]], capsize=2, lw=0.6,
                             fmt="o" if on_curve else "s", color="black" if on_curve else None,
                             mfc=None if on_curve else "none", label=None if on_curve else v, zorder=2)
-            for v, w, x, y in zip(curve, dial, xs, ys):
+            for w, x, y in points:
                 ax.annotate(f"{w:g}", (x, y), textcoords="offset points", xytext=(5, 4), fontsize=8)
             ax.set_yscale("log")  # from the tour's minute to the paper's half hour
             ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
