@@ -205,5 +205,5 @@ def test_compare_measures_a_mission_with_the_dial_under_every_schedule_without_i
     m = with_schedule(load_mission(FIG10), kind="maxent", watchfulness=Watchfulness(1.0))
     from companion.commands.compare import VARIANTS, variant_mission
 
-    assert all(variant_mission(m, changes).schedule.watchfulness is None
-               for strategy, changes in VARIANTS.values() if strategy == "chaotic")
+    assert all(variant_mission(m, v).schedule.watchfulness is None
+               for v, (strategy, _) in VARIANTS.items() if strategy == "chaotic")

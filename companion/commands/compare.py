@@ -37,6 +37,7 @@ VARIANTS = {
     "maxent walk": ("maxent-walk", {}),
 }
 DIAL_REFERENCES = ("chaotic maxent + visits", "tour", "random walk", "maxent walk")
+DIAL_VARIANT = "maxent, watchfulness "  # and the setting: a variant that --dial adds
 METRICS = ("worst_idle_s", "mean_idle_s", "entropy_rate_bits", "forecast_5", "forecast_10", "forecast_30",
            "forecast_60", "coverage", "path_m", "farthest_from_poi_m", "lyapunov_per_s", "all_visited")
 
@@ -64,23 +65,28 @@ def dial_levels(text: str) -> tuple[float, ...]:
             raise argparse.ArgumentTypeError(f"must be numbers 0 to 1 separated by commas, got {item!r}") from None
         if not 0.0 <= level <= 1.0:
             raise argparse.ArgumentTypeError(f"a watchfulness is from 0 to 1, got {item!r}")
-        levels.append(level)
+        levels.append(float(f"{level:g}"))  # the setting its variant's name gives back
     return tuple(sorted(set(levels)))
 
 
 def dial_variant(level: float) -> str:
-    return f"maxent, watchfulness {level:g}"
+    return f"{DIAL_VARIANT}{level:g}"
 
 
-def variants_of(dial: tuple[float, ...] | None) -> dict[str, tuple[str, dict]]:
+def variants_of(dial: tuple[float, ...] | None) -> list[str]:
     """The variants compare runs: every schedule and baseline, or the dial's settings and the references."""
-    if dial is None:
-        return VARIANTS
+    return list(VARIANTS) if dial is None else [dial_variant(w) for w in dial] + list(DIAL_REFERENCES)
+
+
+def variant_spec(variant: str) -> tuple[str, dict]:
+    """(strategy, schedule changes) of a variant of VARIANTS or of the dial, by its name (worker processes
+    are handed names)."""
+    if variant in VARIANTS:
+        return VARIANTS[variant]
     from companion.watchfulness import Watchfulness
 
-    dial_variants = {dial_variant(w): ("chaotic", {"kind": "maxent", "cell_end": "time",
-                                                   "watchfulness": Watchfulness(w)}) for w in dial}
-    return {**dial_variants, **{v: VARIANTS[v] for v in DIAL_REFERENCES}}
+    level = float(variant.removeprefix(DIAL_VARIANT))
+    return "chaotic", {"kind": "maxent", "cell_end": "time", "watchfulness": Watchfulness(level)}
 
 
 def sample_path(planner, duration_s: float) -> Path2D:
@@ -99,20 +105,20 @@ def sample_path(planner, duration_s: float) -> Path2D:
     return Path2D(times, np.concatenate(east), np.concatenate(north))
 
 
-def variant_mission(mission: Mission, changes: dict) -> Mission:
+def variant_mission(mission: Mission, variant: str) -> Mission:
     from companion.config import with_schedule
 
+    changes = variant_spec(variant)[1]
     return with_schedule(mission, **changes) if changes else mission
 
 
-def run_one(mission_path: str, spec: tuple[str, dict], seed: int, duration_s: float) -> dict:
-    """One run of a variant, (strategy, schedule changes)."""
+def run_one(mission_path: str, variant: str, seed: int, duration_s: float) -> dict:
     import numpy as np
 
     from companion.config import load_mission
 
-    mission = variant_mission(load_mission(mission_path), spec[1])
-    planner = make_planner(mission, spec[0], np.random.default_rng(seed))
+    mission = variant_mission(load_mission(mission_path), variant)
+    planner = make_planner(mission, variant_spec(variant)[0], np.random.default_rng(seed))
     return evaluate(mission, sample_path(planner, duration_s))
 
 
@@ -147,11 +153,10 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import load_mission
 
     mission = load_mission(args.mission)
-    specs = variants_of(args.dial)
     variants = []
-    for variant, spec in specs.items():
+    for variant in variants_of(args.dial):
         try:
-            variant_mission(mission, spec[1])
+            variant_mission(mission, variant)
             variants.append(variant)
         except MissionError as exc:
             print(f"skipping {variant}: {exc.rule}")
@@ -164,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm  # only when it runs, so that `chaos-patrol --help` stays quick
 
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = {pool.submit(run_one, args.mission, specs[v], seed, args.duration): v for v, seed in jobs}
+        futures = {pool.submit(run_one, args.mission, v, seed, args.duration): v for v, seed in jobs}
         for future in tqdm(as_completed(futures), total=len(futures), desc="compare", unit="run",
                            disable=not sys.stderr.isatty()):
             results[futures[future]].append(future.result())
