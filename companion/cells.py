@@ -11,7 +11,9 @@ Kinds of schedule:
   w_c the idleness of c's new POI over the largest among the choices. Among all draws that bring in as much
   waiting on average, this is the one of largest entropy relative to the maximum-entropy chain (a Gibbs
   tilt), so IDLE_TILT alone trades unpredictability for idleness (the watchfulness dial scales it:
-  companion.watchfulness);
+  companion.watchfulness). In a fleet the idleness is the fleet's, and a choice whose new POI another rover
+  holds weighs exp(-HOLD_TILT) as much, until that POI has waited longer than the longest bound of eq. (2.8):
+  a claim (true or spoofed) delays a POI by at most that bound;
 - custom: the mission's own list of pairs, in order, repeated.
 
 One real POI and no synthetic one: a synthetic POI is placed at a random bearing and distance inside the
@@ -54,6 +56,7 @@ AUTO_SYNTHETIC_NAME = "S-auto"
 DETOUR_SYNTHETIC_PREFIX = "S-detour"
 IDLE_TILT = 30.0  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
 MAXENT_CELL_TIME_MARGIN = 1.01  # maxent's "auto": just above the bound (tuned with `compare`)
+HOLD_TILT = 3.0  # maxent in a fleet: the weight against a POI another rover holds (tuned with `compare`)
 
 
 def distance_m(a: Poi, b: Poi) -> float:
@@ -114,6 +117,11 @@ def cell_time_s(mission: "Mission", a: Poi, b: Poi) -> float:
     return float(math.ceil(auto_margin(mission) * min_cell_time_s(a, b, mission.speed_m_s)))
 
 
+def longest_bound_s(mission: "Mission") -> float:
+    """The longest bound of eq. (2.8) among the cells: no cell needs longer to do its job."""
+    return max(min_cell_time_s(a, b, mission.speed_m_s) for a, b in build_cells(mission))
+
+
 def overdue_s(mission: "Mission") -> float | None:
     """maxent with cell_end = "visits": the idleness past which a POI left out of the current cell is
     overdue, the longest bound of eq. (2.8) among the cells (no cell needs longer to do its job); with
@@ -128,7 +136,7 @@ def overdue_s(mission: "Mission") -> float | None:
         fraction = 1.0 if mission.schedule.cell_end == "visits" else None
     if fraction is None:
         return None
-    return fraction * max(min_cell_time_s(a, b, mission.speed_m_s) for a, b in build_cells(mission))
+    return fraction * longest_bound_s(mission)
 
 
 def idle_tilt(mission: "Mission") -> float:
@@ -153,11 +161,12 @@ def cell_chain(mission: "Mission") -> tuple[list[tuple[Poi, Poi]], np.ndarray]:
 
 @dataclass(frozen=True)
 class Handover:
-    """What the planner tells the schedule as a cell ends: the cell POI the next cell keeps, and how long
-    every POI has gone unwatched."""
+    """What the planner tells the schedule as a cell ends: the cell POI the next cell keeps, how long
+    every POI has gone unwatched (by the fleet, in a fleet), and the POIs other rovers of the fleet hold."""
 
     kept: str
     idle_s: dict[str, float]
+    held: frozenset[str] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -178,7 +187,8 @@ class Cell:
 class Schedule:
     """The sequence S_cells of eq. (2.5) with its times (2.7), drawn lazily with a seeded generator."""
 
-    def __init__(self, mission: "Mission", rng: np.random.Generator):
+    def __init__(self, mission: "Mission", rng: np.random.Generator, first: tuple[str, str] | None = None):
+        """`first`: the POI names of the cell to start in (one of K), else the schedule's own first."""
         self._mission = mission
         self._rng = rng
         self._fence = mission.fence
@@ -188,7 +198,8 @@ class Schedule:
         self._detours: list[tuple[Poi, Poi]] = []
         self._visits = 0
         self._detour_count = 0
-        self.current: Cell = self.advance()
+        self._hold_release_s = longest_bound_s(mission)
+        self.current: Cell = self.advance() if first is None else self._start_in(first)
 
     @property
     def cycle_length(self) -> int | None:
@@ -206,6 +217,12 @@ class Schedule:
         else:
             a, b = self._next_pair()
         self.current = self._make_cell(a, b)
+        self._visits += 1
+        return self.current
+
+    def _start_in(self, names: tuple[str, str]) -> Cell:
+        self._position = next(i for i, (a, b) in enumerate(self._cells) if {a.name, b.name} == set(names))
+        self.current = self._make_cell(*self._cells[self._position])
         self._visits += 1
         return self.current
 
@@ -249,6 +266,9 @@ class Schedule:
             idle = np.array([handover.idle_s.get(p.name, 0.0) for p in new])
             if idle.max() > 0.0:
                 weights = weights * np.exp(self._idle_tilt * (idle / idle.max() - 1.0))
+            held = np.array([p.name in handover.held and handover.idle_s.get(p.name, 0.0) <= self._hold_release_s
+                             for p in new])
+            weights = weights * np.where(held, math.exp(-HOLD_TILT), 1.0)
         self._position = int(self._rng.choice(options, p=weights / weights.sum()))
         return self._cells[self._position]
 

@@ -195,6 +195,30 @@ class VisitCounter:
         return out
 
 
+def fleet_visit_stats(counters: list[VisitCounter]) -> list[VisitStats]:
+    """Visits and idleness of a fleet, one counter a rover fed over the same span: a POI is watched while
+    any rover is in a visit of it, so one rover's visit during another's counts once, and its idle gaps run
+    between the fleet's watched spans (from the earliest start, to the latest end still open)."""
+    first_s = min(c.first_t_s for c in counters if c.first_t_s is not None)
+    last_s = max(c.last_t_s for c in counters if c.last_t_s is not None)
+    out = []
+    for k, name in enumerate(counters[0].names):
+        spans = sorted((s, c.ends[k][i] if i < len(c.ends[k]) else math.inf)
+                       for c in counters for i, s in enumerate(c.starts[k]))
+        merged: list[list[float]] = []
+        for start, end in spans:
+            if merged and start <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], end)
+            else:
+                merged.append([start, end])
+        gaps = [start - end for (start, _), end in zip(merged, [first_s] + [m[1] for m in merged])]
+        open_gap = 0.0 if merged and merged[-1][1] == math.inf else last_s - (merged[-1][1] if merged else first_s)
+        out.append(VisitStats(name, len(merged), float(max(gaps + [open_gap])),
+                              float(np.mean(gaps)) if gaps else float(open_gap),
+                              merged[0][0] if merged else None))
+    return out
+
+
 def coverage_region(pois_xy: np.ndarray) -> shapely.Polygon:
     """The region a patrol of these POIs should cover, the same for every schedule and strategy: their convex
     hull grown by the mean distance from a POI to its nearest neighbour."""

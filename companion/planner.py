@@ -28,6 +28,11 @@ re-seeded round obstacles, which can keep the flow off it for good, is steered f
 seen. A cell entered far from both its POIs (a chain wrapping round) is steered for towards its centre.
 Steering is the fence's, below.
 
+In a fleet (an optional FleetPicture, companion.fleet), every rule that reads how long a POI has waited
+reads the fleet's idleness, the time since this rover or another last left it: the handover, the draw's
+tilt and the overdue POIs. The draw also leans away from the POIs other rovers hold, and the first cell is
+one near the start that no other rover holds.
+
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
 fence, zhat is re-drawn (seeded, among values that make the velocity point back inside). The path stays a
@@ -43,6 +48,7 @@ import math
 from array import array
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -51,6 +57,9 @@ from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
 from companion.periodicity import PeriodicityDetector
+
+if TYPE_CHECKING:
+    from companion.fleet import FleetPicture
 
 ARC_STEP_M = 0.5  # target arc length per RK4 step; Hermite dense output fills in between
 MAX_DTAU = 0.005  # accuracy cap on the model-time step (Chen's fast contraction needs it small)
@@ -136,8 +145,9 @@ class _Seek:
 
 class Planner:
     def __init__(self, mission: Mission, rng: np.random.Generator, start_east_m: float | None = None,
-                 start_north_m: float | None = None, start_t_s: float = 0.0):
+                 start_north_m: float | None = None, start_t_s: float = 0.0, fleet: FleetPicture | None = None):
         self._mission = mission
+        self._fleet = fleet
         self._rng = rng
         self._speed_m_s = mission.speed_m_s
         chaos = mission.chaos
@@ -145,7 +155,7 @@ class Planner:
         self._order = chaos.order
         self._fence = mission.fence
         self._detector = PeriodicityDetector(chaos.periodic_tolerance_m)
-        self._schedule = Schedule(mission, rng)
+        self._schedule = Schedule(mission, rng, self._first_cell_in_fleet(start_east_m, start_north_m, start_t_s))
         self._cells: dict[int, Cell] = {}
         self._events: list[PlanEvent] = []
         self._order_index = 0
@@ -545,6 +555,8 @@ class Planner:
         if self._overdue_s is None:
             return False
         inside = (self.cell.a.name, self.cell.b.name)
+        if self._fleet is not None:
+            return any(idle > self._overdue_s for name, idle in self._idle_now().items() if name not in inside)
         return any(self._visits.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
 
@@ -553,13 +565,36 @@ class Planner:
         never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
         if not self._seeks_new_cell:
             return None
-        idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        idle = self._idle_now()
         # With the dial, a cell that saw both POIs hands over from the one it saw last, where the rover is:
         # going back for the other would keep the overdue POI the next cell is for waiting.
         last_seen = (self._dial is not None and None not in self._cell_visits_from
                      and self._seen_in_cell() >= 1)
         kept = (min if last_seen else max)((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
-        return Handover(kept.name, idle)
+        held = frozenset() if self._fleet is None else self._fleet.held_pois(self._t_s)
+        return Handover(kept.name, idle, held)
+
+    def _idle_now(self) -> dict[str, float]:
+        """How long each POI has gone unwatched: by this rover, or in a fleet by any rover."""
+        idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        if self._fleet is not None:
+            for name, end_s in self._fleet.last_visit_end_s(self._t_s).items():
+                if name in idle:
+                    idle[name] = min(idle[name], max(0.0, self._t_s - end_s))
+        return idle
+
+    def _first_cell_in_fleet(self, east_m: float | None, north_m: float | None,
+                             t_s: float) -> tuple[str, str] | None:
+        """maxent in a fleet, started somewhere: the cell of the POI nearest the start and the nearest POI
+        to it that no other rover holds (if all are held, the nearest). None: the schedule's own first."""
+        m = self._mission
+        if self._fleet is None or east_m is None or m.schedule.kind != "maxent" or len(m.pois) < 2:
+            return None
+        held = self._fleet.held_pois(t_s)
+        home = min(m.pois, key=lambda p: math.hypot(p.east_m - east_m, p.north_m - north_m))
+        partner = min((p for p in m.pois if p is not home),
+                      key=lambda p: (p.name in held, math.hypot(p.east_m - home.east_m, p.north_m - home.north_m)))
+        return home.name, partner.name
 
     def _start_homing_if_far(self, x: float, y: float) -> None:
         """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can

@@ -117,6 +117,58 @@ def evaluate(mission: Mission, path: Path2D) -> dict:
     }
 
 
+def evaluate_fleet(mission: Mission, paths: list[Path2D]) -> dict:
+    """A fleet's paths measured together, as the JSON of report.json (and one fleet run of compare): the
+    POIs' visits and idleness from every rover's visits (a POI is watched while any rover watches it); the
+    unpredictability the least of the rovers' (the one an observer would pick on), and the entropy of the
+    fleet's visit sequence, every rover's visits in the order they began; every rover's own measures."""
+    import numpy as np
+
+    from companion.metrics import VisitCounter, coverage, fleet_visit_stats
+    from companion.predictability import entropy_rate_bits
+
+    rovers = [evaluate(mission, path) for path in paths]
+    pois = [(p.name, p.east_m, p.north_m) for p in mission.pois]
+    counters = []
+    for path in paths:
+        counter = VisitCounter(pois, mission.visit_radius_m)
+        counter.feed(path.t_s, path.east_m, path.north_m)
+        counters.append(counter)
+    stats = fleet_visit_stats(counters)
+    sequence = [name for _, name in sorted((s, name) for c in counters
+                                           for k, name in enumerate(c.names) for s in c.starts[k])]
+    ratios = [r["forecast_error_ratio"] for r in rovers]
+    contacts = [r["contacts"] for r in rovers if r["contacts"] is not None]
+    return {
+        **{key: rovers[0][key] for key in ("visit_rule", "largest_cell_m")},
+        "rovers": len(paths),
+        "duration_s": max(r["duration_s"] for r in rovers),
+        "pois": {s.name: {"visits": s.visits, "worst_idle_s": round(s.longest_gap_s, 1),
+                          "mean_idle_s": round(s.mean_gap_s, 1),
+                          "first_visit_s": None if s.first_visit_s is None else round(s.first_visit_s, 1)}
+                 for s in stats},
+        "all_visited": all(s.visits > 0 for s in stats),
+        "worst_idle_s": round(max(s.longest_gap_s for s in stats), 1),
+        "mean_idle_s": round(float(np.mean([s.mean_gap_s for s in stats])), 1),
+        "entropy_rate_bits": min(r["entropy_rate_bits"] for r in rovers),
+        "fleet_entropy_rate_bits": round(entropy_rate_bits(sequence), 3),
+        "forecast_error_ratio": {h: _least([r[h] for r in ratios]) for h in ratios[0]},
+        "lyapunov_per_s": _least([r["lyapunov_per_s"] for r in rovers]),
+        "coverage": round(coverage(np.concatenate([p.east_m for p in paths]),
+                                   np.concatenate([p.north_m for p in paths]), [(p[1], p[2]) for p in pois]), 3),
+        "path_m": round(sum(r["path_m"] for r in rovers), 1),
+        "farthest_from_poi_m": max(r["farthest_from_poi_m"] for r in rovers),
+        "time_avoiding_s": round(sum(r["time_avoiding_s"] for r in rovers), 1),
+        "contacts": sum(contacts) if contacts else None,
+        "per_rover": rovers,
+    }
+
+
+def _least(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return min(known) if known else None
+
+
 def _round(x: float, digits: int = 2) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), digits)
 
