@@ -30,8 +30,8 @@ Steering is the fence's, below.
 
 In a fleet (an optional FleetPicture, companion.fleet), every rule that reads how long a POI has waited
 reads the fleet's idleness, the time since this rover or another last left it: the handover, the draw's
-tilt and the overdue POIs. The draw also leans away from the POIs other rovers hold, and the first cell is
-one near the start that no other rover holds.
+tilt and the overdue POIs, which are overdue sooner the more rovers are live. The draw also leans away
+from the POIs other rovers hold, and the first cell is one near the start that no other rover holds.
 
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
@@ -556,7 +556,11 @@ class Planner:
             return False
         inside = (self.cell.a.name, self.cell.b.name)
         if self._fleet is not None:
-            return any(idle > self._overdue_s for name, idle in self._idle_now().items() if name not in inside)
+            # K live rovers share the watching: a POI waits about 1/K as long, and is overdue sooner. 1/K
+            # left the worst idleness of 2 rovers at 0.59x one rover's on Figure 10, 1/(2K - 1) at 0.49x
+            # with the same visit entropy (`compare --rovers`, docs/fleet.md).
+            budget_s = self._overdue_s / (2 * (1 + len(self._fleet.peers(self._t_s))) - 1)
+            return any(idle > budget_s for name, idle in self._idle_now().items() if name not in inside)
         return any(self._visits.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
 
