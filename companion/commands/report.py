@@ -1,5 +1,6 @@
 """`chaos-patrol report TRACK.csv --mission MISSION --out DIR`: how well a path watched its POIs and how
-predictable it was, for a `plan` trajectory.csv or a `sim`/`run` track.csv.
+predictable it was, for a `plan` trajectory.csv or a `sim`/`run` track.csv. Several tracks, or the
+directory `sim --rovers K` writes (its rover-N/track.csv), are measured as one fleet (evaluate_fleet).
 
 Writes DIR/report.json, DIR/report.md and DIR/report.png (heat map of the path over the POIs, idleness of
 every POI over time, forecast error against horizon).
@@ -37,10 +38,28 @@ class Path2D:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("report", help="measure watching and predictability of a planned or driven path")
-    p.add_argument("track", help="trajectory.csv from plan, or track.csv from sim / run")
+    p.add_argument("track", nargs="+", help="trajectory.csv from plan, or track.csv from sim / run; several, or "
+                                            "a directory of rover-N/track.csv from sim --rovers, for a fleet")
     p.add_argument("--mission", required=True, help="the mission file (TOML) the path was made for")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     return p
+
+
+def fleet_tracks(arguments: list[str]) -> list[str]:
+    """The track files the arguments name: a file as it is, a directory as its rover-N/track.csv in the
+    order of N."""
+    tracks = []
+    for argument in arguments:
+        directory = Path(argument)
+        if not directory.is_dir():
+            tracks.append(argument)
+            continue
+        found = [p for p in directory.glob("rover-*/track.csv") if p.parent.name[len("rover-"):].isdigit()]
+        if not found:
+            raise MissionError(argument, "rover-N/track.csv", "a fleet's directory holds a track per rover "
+                                                              "(sim --rovers K writes them); none found")
+        tracks += [str(p) for p in sorted(found, key=lambda p: int(p.parent.name[len("rover-"):]))]
+    return tracks
 
 
 def read_path(path: str) -> Path2D:
@@ -178,16 +197,23 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import load_mission
 
     mission = load_mission(args.mission)
-    path = read_path(args.track)
+    tracks = fleet_tracks(args.track)
+    paths = [read_path(track) for track in tracks]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = evaluate(mission, path)
+    if len(paths) == 1:
+        result = evaluate(mission, paths[0])
+        text = markdown(mission, tracks[0], result)
+    else:
+        result = evaluate_fleet(mission, paths)
+        text = fleet_markdown(mission, tracks, result)
     (out / "report.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    (out / "report.md").write_text(markdown(mission, args.track, result), encoding="utf-8")
-    plot_report(out / "report.png", mission, path, result)
+    (out / "report.md").write_text(text, encoding="utf-8")
+    plot_report(out / "report.png", mission, paths, result)
+    least = " (the least of the rovers')" if len(paths) > 1 else ""
     print(f"worst idleness {result['worst_idle_s']:.0f} s, mean {result['mean_idle_s']:.0f} s, visit entropy "
           f"{result['entropy_rate_bits']:.2f} bits, 30 s forecast error {result['forecast_error_ratio']['30']} "
-          f"of no skill")
+          f"of no skill{least}")
     print(f"wrote {out / 'report.json'}, {out / 'report.md'}, {out / 'report.png'}")
     return 0
 
@@ -213,7 +239,28 @@ def markdown(mission: Mission, track: str, r: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
+def fleet_markdown(mission: Mission, tracks: list[str], r: dict) -> str:
+    lines = [f"# {mission.name}: a fleet of {r['rovers']}", "", f"{r['duration_s']:g} s of path, {r['path_m']:g} m "
+             f"in all. Visits: {r['visit_rule']}. A POI is watched while any rover visits it; its idleness is the "
+             f"time no rover watched it, the time before its first visit included.", "",
+             "| POI | fleet's visits | worst idle (s) | mean idle (s) |", "|---|---|---|---|"]
+    for name, p in r["pois"].items():
+        lines.append(f"| {name} | {p['visits']} | {p['worst_idle_s']:.0f} | {p['mean_idle_s']:.0f} |")
+    lines += ["", "| rover's track | worst idle alone (s) | visit entropy (bits) | 30 s forecast error / no skill "
+              "| contacts |", "|---|---|---|---|---|"]
+    for track, rover in zip(tracks, r["per_rover"]):
+        contacts = "-" if rover["contacts"] is None else rover["contacts"]
+        lines.append(f"| {track} | {rover['worst_idle_s']:.0f} | {rover['entropy_rate_bits']:.2f} | "
+                     f"{rover['forecast_error_ratio']['30']} | {contacts} |")
+    lines += ["", f"- the fleet's worst idleness {r['worst_idle_s']:.0f} s, mean {r['mean_idle_s']:.0f} s",
+              f"- the least visit entropy of a rover {r['entropy_rate_bits']:.2f} bits; of the fleet's visit sequence "
+              f"(every rover's visits in the order they began) {r['fleet_entropy_rate_bits']:.2f} bits",
+              f"- the least 30 s forecast error of a rover {r['forecast_error_ratio']['30']} of no skill",
+              f"- coverage of the POIs' region by all the rovers {r['coverage']}", ""]
+    return "\n".join(lines)
+
+
+def plot_report(png: Path, mission: Mission, paths: list[Path2D], r: dict) -> None:
     import matplotlib
     import numpy as np
 
@@ -225,10 +272,11 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     from companion.plot import draw_map
 
     fig, (ax_map, ax_idle, ax_fc) = plt.subplots(1, 3, figsize=(18, 6))
-    span = max(np.ptp(path.east_m), np.ptp(path.north_m), 1.0)
+    east, north = np.concatenate([p.east_m for p in paths]), np.concatenate([p.north_m for p in paths])
+    span = max(np.ptp(east), np.ptp(north), 1.0)
     bins = int(min(200, max(20, span)))
-    h, xe, ye = np.histogram2d(path.east_m, path.north_m, bins=bins)
-    dt = float(np.median(np.diff(path.t_s)))
+    h, xe, ye = np.histogram2d(east, north, bins=bins)
+    dt = float(np.median(np.diff(paths[0].t_s)))
     mesh = ax_map.pcolormesh(xe, ye, np.ma.masked_equal(h.T * dt, 0.0), cmap="viridis",
                              norm=matplotlib.colors.LogNorm())
     fig.colorbar(mesh, ax=ax_map, label="time spent (s per square)")
@@ -236,12 +284,16 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     ax_map.set_aspect("equal", adjustable="datalim")
     ax_map.set_xlabel("east (m)")
     ax_map.set_ylabel("north (m)")
-    ax_map.set_title("where the rover spent its time")
+    ax_map.set_title("where the rover spent its time" if len(paths) == 1 else "where the rovers spent their time")
 
-    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
-    counter.feed(path.t_s, path.east_m, path.north_m)
-    times = np.linspace(path.t_s[0], path.t_s[-1], 2000)
-    for name, idle in zip(counter.names, counter.idle_timeline(times)):
+    times = np.linspace(min(p.t_s[0] for p in paths), max(p.t_s[-1] for p in paths), 2000)
+    # A fleet's POI has waited as long as the rover that saw it last has not seen it.
+    idle_by_rover = []
+    for path in paths:
+        counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        counter.feed(path.t_s, path.east_m, path.north_m)
+        idle_by_rover.append(counter.idle_timeline(times))
+    for name, idle in zip(counter.names, np.min(idle_by_rover, axis=0)):
         ax_idle.plot(times / 60.0, idle, lw=0.8, label=f"{name} (worst {r['pois'][name]['worst_idle_s']:.0f} s)")
     ax_idle.set_xlabel("time (min)")
     ax_idle.set_ylabel("idleness (s since last watched)")
@@ -249,11 +301,13 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     ax_idle.legend(fontsize=8)
     ax_idle.grid(True, lw=0.3)
 
-    horizons = [float(h) for h in r["forecast_error_m"]]
-    ax_fc.plot(horizons, [r["forecast_error_m"][k] for k in r["forecast_error_m"]], "o-",
-               label="observer that saw the whole past")
-    ax_fc.plot(horizons, [r["no_skill_error_m"][k] for k in r["no_skill_error_m"]], "s--",
-               label="no skill (mean past position)")
+    for i, rover in enumerate(r.get("per_rover", [r]), start=1):
+        which = "" if len(paths) == 1 else f"rover {i}: "
+        horizons = [float(h) for h in rover["forecast_error_m"]]
+        line, = ax_fc.plot(horizons, [rover["forecast_error_m"][k] for k in rover["forecast_error_m"]], "o-",
+                           label=f"{which}observer that saw the whole past")
+        ax_fc.plot(horizons, [rover["no_skill_error_m"][k] for k in rover["no_skill_error_m"]], "s--",
+                   color=line.get_color(), label=f"{which}no skill (mean past position)")
     ax_fc.set_xlabel("forecast horizon (s)")
     ax_fc.set_ylabel("mean position error (m)")
     ax_fc.set_title("how well the path can be forecast")
