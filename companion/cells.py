@@ -56,7 +56,7 @@ AUTO_SYNTHETIC_NAME = "S-auto"
 DETOUR_SYNTHETIC_PREFIX = "S-detour"
 IDLE_TILT = 30.0  # maxent: the weight of idleness against the maximum-entropy draw (tuned with `compare`)
 MAXENT_CELL_TIME_MARGIN = 1.01  # maxent's "auto": just above the bound (tuned with `compare`)
-HOLD_TILT = 3.0  # maxent in a fleet: the weight against a POI another rover holds (tuned with `compare`)
+HOLD_TILT = 10.0  # maxent in a fleet: the weight against a POI another rover holds (tuned with `compare`)
 
 
 def distance_m(a: Poi, b: Poi) -> float:

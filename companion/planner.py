@@ -30,8 +30,9 @@ Steering is the fence's, below.
 
 In a fleet (an optional FleetPicture, companion.fleet), every rule that reads how long a POI has waited
 reads the fleet's idleness, the time since this rover or another last left it: the handover, the draw's
-tilt and the overdue POIs, which are overdue sooner the more rovers are live. The draw also leans away
-from the POIs other rovers hold, and the first cell is one near the start that no other rover holds.
+tilt and the overdue POIs, which are overdue sooner the more rovers are live; a cell POI overdue so is
+steered for as the seeks are. The handover keeps a POI no other rover holds, the draw leans away from the
+POIs others hold, and the first cell is one near the start that no other rover holds.
 
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
@@ -129,7 +130,8 @@ class Setpoint:
 @dataclass(frozen=True)
 class PlanEvent:
     t_s: float
-    kind: str  # segment, cell, trap, periodic_switch, periodic_detour, fence_steer, reseed
+    kind: str  # segment, cell, trap, periodic_switch, periodic_detour, fence_steer, reseed, far_entry, due_seek,
+    # overdue_seek, seek_steer, home_steer
     detail: str
 
 
@@ -536,6 +538,9 @@ class Planner:
         if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
             self._next_due_check_s = self._t_s + DUE_CHECK_S
             self._seek_poi_unseen_past_bound()
+            if self._seek is None and self._fleet is not None and self._overdue_s is not None \
+                    and self._fleet.peers(self._t_s):
+                self._seek_cell_poi_overdue()
         on_visits = self._mission.schedule.cell_end == "visits"
         if not (on_visits or self._overdue_s is not None) or None in self._cell_visits_from:
             return
@@ -556,13 +561,29 @@ class Planner:
             return False
         inside = (self.cell.a.name, self.cell.b.name)
         if self._fleet is not None:
-            # K live rovers share the watching: a POI waits about 1/K as long, and is overdue sooner. 1/K
-            # left the worst idleness of 2 rovers at 0.59x one rover's on Figure 10, 1/(2K - 1) at 0.49x
-            # with the same visit entropy (`compare --rovers`, docs/fleet.md).
-            budget_s = self._overdue_s / (2 * (1 + len(self._fleet.peers(self._t_s))) - 1)
+            budget_s = self._fleet_overdue_s()
             return any(idle > budget_s for name, idle in self._idle_now().items() if name not in inside)
         return any(self._visits.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
+
+    def _fleet_overdue_s(self) -> float:
+        """The idleness past which a POI is overdue in a fleet: K live rovers share the watching, so a POI
+        waits about 1/K as long and is overdue sooner. The budget over K left the worst idleness of 2 rovers
+        at 0.59x one rover's on Figure 10, over 2K - 1 at 0.49x with the same visit entropy (docs/fleet.md)."""
+        return self._overdue_s / (2 * (1 + len(self._fleet.peers(self._t_s))) - 1)
+
+    def _seek_cell_poi_overdue(self) -> None:
+        """With live peers, steer for a POI of the cell that is overdue by the fleet's idleness: with every
+        POI in some rover's cell, what keeps a POI waiting is the attractor dwelling on its cell's other lobe
+        (alone, the overdue rule and the seeks as they are did best)."""
+        idle = self._idle_now()
+        for which, poi in enumerate((self.cell.a, self.cell.b)):
+            k = self._watch_index.get(poi.name)
+            if k is not None and idle[poi.name] > self._fleet_overdue_s():
+                self._seek = _Seek(which, self._visits.visit_count(k), then_other=False)
+                self._event("overdue_seek", f"{poi.name} unwatched by the fleet for {idle[poi.name]:.0f} s: "
+                                            f"steering zhat towards it")
+                return
 
     def _handover(self) -> Handover | None:
         """The next cell keeps the cell POI that has waited longer: the one the cell saw least lately, or
@@ -574,8 +595,10 @@ class Planner:
         # going back for the other would keep the overdue POI the next cell is for waiting.
         last_seen = (self._dial is not None and None not in self._cell_visits_from
                      and self._seen_in_cell() >= 1)
-        kept = (min if last_seen else max)((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
         held = frozenset() if self._fleet is None else self._fleet.held_pois(self._t_s)
+        # In a fleet, a POI another rover holds is that rover's to watch: keep the other one if it is not.
+        waited = -1.0 if last_seen else 1.0
+        kept = max((self.cell.a, self.cell.b), key=lambda p: (p.name not in held, waited * idle.get(p.name, 0.0)))
         return Handover(kept.name, idle, held)
 
     def _idle_now(self) -> dict[str, float]:

@@ -319,7 +319,7 @@ def plot_compare(png: Path, summary: dict, title: str, rows: dict[str, tuple[str
                     yerr=[[y["mean"] - y["min"]], [y["max"] - y["mean"]]], capsize=3, label=row,
                     fmt="o" if chaotic else "s", mfc=None if chaotic else "none")
     for variant in sorted({v for v, k in rows.values() if k > 1}):
-        sizes = sorted((k, row) for row, (v, k) in rows.items() if v == variant)
+        sizes = sorted((k, row) for row, (v, k) in rows.items() if v == variant and "forecast_30" in summary[row])
         xs = [summary[row]["forecast_30"]["mean"] for _, row in sizes]
         ys = [summary[row]["worst_idle_s"]["mean"] for _, row in sizes]
         ax.plot(xs, ys, "--", lw=1, marker="D", label=f"{variant}: fleets of {', '.join(str(k) for k, _ in sizes)}")
