@@ -612,10 +612,11 @@ class Planner:
 
     def _first_cell_in_fleet(self, east_m: float | None, north_m: float | None,
                              t_s: float) -> tuple[str, str] | None:
-        """maxent in a fleet, started somewhere: the cell of the POI nearest the start and the nearest POI
-        to it that no other rover holds (if all are held, the nearest). None: the schedule's own first."""
+        """maxent started somewhere with live peers: the cell of the POI nearest the start and the nearest
+        POI to it that no other rover holds (if all are held, the nearest). None: the schedule's own first."""
         m = self._mission
-        if self._fleet is None or east_m is None or m.schedule.kind != "maxent" or len(m.pois) < 2:
+        if (self._fleet is None or east_m is None or m.schedule.kind != "maxent" or len(m.pois) < 2
+                or not self._fleet.peers(t_s)):
             return None
         held = self._fleet.held_pois(t_s)
         home = min(m.pois, key=lambda p: math.hypot(p.east_m - east_m, p.north_m - north_m))

@@ -51,11 +51,12 @@ def test_a_schedule_can_start_in_a_given_cell():
 
 def test_a_planner_whose_fleet_is_silent_plans_as_one_alone():
     m = five_poi_mission("maxent", schedule=MAXENT_VISITS)
-    lone = sample_path(Planner(m, np.random.default_rng(4)), 900.0)
+    start = (m.pois[3].east_m, m.pois[3].north_m)
+    lone = sample_path(Planner(m, np.random.default_rng(4), *start), 900.0)
     picture = FleetPicture(1, frozenset({1, 2}), m.pois, m.visit_radius_m, 5.0, mission_digest(m))
-    picture.on_peer_position(PeerPosition(0.0, 2, 100.0, 100.0, 0.0, 0.0))  # heard once, long silent
-    picture.on_peer_intent(PeerIntent(0.0, 2, ("POI3", "POI4"), mission_digest(m)))
-    with_fleet = sample_path(Planner(m, np.random.default_rng(4), fleet=picture), 900.0)
+    picture.on_peer_position(PeerPosition(-10.0, 2, 100.0, 100.0, 0.0, 0.0))  # heard once, long silent
+    picture.on_peer_intent(PeerIntent(-10.0, 2, ("POI3", "POI4"), mission_digest(m)))
+    with_fleet = sample_path(Planner(m, np.random.default_rng(4), *start, fleet=picture), 900.0)
     assert np.array_equal(lone.east_m, with_fleet.east_m) and np.array_equal(lone.north_m, with_fleet.north_m)
 
 
