@@ -28,6 +28,12 @@ re-seeded round obstacles, which can keep the flow off it for good, is steered f
 seen. A cell entered far from both its POIs (a chain wrapping round) is steered for towards its centre.
 Steering is the fence's, below.
 
+In a fleet (an optional FleetPicture, companion.fleet), every rule that reads how long a POI has waited
+reads the fleet's idleness, the time since this rover or another last left it: the handover, the draw's
+tilt and the overdue POIs, which are overdue sooner the more rovers are live; a cell POI overdue so is
+steered for as the seeks are. The handover keeps a POI no other rover holds, the draw leans away from the
+POIs others hold, and the first cell is one near the start that no other rover holds.
+
 Fence: setpoints stay inside the fence shrunk by its margin by steering with zhat. The planar velocity is
 affine in zhat, (xhat', yhat') = u(xhat, yhat) + zhat w(xhat, yhat), so when the next step would leave the
 fence, zhat is re-drawn (seeded, among values that make the velocity point back inside). The path stays a
@@ -43,6 +49,7 @@ import math
 from array import array
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -51,6 +58,9 @@ from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
 from companion.periodicity import PeriodicityDetector
+
+if TYPE_CHECKING:
+    from companion.fleet import FleetPicture
 
 ARC_STEP_M = 0.5  # target arc length per RK4 step; Hermite dense output fills in between
 MAX_DTAU = 0.005  # accuracy cap on the model-time step (Chen's fast contraction needs it small)
@@ -120,7 +130,8 @@ class Setpoint:
 @dataclass(frozen=True)
 class PlanEvent:
     t_s: float
-    kind: str  # segment, cell, trap, periodic_switch, periodic_detour, fence_steer, reseed
+    kind: str  # segment, cell, trap, periodic_switch, periodic_detour, fence_steer, reseed, far_entry, due_seek,
+    # overdue_seek, seek_steer, home_steer
     detail: str
 
 
@@ -136,8 +147,9 @@ class _Seek:
 
 class Planner:
     def __init__(self, mission: Mission, rng: np.random.Generator, start_east_m: float | None = None,
-                 start_north_m: float | None = None, start_t_s: float = 0.0):
+                 start_north_m: float | None = None, start_t_s: float = 0.0, fleet: FleetPicture | None = None):
         self._mission = mission
+        self._fleet = fleet
         self._rng = rng
         self._speed_m_s = mission.speed_m_s
         chaos = mission.chaos
@@ -145,7 +157,7 @@ class Planner:
         self._order = chaos.order
         self._fence = mission.fence
         self._detector = PeriodicityDetector(chaos.periodic_tolerance_m)
-        self._schedule = Schedule(mission, rng)
+        self._schedule = Schedule(mission, rng, self._first_cell_in_fleet(start_east_m, start_north_m, start_t_s))
         self._cells: dict[int, Cell] = {}
         self._events: list[PlanEvent] = []
         self._order_index = 0
@@ -526,6 +538,9 @@ class Planner:
         if self._seek is None and not self._homing and self._t_s >= self._next_due_check_s:
             self._next_due_check_s = self._t_s + DUE_CHECK_S
             self._seek_poi_unseen_past_bound()
+            if self._seek is None and self._fleet is not None and self._overdue_s is not None \
+                    and self._fleet.peers(self._t_s):
+                self._seek_cell_poi_overdue()
         on_visits = self._mission.schedule.cell_end == "visits"
         if not (on_visits or self._overdue_s is not None) or None in self._cell_visits_from:
             return
@@ -545,21 +560,69 @@ class Planner:
         if self._overdue_s is None:
             return False
         inside = (self.cell.a.name, self.cell.b.name)
+        if self._fleet is not None:
+            budget_s = self._fleet_overdue_s()
+            return any(idle > budget_s for name, idle in self._idle_now().items() if name not in inside)
         return any(self._visits.idle_s(k, self._t_s) > self._overdue_s
                    for name, k in self._watch_index.items() if name not in inside)
+
+    def _fleet_overdue_s(self) -> float:
+        """The idleness past which a POI is overdue in a fleet: K live rovers share the watching, so a POI
+        waits about 1/K as long and is overdue sooner. The budget over K left the worst idleness of 2 rovers
+        at 0.59x one rover's on Figure 10, over 2K - 1 at 0.49x with the same visit entropy (docs/fleet.md)."""
+        return self._overdue_s / (2 * (1 + len(self._fleet.peers(self._t_s))) - 1)
+
+    def _seek_cell_poi_overdue(self) -> None:
+        """With live peers, steer for a POI of the cell that is overdue by the fleet's idleness: with every
+        POI in some rover's cell, what keeps a POI waiting is the attractor dwelling on its cell's other lobe
+        (alone, the overdue rule and the seeks as they are did best)."""
+        idle = self._idle_now()
+        for which, poi in enumerate((self.cell.a, self.cell.b)):
+            k = self._watch_index.get(poi.name)
+            if k is not None and idle[poi.name] > self._fleet_overdue_s():
+                self._seek = _Seek(which, self._visits.visit_count(k), then_other=False)
+                self._event("overdue_seek", f"{poi.name} unwatched by the fleet for {idle[poi.name]:.0f} s: "
+                                            f"steering zhat towards it")
+                return
 
     def _handover(self) -> Handover | None:
         """The next cell keeps the cell POI that has waited longer: the one the cell saw least lately, or
         never (it ended at its time); the seek steering takes the rover there if it is elsewhere."""
         if not self._seeks_new_cell:
             return None
-        idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        idle = self._idle_now()
         # With the dial, a cell that saw both POIs hands over from the one it saw last, where the rover is:
         # going back for the other would keep the overdue POI the next cell is for waiting.
         last_seen = (self._dial is not None and None not in self._cell_visits_from
                      and self._seen_in_cell() >= 1)
-        kept = (min if last_seen else max)((self.cell.a, self.cell.b), key=lambda p: idle.get(p.name, 0.0))
-        return Handover(kept.name, idle)
+        held = frozenset() if self._fleet is None else self._fleet.held_pois(self._t_s)
+        # In a fleet, a POI another rover holds is that rover's to watch: keep the other one if it is not.
+        waited = -1.0 if last_seen else 1.0
+        kept = max((self.cell.a, self.cell.b), key=lambda p: (p.name not in held, waited * idle.get(p.name, 0.0)))
+        return Handover(kept.name, idle, held)
+
+    def _idle_now(self) -> dict[str, float]:
+        """How long each POI has gone unwatched: by this rover, or in a fleet by any rover."""
+        idle = {name: self._visits.idle_s(k, self._t_s) for name, k in self._watch_index.items()}
+        if self._fleet is not None:
+            for name, end_s in self._fleet.last_visit_end_s(self._t_s).items():
+                if name in idle:
+                    idle[name] = min(idle[name], max(0.0, self._t_s - end_s))
+        return idle
+
+    def _first_cell_in_fleet(self, east_m: float | None, north_m: float | None,
+                             t_s: float) -> tuple[str, str] | None:
+        """maxent started somewhere with live peers: the cell of the POI nearest the start and the nearest
+        POI to it that no other rover holds (if all are held, the nearest). None: the schedule's own first."""
+        m = self._mission
+        if (self._fleet is None or east_m is None or m.schedule.kind != "maxent" or len(m.pois) < 2
+                or not self._fleet.peers(t_s)):
+            return None
+        held = self._fleet.held_pois(t_s)
+        home = min(m.pois, key=lambda p: math.hypot(p.east_m - east_m, p.north_m - north_m))
+        partner = min((p for p in m.pois if p is not home),
+                      key=lambda p: (p.name in held, math.hypot(p.east_m - home.east_m, p.north_m - home.north_m)))
+        return home.name, partner.name
 
     def _start_homing_if_far(self, x: float, y: float) -> None:
         """A cell entered far from both its POIs (a chain schedule wrapping round): left alone, the flow can

@@ -1,5 +1,6 @@
 """`chaos-patrol report TRACK.csv --mission MISSION --out DIR`: how well a path watched its POIs and how
-predictable it was, for a `plan` trajectory.csv or a `sim`/`run` track.csv.
+predictable it was, for a `plan` trajectory.csv or a `sim`/`run` track.csv. Several tracks, or the
+directory `sim --rovers K` writes (its rover-N/track.csv), are measured as one fleet (evaluate_fleet).
 
 Writes DIR/report.json, DIR/report.md and DIR/report.png (heat map of the path over the POIs, idleness of
 every POI over time, forecast error against horizon).
@@ -37,10 +38,28 @@ class Path2D:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("report", help="measure watching and predictability of a planned or driven path")
-    p.add_argument("track", help="trajectory.csv from plan, or track.csv from sim / run")
+    p.add_argument("track", nargs="+", help="trajectory.csv from plan, or track.csv from sim / run; several, or "
+                                            "a directory of rover-N/track.csv from sim --rovers, for a fleet")
     p.add_argument("--mission", required=True, help="the mission file (TOML) the path was made for")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     return p
+
+
+def fleet_tracks(arguments: list[str]) -> list[str]:
+    """The track files the arguments name: a file as it is, a directory as its rover-N/track.csv in the
+    order of N."""
+    tracks = []
+    for argument in arguments:
+        directory = Path(argument)
+        if not directory.is_dir():
+            tracks.append(argument)
+            continue
+        found = [p for p in directory.glob("rover-*/track.csv") if p.parent.name[len("rover-"):].isdigit()]
+        if not found:
+            raise MissionError(argument, "rover-N/track.csv", "a fleet's directory holds a track per rover "
+                                                              "(sim --rovers K writes them); none found")
+        tracks += [str(p) for p in sorted(found, key=lambda p: int(p.parent.name[len("rover-"):]))]
+    return tracks
 
 
 def read_path(path: str) -> Path2D:
@@ -117,6 +136,58 @@ def evaluate(mission: Mission, path: Path2D) -> dict:
     }
 
 
+def evaluate_fleet(mission: Mission, paths: list[Path2D]) -> dict:
+    """A fleet's paths measured together, as the JSON of report.json (and one fleet run of compare): the
+    POIs' visits and idleness from every rover's visits (a POI is watched while any rover watches it); the
+    unpredictability the least of the rovers' (the one an observer would pick on), and the entropy of the
+    fleet's visit sequence, every rover's visits in the order they began; every rover's own measures."""
+    import numpy as np
+
+    from companion.metrics import VisitCounter, coverage, fleet_visit_stats
+    from companion.predictability import entropy_rate_bits
+
+    rovers = [evaluate(mission, path) for path in paths]
+    pois = [(p.name, p.east_m, p.north_m) for p in mission.pois]
+    counters = []
+    for path in paths:
+        counter = VisitCounter(pois, mission.visit_radius_m)
+        counter.feed(path.t_s, path.east_m, path.north_m)
+        counters.append(counter)
+    stats = fleet_visit_stats(counters)
+    sequence = [name for _, name in sorted((s, name) for c in counters
+                                           for k, name in enumerate(c.names) for s in c.starts[k])]
+    ratios = [r["forecast_error_ratio"] for r in rovers]
+    contacts = [r["contacts"] for r in rovers if r["contacts"] is not None]
+    return {
+        **{key: rovers[0][key] for key in ("visit_rule", "largest_cell_m")},
+        "rovers": len(paths),
+        "duration_s": max(r["duration_s"] for r in rovers),
+        "pois": {s.name: {"visits": s.visits, "worst_idle_s": round(s.longest_gap_s, 1),
+                          "mean_idle_s": round(s.mean_gap_s, 1),
+                          "first_visit_s": None if s.first_visit_s is None else round(s.first_visit_s, 1)}
+                 for s in stats},
+        "all_visited": all(s.visits > 0 for s in stats),
+        "worst_idle_s": round(max(s.longest_gap_s for s in stats), 1),
+        "mean_idle_s": round(float(np.mean([s.mean_gap_s for s in stats])), 1),
+        "entropy_rate_bits": min(r["entropy_rate_bits"] for r in rovers),
+        "fleet_entropy_rate_bits": round(entropy_rate_bits(sequence), 3),
+        "forecast_error_ratio": {h: _least([r[h] for r in ratios]) for h in ratios[0]},
+        "lyapunov_per_s": _least([r["lyapunov_per_s"] for r in rovers]),
+        "coverage": round(coverage(np.concatenate([p.east_m for p in paths]),
+                                   np.concatenate([p.north_m for p in paths]), [(p[1], p[2]) for p in pois]), 3),
+        "path_m": round(sum(r["path_m"] for r in rovers), 1),
+        "farthest_from_poi_m": max(r["farthest_from_poi_m"] for r in rovers),
+        "time_avoiding_s": round(sum(r["time_avoiding_s"] for r in rovers), 1),
+        "contacts": sum(contacts) if contacts else None,
+        "per_rover": rovers,
+    }
+
+
+def _least(values: list[float | None]) -> float | None:
+    known = [v for v in values if v is not None]
+    return min(known) if known else None
+
+
 def _round(x: float, digits: int = 2) -> float | None:
     return None if x is None or not math.isfinite(x) else round(float(x), digits)
 
@@ -126,16 +197,23 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import load_mission
 
     mission = load_mission(args.mission)
-    path = read_path(args.track)
+    tracks = fleet_tracks(args.track)
+    paths = [read_path(track) for track in tracks]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = evaluate(mission, path)
+    if len(paths) == 1:
+        result = evaluate(mission, paths[0])
+        text = markdown(mission, tracks[0], result)
+    else:
+        result = evaluate_fleet(mission, paths)
+        text = fleet_markdown(mission, tracks, result)
     (out / "report.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-    (out / "report.md").write_text(markdown(mission, args.track, result), encoding="utf-8")
-    plot_report(out / "report.png", mission, path, result)
+    (out / "report.md").write_text(text, encoding="utf-8")
+    plot_report(out / "report.png", mission, paths, result)
+    least = " (the least of the rovers')" if len(paths) > 1 else ""
     print(f"worst idleness {result['worst_idle_s']:.0f} s, mean {result['mean_idle_s']:.0f} s, visit entropy "
           f"{result['entropy_rate_bits']:.2f} bits, 30 s forecast error {result['forecast_error_ratio']['30']} "
-          f"of no skill")
+          f"of no skill{least}")
     print(f"wrote {out / 'report.json'}, {out / 'report.md'}, {out / 'report.png'}")
     return 0
 
@@ -161,7 +239,28 @@ def markdown(mission: Mission, track: str, r: dict) -> str:
     return "\n".join(lines)
 
 
-def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
+def fleet_markdown(mission: Mission, tracks: list[str], r: dict) -> str:
+    lines = [f"# {mission.name}: a fleet of {r['rovers']}", "", f"{r['duration_s']:g} s of path, {r['path_m']:g} m "
+             f"in all. Visits: {r['visit_rule']}. A POI is watched while any rover visits it; its idleness is the "
+             f"time no rover watched it, the time before its first visit included.", "",
+             "| POI | fleet's visits | worst idle (s) | mean idle (s) |", "|---|---|---|---|"]
+    for name, p in r["pois"].items():
+        lines.append(f"| {name} | {p['visits']} | {p['worst_idle_s']:.0f} | {p['mean_idle_s']:.0f} |")
+    lines += ["", "| rover's track | worst idle alone (s) | visit entropy (bits) | 30 s forecast error / no skill "
+              "| contacts |", "|---|---|---|---|---|"]
+    for track, rover in zip(tracks, r["per_rover"]):
+        contacts = "-" if rover["contacts"] is None else rover["contacts"]
+        lines.append(f"| {track} | {rover['worst_idle_s']:.0f} | {rover['entropy_rate_bits']:.2f} | "
+                     f"{rover['forecast_error_ratio']['30']} | {contacts} |")
+    lines += ["", f"- the fleet's worst idleness {r['worst_idle_s']:.0f} s, mean {r['mean_idle_s']:.0f} s",
+              f"- the least visit entropy of a rover {r['entropy_rate_bits']:.2f} bits; of the fleet's visit sequence "
+              f"(every rover's visits in the order they began) {r['fleet_entropy_rate_bits']:.2f} bits",
+              f"- the least 30 s forecast error of a rover {r['forecast_error_ratio']['30']} of no skill",
+              f"- coverage of the POIs' region by all the rovers {r['coverage']}", ""]
+    return "\n".join(lines)
+
+
+def plot_report(png: Path, mission: Mission, paths: list[Path2D], r: dict) -> None:
     import matplotlib
     import numpy as np
 
@@ -173,10 +272,11 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     from companion.plot import draw_map
 
     fig, (ax_map, ax_idle, ax_fc) = plt.subplots(1, 3, figsize=(18, 6))
-    span = max(np.ptp(path.east_m), np.ptp(path.north_m), 1.0)
+    east, north = np.concatenate([p.east_m for p in paths]), np.concatenate([p.north_m for p in paths])
+    span = max(np.ptp(east), np.ptp(north), 1.0)
     bins = int(min(200, max(20, span)))
-    h, xe, ye = np.histogram2d(path.east_m, path.north_m, bins=bins)
-    dt = float(np.median(np.diff(path.t_s)))
+    h, xe, ye = np.histogram2d(east, north, bins=bins)
+    dt = float(np.median(np.diff(paths[0].t_s)))
     mesh = ax_map.pcolormesh(xe, ye, np.ma.masked_equal(h.T * dt, 0.0), cmap="viridis",
                              norm=matplotlib.colors.LogNorm())
     fig.colorbar(mesh, ax=ax_map, label="time spent (s per square)")
@@ -184,12 +284,16 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     ax_map.set_aspect("equal", adjustable="datalim")
     ax_map.set_xlabel("east (m)")
     ax_map.set_ylabel("north (m)")
-    ax_map.set_title("where the rover spent its time")
+    ax_map.set_title("where the rover spent its time" if len(paths) == 1 else "where the rovers spent their time")
 
-    counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
-    counter.feed(path.t_s, path.east_m, path.north_m)
-    times = np.linspace(path.t_s[0], path.t_s[-1], 2000)
-    for name, idle in zip(counter.names, counter.idle_timeline(times)):
+    times = np.linspace(min(p.t_s[0] for p in paths), max(p.t_s[-1] for p in paths), 2000)
+    # A fleet's POI has waited as long as the rover that saw it last has not seen it.
+    idle_by_rover = []
+    for path in paths:
+        counter = VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+        counter.feed(path.t_s, path.east_m, path.north_m)
+        idle_by_rover.append(counter.idle_timeline(times))
+    for name, idle in zip(counter.names, np.min(idle_by_rover, axis=0)):
         ax_idle.plot(times / 60.0, idle, lw=0.8, label=f"{name} (worst {r['pois'][name]['worst_idle_s']:.0f} s)")
     ax_idle.set_xlabel("time (min)")
     ax_idle.set_ylabel("idleness (s since last watched)")
@@ -197,11 +301,13 @@ def plot_report(png: Path, mission: Mission, path: Path2D, r: dict) -> None:
     ax_idle.legend(fontsize=8)
     ax_idle.grid(True, lw=0.3)
 
-    horizons = [float(h) for h in r["forecast_error_m"]]
-    ax_fc.plot(horizons, [r["forecast_error_m"][k] for k in r["forecast_error_m"]], "o-",
-               label="observer that saw the whole past")
-    ax_fc.plot(horizons, [r["no_skill_error_m"][k] for k in r["no_skill_error_m"]], "s--",
-               label="no skill (mean past position)")
+    for i, rover in enumerate(r.get("per_rover", [r]), start=1):
+        which = "" if len(paths) == 1 else f"rover {i}: "
+        horizons = [float(h) for h in rover["forecast_error_m"]]
+        line, = ax_fc.plot(horizons, [rover["forecast_error_m"][k] for k in rover["forecast_error_m"]], "o-",
+                           label=f"{which}observer that saw the whole past")
+        ax_fc.plot(horizons, [rover["no_skill_error_m"][k] for k in rover["no_skill_error_m"]], "s--",
+                   color=line.get_color(), label=f"{which}no skill (mean past position)")
     ax_fc.set_xlabel("forecast horizon (s)")
     ax_fc.set_ylabel("mean position error (m)")
     ax_fc.set_title("how well the path can be forecast")
