@@ -11,7 +11,7 @@ import pytest
 
 from sitl_tests.mock_rover import MockRover, RoverConfig
 from sitl_tests.mock_rover.sensors import layout_messages
-from sitl_tests.obstacle_worlds import (FRAMES, PX4_SPEEDUP, PX4_TURN_RADIUS_M, SENSORS, STALL_LIMIT_S, WORLDS,
+from sitl_tests.obstacle_worlds import (FRAMES, PX4_TURN_RADIUS_M, SENSORS, STALL_LIMIT_S, WORLDS,
                                         layout_for, run_world)
 
 # One short run per world, the frames alternating and the layouts rotating, so that CI sees each of them.
@@ -30,6 +30,7 @@ SLOW = [pytest.param(w, f, SENSORS[s % len(SENSORS)], s, id=f"{w}-{f}-{s}",
 
 PX4_SLOW = [pytest.param(w, s, id=f"px4-{w}-{s}", marks=pytest.mark.slow) for w in WORLDS for s in range(1, 6)]
 STILL_LIMIT_S = 300.0  # a PX4 car within a metre of one spot this long, holds counted, is stuck
+MAVSDK_WORLD_SPEEDUP = 2.5
 
 
 def check(r) -> None:
@@ -75,9 +76,10 @@ def test_world_seeds(tmp_path, world, frame, sensors, seed):
 
 def test_a_px4_car_patrols_a_world_through_mavsdk(tmp_path):
     # The PX4 mock over loopback UDP, the daemon through mavsdk: the car meets the post on the A-B line and
-    # has only forward arcs to get round it.
-    r = run_world("post", "ackermann", "rangefinders", seed=1, duration_s=300.0, out=tmp_path, personality="px4",
-                  turn_radius_m=PX4_TURN_RADIUS_M, speedup=PX4_SPEEDUP)
+    # has only forward arcs to get round it (the PX4 matrix runs in lockstep; this is mavsdk's share). At
+    # x5 a loaded machine's gaps in the wall clock paused the patrol for over a simulated second.
+    r = run_world("post", "ackermann", "rangefinders", seed=1, duration_s=200.0, out=tmp_path, personality="px4",
+                  turn_radius_m=PX4_TURN_RADIUS_M, speedup=MAVSDK_WORLD_SPEEDUP)
     assert r.personality == "px4" and r.out_of_control_s < 1.0
     assert r.time_avoiding_s > 0 and sum(r.visits.values()) >= 2, r
     # A stop for a stale position (the wall clock's gap on a loaded machine) drops the avoidance it was in.
