@@ -25,7 +25,7 @@ from companion.mission_format import type_name
 from companion.signing_key import PX4_CANNOT_SIGN, SigningKeyError, load_key
 from companion.watchfulness import Watchfulness
 from geo.enu import GeoPoint, LocalFrame
-from geo.fence import Fence, KeepOut, shrink
+from geo.fence import Fence, KeepOut, shrink, shrink_area
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,16 @@ class VehicleSpec:
     steering: str = fmt.VEHICLE.default_of("steering")
     width_m: float = fmt.VEHICLE.default_of("width_m")
     turn_radius_m: float = fmt.VEHICLE.default_of("turn_radius_m")
+    system_id: int | None = None  # None: the first ground rover heard is the autopilot
+
+
+@dataclass(frozen=True)
+class FleetSpec:
+    """The rovers patrolling this mission together (docs/fleet.md): every member's autopilot system id."""
+
+    system_ids: tuple[int, ...]
+    separation_m: float = fmt.FLEET.default_of("separation_m")
+    silence_s: float = fmt.FLEET.default_of("silence_s")
 
 
 @dataclass(frozen=True)
@@ -130,6 +140,7 @@ class Mission:
     vehicle: VehicleSpec
     obstacles: ObstacleSpec
     sim: SimSpec | None
+    fleet: FleetSpec | None = None  # None: the rover patrols alone, as it always did
 
     @property
     def frame(self) -> LocalFrame:
@@ -300,9 +311,10 @@ def parse_mission(data: dict[str, Any], path: str = "<mission>") -> Mission:
     vehicle = _read_vehicle(doc.table("vehicle"))
     obstacles = _read_obstacles(doc.table("obstacles"), given=doc.has("obstacles"))
     sim = _read_sim_table(doc.table("sim"), origin) if doc.has("sim") else None
+    fleet = _read_fleet(doc.table("fleet"), vehicle, fence) if doc.has("fleet") else None
 
     mission = Mission(path, name, speed_m_s, visit_radius_m, seed, origin, tuple(pois), schedule, chaos,
-                      fence, vehicle, obstacles, sim)
+                      fence, vehicle, obstacles, sim, fleet)
     _check_cells(mission)
     return mission
 
@@ -446,6 +458,7 @@ def _read_vehicle(t: _Table) -> VehicleSpec:
         steering=t.get("steering"),
         width_m=t.get("width_m"),
         turn_radius_m=t.get("turn_radius_m"),
+        system_id=t.get("system_id"),
     )
 
 
@@ -466,6 +479,39 @@ def _read_signing(t: _Table) -> dict[str, Any]:
         raise t.error("signing_key_file", str(exc)) from None
     return {"signing_key_file": str(path), "signing_key": key,
             "require_signing": True if require_signing is None else require_signing}
+
+
+def _read_fleet(t: _Table, vehicle: VehicleSpec, fence: Fence | None) -> FleetSpec:
+    ids = t.get("system_ids")
+    twice = next((i for n, i in enumerate(ids) if i in ids[:n]), None)
+    if twice is not None:
+        raise t.error("system_ids", f"system id {twice} is listed twice: every rover needs a system id of its own")
+    if vehicle.system_id is not None and vehicle.system_id not in ids:
+        raise MissionError(t.path, "vehicle.system_id", f"{vehicle.system_id} is not among fleet.system_ids "
+                                                        f"{list(ids)}")
+    if vehicle.autopilot == "px4":
+        raise MissionError(t.path, "vehicle.autopilot", "a fleet needs \"ardupilot\": mavsdk talks to one system "
+                                                        "and hears no other rover")
+    separation_m = t.get("separation_m")
+    if fence is not None:
+        problem = corridor_problem(fence, separation_m)
+        if problem:
+            raise t.error("separation_m", problem)
+    return FleetSpec(ids, separation_m, t.get("silence_s"))
+
+
+def corridor_problem(fence: Fence, separation_m: float) -> str:
+    """Why two rovers separation_m apart cannot pass each other inside the fence (shrunk by its margins, less
+    the keep-outs), or "": where the ground left is narrower than separation_m, two rovers meeting there could
+    never get by. Like a margin that splits the fence, a separation that splits it is refused."""
+    pieces = shrink_area(fence.inner, separation_m / 2)
+    if not pieces:
+        return (f"{separation_m:g} m is wider than any part of the fence shrunk by its margin: no two rovers "
+                f"could keep it")
+    if len(pieces) > 1:
+        return (f"{separation_m:g} m does not fit through every passage of the fence shrunk by its margin (it "
+                f"falls into {len(pieces)} pieces): two rovers meeting there could never pass")
+    return ""
 
 
 def _read_obstacles(t: _Table, given: bool) -> ObstacleSpec:

@@ -122,14 +122,35 @@ class Range(Number):
 class Integer(Key):
     _: KW_ONLY
     ge: int = 0
+    le: int | None = None
 
     def check(self, value: Any, fail: Fail) -> int:
         if isinstance(value, bool) or not isinstance(value, int) or value < self.ge:
             raise fail(self.name, f"must be an integer >= {self.ge}, got {value!r}")
+        if self.le is not None and value > self.le:
+            raise fail(self.name, f"must be an integer <= {self.le}, got {value!r}")
         return value
 
     def shape(self) -> dict[str, Any]:
-        return {"type": "integer", "minimum": self.ge}
+        return {"type": "integer", "minimum": self.ge, **({"maximum": self.le} if self.le is not None else {})}
+
+
+@dataclass(frozen=True)
+class IntegerList(Key):
+    """A non-empty array of integers within [ge, le] (whether repeats are allowed is the loader's rule)."""
+
+    _: KW_ONLY
+    ge: int
+    le: int
+
+    def check(self, value: Any, fail: Fail) -> tuple[int, ...]:
+        if not isinstance(value, (list, tuple)) or not value or not all(
+                isinstance(v, int) and not isinstance(v, bool) and self.ge <= v <= self.le for v in value):
+            raise fail(self.name, f"must be a non-empty array of integers {self.ge}-{self.le}, got {value!r}")
+        return tuple(value)
+
+    def shape(self) -> dict[str, Any]:
+        return {"type": "array", "minItems": 1, "items": {"type": "integer", "minimum": self.ge, "maximum": self.le}}
 
 
 @dataclass(frozen=True)
@@ -411,6 +432,17 @@ VEHICLE = Table("vehicle", "The autopilot link for `run` and `sim`, and the rove
     Number("width_m", "the body's width, m: it keeps clearance_m from every return on both sides",
            default=0.6, gt=0.0),
     Number("turn_radius_m", "Ackermann: the tightest turn the rover makes, m", default=1.5, gt=0.0),
+    Integer("system_id", "the MAVLink system id of this rover's autopilot: only its HEARTBEAT is taken as the "
+                         "autopilot's (on a network several vehicles share); left out: the first ground rover "
+                         "heard; `run --system-id` overrides it", ge=1, le=255),
+))
+
+FLEET = Table("fleet", "Rovers patrolling this mission together over the MAVLink network they share (docs/fleet.md)", (
+    IntegerList("system_ids", "the MAVLink system id of every member's autopilot, this rover's included",
+                required=True, ge=1, le=255),
+    Number("separation_m", "every rover keeps its body at least this far from every other, m", default=3.0, gt=0.0),
+    Number("silence_s", "a member not heard for this long leaves the fleet's picture (its POIs return to the "
+                        "pool) until it is heard again, s", default=5.0, gt=0.0),
 ))
 
 OBSTACLES = Table("obstacles", "Avoidance of returns from the autopilot's range sensors (a rover with this section "
@@ -452,7 +484,7 @@ MISSION_FILE = Table("", "A chaos-patrol mission: POIs patrolled by a rover on L
     SCHEDULE, CHAOS, FENCE,
     TableArray("keep_out", "zones the rover never enters, each a polygon or a circle", KEEP_OUT,
                what="tables ([[keep_out]])"),
-    VEHICLE, OBSTACLES, SIM,
+    VEHICLE, OBSTACLES, FLEET, SIM,
 ))
 
 

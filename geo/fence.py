@@ -48,9 +48,15 @@ def shrink(polygon_enu, margin_m: float, keep_outs: tuple[KeepOut, ...] = ()) ->
     for a usable fence, none when no room is left, several when a passage narrower than the margins joins two
     areas. polygon_enu None: no fence, the plane less the keep-outs."""
     outer = shapely.Polygon(polygon_enu) if polygon_enu is not None else _open_ground(keep_outs)
-    inner = outer.buffer(-margin_m) if margin_m > 0 else outer
     if keep_outs:
-        inner = inner.difference(shapely.unary_union([k.zone for k in keep_outs]))
+        inner = outer.buffer(-margin_m) if margin_m > 0 else outer
+        return shrink_area(inner.difference(shapely.unary_union([k.zone for k in keep_outs])), 0.0)
+    return shrink_area(outer, margin_m)
+
+
+def shrink_area(area, margin_m: float) -> list[shapely.Polygon]:
+    """The pieces an area falls into when shrunk by margin_m (none: no room left)."""
+    inner = area.buffer(-margin_m) if margin_m > 0 else area
     if inner.is_empty:
         return []
     pieces = list(inner.geoms) if hasattr(inner, "geoms") else [inner]

@@ -71,7 +71,7 @@ BAD = [
     ("duplicate name", BASE.replace('name = "B"', 'name = "A"'), "poi[1].name", "duplicate POI name 'A'"),
     ("unknown key", BASE.replace("speed_m_s = 1.0", "speed_m_s = 1.0\nspeed_mps = 2.0"), "mission.speed_mps",
      "unknown key in [mission]"),
-    ("unknown section", BASE + "\n[fences]\nmargin_m = 1.0\n", "fences", "unknown section [fences] (allowed: chaos, fence, keep_out, mission, obstacles, poi, schedule, sim, synthetic, vehicle)"),
+    ("unknown section", BASE + "\n[fences]\nmargin_m = 1.0\n", "fences", "unknown section [fences] (allowed: chaos, fence, fleet, keep_out, mission, obstacles, poi, schedule, sim, synthetic, vehicle)"),
     ("unknown POI in custom", BASE + '\n[schedule]\nkind = "custom"\ncells = [["A", "C"]]\n',
      "schedule.cells[0]", "unknown POI 'C'"),
     ("cell of one POI twice", BASE + '\n[schedule]\nkind = "custom"\ncells = [["A", "A"], ["A", "B"]]\n',

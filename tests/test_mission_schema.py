@@ -37,10 +37,12 @@ FULL_ENU = {
               "lateral_scale": 1.0, "equilibrium_jump": 0.001, "periodic_tolerance_m": 0.3},
     "fence": {"polygon_enu": [[-30.0, -30.0], [30.0, -30.0], [30.0, 30.0], [-30.0, 30.0]], "margin_m": 1.0},
     "vehicle": {"autopilot": "ardupilot", "connect": "udpin:0.0.0.0:14550", "setpoint_rate_hz": 10.0, "arm": True,
-                "engage": "switch", "log_dir": "logs", "steering": "skid", "width_m": 0.6, "turn_radius_m": 1.5},
+                "engage": "switch", "log_dir": "logs", "steering": "skid", "width_m": 0.6, "turn_radius_m": 1.5,
+                "system_id": 2},
     "obstacles": {"trigger_distance_m": 2.0, "clear_distance_m": 4.0, "sector_deg": 60.0, "stale_s": 1.0,
                   "clearance_m": 0.5, "boxed_in_s": 60.0, "memory_s": 30.0},
     "keep_out": [{"name": "pond", "circle_enu": [15.0, -15.0, 2.0], "margin_m": 1.0}],
+    "fleet": {"system_ids": [1, 2, 3], "separation_m": 3.0, "silence_s": 5.0},
     "sim": {"home": dict(ORIGIN), "frame": "skid", "obstacles": [{"circle_enu": [0.0, 20.0, 1.0]}],
             "sensors": "proximity"},
 }
@@ -115,6 +117,10 @@ def bad_values(key: fmt.Key, current) -> list[tuple[object, str]]:
         cases += outside(key)
     elif isinstance(key, fmt.Integer):
         cases.append((key.ge - 1, f">= {key.ge}"))
+        if key.le is not None:
+            cases.append((key.le + 1, f"<= {key.le}"))
+    elif isinstance(key, fmt.IntegerList):
+        cases += [([key.ge - 1], "must be a non-empty array"), ([key.le + 1], "must be a non-empty array")]
     elif isinstance(key, fmt.String):
         cases.append(("", "non-empty"))
         if key.choices:

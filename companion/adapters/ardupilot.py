@@ -13,9 +13,11 @@ What it relies on from Rover (Rover/GCS_MAVLink_Rover.cpp, Rover/defines.h):
 - stream rates default low, so the messages the patrol needs are asked for with SET_MESSAGE_INTERVAL,
   again after a reboot (time_boot_ms going back for good, companion.adapters.boot_clock) and whenever
   they stop arriving while the heartbeat goes on;
-- the autopilot is the first HEARTBEAT of a ground rover (MAV_TYPE_GROUND_ROVER) run by ArduPilot; only
-  its system and component ids are listened to afterwards, and every field is checked
-  (companion.adapters.plausibility) before it becomes an event;
+- the autopilot is the first HEARTBEAT of a ground rover (MAV_TYPE_GROUND_ROVER) run by ArduPilot - with
+  [vehicle] system_id, of that system only, so that on a network several rovers share it is this rover's;
+  only its system and component ids are listened to afterwards, and every field is checked
+  (companion.adapters.plausibility) before it becomes an event; the other members of a fleet are heard
+  through companion.adapters.fleet_link;
 - DO_SET_MODE is answered FAILED until the EKF has a position; newer firmware acks SET_MODE-style
   requests, mid-2025 builds do not, so the mode is always read back from HEARTBEAT.
 """
@@ -29,7 +31,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from companion.adapters import COMPANION_COMPONENT_ID, STREAMS_US, LinkNote
 from companion.adapters import mission_link
 from companion.adapters.autopilot_view import AutopilotView
+from companion.adapters.fleet_link import FleetLink
 from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
+from companion.config import FleetSpec, Mission
 from companion.avoidance import Drive, Heading, StatusText, TurnOnSpot
 from companion.patrol import (Arm, DistanceSensor, Heartbeat, Intent, NavStatus, ObstacleDistance, Position,
                               PositionTarget, RequestControl, RequestHold, SpeedLimit, SteeringReport)
@@ -78,9 +82,16 @@ AVOID_USE_PROXIMITY = 2  # AVOID_ENABLE's bit for proximity sensors (AC_Avoid.h)
 class ArduPilotCodec(AutopilotView):
     """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
 
-    def __init__(self, frame: LocalFrame, source_system: int = 1, signing: SigningSetup | None = None):
+    def __init__(self, frame: LocalFrame, source_system: int = 1, signing: SigningSetup | None = None,
+                 autopilot_system_id: int | None = None, fleet: FleetSpec | None = None,
+                 poi_names: tuple[str, ...] = ()):
+        """fleet: the mission's [fleet], whose other members are heard (needs autopilot_system_id, this
+        rover's, and the mission's POI names, which intents refer to by index)."""
         super().__init__()
         self.frame = frame
+        self.autopilot_system_id = autopilot_system_id  # None: the first ArduPilot ground rover heard
+        self.fleet = None if fleet is None else FleetLink(frame, autopilot_system_id, fleet.system_ids, poi_names,
+                                                          self.guard)
         self.mav = SigningMAVLink(file=None, srcSystem=source_system, srcComponent=COMPANION_COMPONENT_ID,
                                   signing=signing)
         self.mav.robust_parsing = True
@@ -101,6 +112,12 @@ class ArduPilotCodec(AutopilotView):
         self._failsafe_logged = False
         self._avoidance: dict[str, float] = {}
 
+    @classmethod
+    def for_mission(cls, mission: Mission, signing: SigningSetup | None = None) -> "ArduPilotCodec":
+        """The codec for a mission's rover: its autopilot by [vehicle] system_id if given, its fleet if any."""
+        return cls(mission.frame, signing=signing, autopilot_system_id=mission.vehicle.system_id,
+                   fleet=mission.fleet, poi_names=tuple(p.name for p in mission.pois))
+
     # -- inbound ------------------------------------------------------------------------------------
 
     def receive(self, data: bytes, now_s: float) -> list:
@@ -116,10 +133,12 @@ class ArduPilotCodec(AutopilotView):
         kind = msg.get_type()
         if kind == "BAD_DATA":
             return []
+        if self.target_system is None or not self._from_autopilot(msg):
+            if self.fleet is not None and msg.get_srcSystem() != self.autopilot_system_id:
+                return self.fleet.decode(msg, now_s)
+            return self._heartbeat(msg, now_s) if kind == "HEARTBEAT" else []
         if kind == "HEARTBEAT":
             return self._heartbeat(msg, now_s)
-        if self.target_system is None or not self._from_autopilot(msg):
-            return []
         self.autopilot_frames += 1
         events, believed = self._check_boot(msg.get_type(), getattr(msg, "time_boot_ms", None), now_s)
         if not believed:
@@ -228,7 +247,7 @@ class ArduPilotCodec(AutopilotView):
     def _heartbeat(self, msg, now_s: float) -> list:
         rover = msg.type == mavlink2.MAV_TYPE_GROUND_ROVER and msg.autopilot == mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA
         if self.target_system is None:
-            if not rover:
+            if not rover or self.autopilot_system_id not in (None, msg.get_srcSystem()):
                 return []  # a ground station, another companion, a camera, a vehicle we do not drive ...
             self.target_system = msg.get_srcSystem()
             self.target_component = msg.get_srcComponent()
@@ -338,6 +357,13 @@ class ArduPilotCodec(AutopilotView):
         they were signed, or the autopilot refuses the earlier ones as replays."""
         self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0,
                                              0, mavlink2.MAV_STATE_ACTIVE))
+
+    def announce(self, mission_digest: int, cell: tuple[str, str]) -> None:
+        """Queue this daemon's fleet intent for every other member (companion.adapters.fleet_link)."""
+        if self.fleet is None or self.target_system is None:
+            return
+        for msg in self.fleet.intent_messages(self.mav, mission_digest, cell):
+            self._send(msg)
 
     def request_streams(self, now_s: float) -> None:
         self._last_request_s = now_s

@@ -1,4 +1,5 @@
-"""`chaos-patrol check MISSION`: validate a mission and print its POIs, cells and schedule."""
+"""`chaos-patrol check MISSION [MISSION ...]`: validate a mission and print its POIs, cells and schedule; given the
+missions of a fleet's rovers, also that they patrol one mission as one fleet."""
 
 from __future__ import annotations
 
@@ -14,17 +15,64 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "check", help="validate a mission file and print its POIs, cells and schedule",
         description="Validate a mission file and print what the patrol will use: the POIs in lat/lon and in "
                     "metres from the origin, the cells with the bound of eq. (2.8) on their time, and the "
-                    "schedule. A bad file gets one line naming the key and the rule, and exit code 2.")
-    p.add_argument("mission", help="mission file (TOML), e.g. config/fig10-five-pois.toml")
+                    "schedule. A bad file gets one line naming the key and the rule, and exit code 2. Given "
+                    "the mission files of a fleet's rovers, each is checked, and then that they patrol the "
+                    "same POIs and fence with the same [fleet] members, each rover with a system id of its own.")
+    p.add_argument("mission", nargs="+", help="mission file (TOML), e.g. config/fig10-five-pois.toml; several: "
+                                              "the missions of one fleet's rovers")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from companion.cells import (AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_margin, build_cells, cell_time_s,
-                                 distance_m, min_cell_time_s, needs_auto_synthetic)
     from companion.config import load_mission
 
-    m = load_mission(args.mission)
+    missions = [load_mission(path) for path in args.mission]
+    if len(missions) > 1:
+        check_fleet(missions)
+    for i, m in enumerate(missions):
+        if i:
+            print()
+        if len(missions) > 1:
+            print(f"== {m.path}")
+        _describe(m)
+    return 0
+
+
+def check_fleet(missions: list[Mission]) -> None:
+    """The missions of one fleet's rovers: each with [fleet], all with the same POIs and fence (the mission
+    digest) and the same members, and each rover's system id (vehicle.system_id) given once. Raises
+    MissionError naming the first file that disagrees with the first one."""
+    from companion.errors import MissionError
+    from companion.fleet import mission_digest
+
+    first = missions[0]
+    owners: dict[int, str] = {}
+    for m in missions:
+        if m.fleet is None:
+            raise MissionError(m.path, "fleet", f"is required to check it with {len(missions) - 1} other mission(s) "
+                                                f"as one fleet")
+        if m is not first:
+            theirs, ours = mission_digest(m), mission_digest(first)
+            if theirs != ours:
+                raise MissionError(m.path, "poi", f"the POIs or the fence differ from {first.path}'s (mission "
+                                                  f"digest {theirs:#010x}, not {ours:#010x}): one fleet patrols "
+                                                  f"one mission")
+            if m.fleet.system_ids != first.fleet.system_ids:
+                raise MissionError(m.path, "fleet.system_ids", f"{list(m.fleet.system_ids)} differ from "
+                                                               f"{first.path}'s {list(first.fleet.system_ids)}")
+        own = m.vehicle.system_id
+        if own is None:
+            raise MissionError(m.path, "vehicle.system_id", "is required to tell the fleet's rovers apart")
+        if own in owners:
+            raise MissionError(m.path, "vehicle.system_id", f"{own} is {owners[own]}'s too: every rover needs a "
+                                                            f"system id of its own")
+        owners[own] = m.path
+
+
+def _describe(m: Mission) -> None:
+    from companion.cells import (AUTO_SYNTHETIC_NAME, EQ_2_8_FACTOR, auto_margin, build_cells, cell_time_s,
+                                 distance_m, min_cell_time_s, needs_auto_synthetic)
+
     print(f"mission {m.name!r}: speed {m.speed_m_s:g} m/s, visit radius {m.visit_radius_m:g} m, "
           f"seed {'fresh entropy every run' if m.seed is None else m.seed}")
     print(f"origin lat {m.origin.lat_deg:.7f} lon {m.origin.lon_deg:.7f} alt {m.origin.alt_m:g} m")
@@ -75,7 +123,13 @@ def run(args: argparse.Namespace) -> int:
         else:
             shape = f"polygon of {len(zone.polygon_enu)} vertices"
         print(f"keep-out {zone.name!r}: {shape}, margin {zone.margin_m:g} m")
-    return 0
+    if m.fleet is not None:
+        from companion.fleet import mission_digest
+
+        own = "" if m.vehicle.system_id is None else f", this rover {m.vehicle.system_id}"
+        print(f"fleet: system ids {', '.join(map(str, m.fleet.system_ids))}{own}; separation "
+              f"{m.fleet.separation_m:g} m, a member silent {m.fleet.silence_s:g} s leaves the picture; mission "
+              f"digest {mission_digest(m):#010x}")
 
 
 def _watchfulness(m: Mission) -> str:
