@@ -31,7 +31,7 @@ ENU conventions: yaw_rad from east counter-clockwise, so a left turn is a positi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -163,11 +163,14 @@ class Surroundings:
     # seen_radius_m) keeps to. None for a rover that sees beside itself, and for a car, which cannot look.
     seen_ground: SeenGround | None = None
     seen_radius_m: float = 0.0
+    # The other rovers of a fleet (ENU, one row each), moving obstacles whose bodies are kept peer_keep_m off.
+    peers: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    peer_keep_m: float = 0.0
 
     def blocked(self, path: np.ndarray) -> bool:
-        """The body moving along path (from where it is) comes too close to a remembered return, or ends up
-        further outside the fence than it starts (outside it only a way back in is open)."""
-        if self.memory.path_blocked(self.t_s, path):
+        """The body moving along path (from where it is) comes too close to a remembered return or to another
+        rover, or ends up further outside the fence than it starts (outside it only a way back in is open)."""
+        if self.memory.path_blocked(self.t_s, path) or closes_in(path, self.peers, self.peer_keep_m):
             return True
         if self.fence is None:
             return False
@@ -207,6 +210,15 @@ class Surroundings:
         return None if found is None else found[1]
 
 
+
+
+def closes_in(path: np.ndarray, points: np.ndarray, keep_m: float) -> bool:
+    """Moving along path (from its first point) brings the body within keep_m of one of points, closer than it
+    starts: a rover already too near another may still move away from it."""
+    if not len(points):
+        return False
+    d = np.hypot(path[:, None, 0] - points[None, :, 0], path[:, None, 1] - points[None, :, 1])
+    return bool(((d[1:] < keep_m) & (d[1:] < d[0] - 1e-6)).any())
 
 
 @dataclass

@@ -32,9 +32,10 @@ from typing import Callable
 import numpy as np
 
 from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
-                                  Steering, Surroundings, TurnOnSpot, look_turn)
+                                  Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
+from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
 from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
 from companion.obstacles import ObstacleView, Sector
@@ -46,6 +47,23 @@ from geo.angles import wrap_pi
 
 HELD_RATE = 0.25  # a plan clock slowed below this fraction counts as held by the rover
 POSE_MAX_AGE_S = 1.0  # a pose older than this is stale: the rover may have moved since (safety invariant 2)
+# Stopping distance (reaction time at speed plus braking at a gentle deceleration): the safety gate's, and
+# the margin beyond [fleet] separation_m at which another rover ahead starts an avoidance.
+REACTION_S = 0.5
+BRAKE_M_S2 = 1.0
+
+
+def stopping_distance_m(speed_m_s: float) -> float:
+    return speed_m_s * REACTION_S + speed_m_s ** 2 / (2 * BRAKE_M_S2)
+
+
+def fleet_picture(mission: Mission) -> FleetPicture | None:
+    """The picture of the mission's fleet, as this rover (its [vehicle] system_id) sees it; None alone."""
+    f = mission.fleet
+    if f is None:
+        return None
+    return FleetPicture(mission.vehicle.system_id, frozenset(f.system_ids), mission.pois, mission.visit_radius_m,
+                        f.silence_s, mission_digest(mission))
 
 
 class State(Enum):
@@ -162,7 +180,7 @@ class Fault:
 
 
 Event = (Heartbeat | NavStatus | Position | PositionDoubted | DistanceSensor | ObstacleDistance | SteeringReport
-         | Rebooted | Tick | ShutdownRequested | Fault)
+         | Rebooted | Tick | ShutdownRequested | Fault | PeerPosition | PeerIntent)
 
 
 # -- intents (what the adapters should make the vehicle do) ------------------------------------------
@@ -317,6 +335,7 @@ class Patrol:
         self._link_back_s = -math.inf
         self._waiting_noted_s: dict[str, float] = {}  # kind -> when a repeated "not patrolling" note last went out
         self._hold_since_s = math.inf  # when the first HOLD request of a shutdown went out
+        self.fleet = fleet_picture(mission)
 
     # -- the one entry point ----------------------------------------------------------------------
 
@@ -381,6 +400,10 @@ class Patrol:
                 change = self.latch.on_reboot()
                 if change:
                     self._note(event.t_s, "pilot", change)
+            case PeerPosition() if self.fleet is not None:
+                self.fleet.on_peer_position(event)
+            case PeerIntent() if self.fleet is not None:
+                self.fleet.on_peer_intent(event)
 
     def _remember(self, beams, measured_from: MeasuredFrom | None) -> None:
         """Beams placed from where they were measured, else from the last position (never without one)."""
@@ -606,6 +629,9 @@ class Patrol:
         if ahead.state is Sector.BLOCKED:
             return f"obstacle {ahead.nearest_m:.2f} m ahead", False
         pose = self._v.pose
+        peer = self._peer_ahead(t_s, pose, path)
+        if peer:
+            return peer, False
         if pose is None or not len(self.memory.points(t_s)):
             return "", False  # nothing remembered: no path can be blocked (the usual case on open ground)
         trigger = self.mission.obstacles.trigger_distance_m
@@ -617,6 +643,40 @@ class Patrol:
         if self.memory.path_blocked(t_s, path, PLAN_MARGIN_M):
             return "remembered obstacle on the path", True
         return "", False
+
+    # -- the other rovers of a fleet -----------------------------------------------------------------
+
+    def _peer_keep_m(self) -> float:
+        """How far another rover's body is kept when the patrol steers: separation_m, plus the rover's
+        stopping distance at patrol speed so that it turns away before the gate would have to stop it."""
+        return self.mission.fleet.separation_m + stopping_distance_m(self.config.speed_m_s) if self.fleet else 0.0
+
+    def _peers_xy(self, t_s: float) -> np.ndarray:
+        if self.fleet is None:
+            return np.zeros((0, 2))
+        return np.array([(p.east_m, p.north_m) for p in self.fleet.peers(t_s)]).reshape(-1, 2)
+
+    def _peer_ahead(self, t_s: float, pose: Position | None, path: np.ndarray) -> str:
+        """Why another rover makes the patrol avoid now ("" if it need not): the rover's heading over its
+        stopping distance, or the path it was sent along, brings it within separation_m plus that margin of
+        a live peer, closer than it is now."""
+        peers = self._peers_xy(t_s)
+        if pose is None or not len(peers):
+            return ""
+        keep = self._peer_keep_m()
+        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, keep - self.mission.fleet.separation_m)
+        if not closes_in(heading, peers, keep) and not closes_in(path, peers, keep):
+            return ""
+        d = np.hypot(peers[:, 0] - pose.east_m, peers[:, 1] - pose.north_m)
+        return f"another rover {float(d.min()):.2f} m away, in the way"
+
+    @property
+    def cell(self) -> tuple[str, str] | None:
+        """The POI names of the cell patrolled now; None before the patrol starts."""
+        if self.planner is None:
+            return None
+        sp = self.planner.setpoint_at(self.plan_t_s)
+        return sp.a, sp.b
 
     def _path_ahead(self, pose: Position) -> np.ndarray:
         """Body centres from the rover along the path sent and not yet passed, and the next seconds of the
@@ -705,7 +765,8 @@ class Patrol:
         a = self.avoidance
         seen = Surroundings(t, self.view.ahead(t), self.view.behind(t), self.view.longest_range(t), self.memory,
                             self.mission.fence, self.view.fresh_beams(t),
-                            self.seen if self._keeps_to_seen_ground else None, self._seen_radius_m())
+                            self.seen if self._keeps_to_seen_ground else None, self._seen_radius_m(),
+                            self._peers_xy(t), self._peer_keep_m())
         command = a.step(seen, pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s)
         notes, messages = a.drain()
         for kind, detail in notes:

@@ -8,7 +8,8 @@ Whatever sequence of events arrives, the daemon keeps these (docs/safety.md):
    clears it. `arm = true` arms only at the start of a patrol, never after a disarm.
 2. No motion command without a fresh pose (younger than `POSE_MAX_AGE_S`) and a 3-D fix.
 3. Every position target inside the fence shrunk by its margin; every heading command one that keeps the
-   rover inside within its stopping distance.
+   rover inside within its stopping distance. In a fleet, likewise no target, heading or drive that brings
+   the rover within `[fleet] separation_m` of another rover heard within `silence_s`, closer than it is.
 4. Every field sent is finite and in range.
 5. When the daemon stops commanding (pause, link loss, fault, exit) it leaves the vehicle stopped, not
    running on its last setpoint (the patrol sends a stop first; see companion.patrol).
@@ -24,15 +25,13 @@ import math
 from dataclasses import dataclass, fields
 
 from companion.avoidance import STOP, Drive, Heading, StatusText, TurnOnSpot
+from companion.fleet import FleetPicture, PeerPosition
 from companion.patrol import (POSE_MAX_AGE_S, Arm, Heartbeat, NavStatus, Position, PositionDoubted, PositionTarget,
-                              Rebooted, RequestControl, RequestHold, SpeedLimit)
+                              Rebooted, RequestControl, RequestHold, SpeedLimit, stopping_distance_m)
 from companion.pilot_latch import HOLD_MODE, LatchState, PilotLatch
 from geo.fence import Fence
 
 STOP_HOLD_RADIUS_M = 0.5  # a zero-velocity position target this close to the rover holds it where it is
-# Stopping distance for the heading check: reaction time at speed plus braking at a gentle deceleration.
-REACTION_S = 0.5
-BRAKE_M_S2 = 1.0
 MAX_TURN_RATE_RAD_S = 2.0
 SPEED_LIMIT_FACTOR = 3.0  # of the mission speed: anything faster is not a patrol setpoint
 
@@ -47,10 +46,6 @@ def is_stop(intent, pose: Position | None) -> bool:
     return False
 
 
-def stopping_distance_m(speed_m_s: float) -> float:
-    return speed_m_s * REACTION_S + speed_m_s ** 2 / (2 * BRAKE_M_S2)
-
-
 @dataclass(frozen=True)
 class Verdict:
     intent: object | None  # what to send: the intent, a stop in its place, or nothing
@@ -61,8 +56,12 @@ class Gate:
     """Checks every intent against the invariants from its own view of the vehicle (fed the same events)."""
 
     def __init__(self, fence: Fence | None, speed_m_s: float, arm: bool, engage: str,
-                 latch: LatchState = LatchState()):
+                 latch: LatchState = LatchState(), fleet: FleetPicture | None = None, separation_m: float = 0.0):
+        """fleet: the gate's own picture of the other rovers (fed the same events as the patrol's), whose
+        bodies it keeps separation_m off."""
         self.fence = fence
+        self.fleet = fleet
+        self.separation_m = separation_m
         self.speed_limit_m_s = SPEED_LIMIT_FACTOR * speed_m_s
         self.arm_allowed = arm
         self.engage = engage
@@ -83,6 +82,8 @@ class Gate:
                 self._fix_ok = event.fix_ok and event.origin_known
             case Position():
                 self._pose = event
+            case PeerPosition() if self.fleet is not None:
+                self.fleet.on_peer_position(event)
             case PositionDoubted():
                 self._pose = None
             case Rebooted():
@@ -133,7 +134,7 @@ class Gate:
             age = "none" if pose is None else f"{t_s - pose.t_s:.1f} s old"
             return Verdict(STOP, f"{type(intent).__name__} replaced by a stop: no fresh pose and 3-D fix "
                                  f"(pose {age}, fix {'ok' if self._fix_ok else 'lost'})")
-        problem = self._out_of_bounds(intent, pose)
+        problem = self._out_of_bounds(intent, pose) or self._too_near_a_peer(intent, pose, t_s)
         if problem:
             return Verdict(STOP, f"{type(intent).__name__} replaced by a stop: {problem}")
         return Verdict(intent)
@@ -159,6 +160,28 @@ class Gate:
                     return f"drive {intent.speed_m_s:.2f} m/s at {intent.yaw_rate_rad_s:.2f} rad/s out of range"
                 if self.fence is not None and not self._ends_inside(pose, *_arc_end(pose, intent)):
                     return "drive leaves the fence within its stopping distance"
+        return ""
+
+    def _too_near_a_peer(self, intent, pose: Position, t_s: float) -> str:
+        """Why the motion brings the rover within separation_m of a live peer, closer than it is now ("" if it
+        does not): a target there, or the end of a heading's or a drive's stopping distance."""
+        if self.fleet is None:
+            return ""
+        match intent:
+            case PositionTarget():
+                end = (intent.east_m, intent.north_m)
+            case Heading():
+                reach = stopping_distance_m(intent.speed_m_s)
+                end = (pose.east_m + reach * math.cos(intent.yaw_rad), pose.north_m + reach * math.sin(intent.yaw_rad))
+            case Drive():
+                end = _arc_end(pose, intent)
+            case _:
+                return ""
+        for peer in self.fleet.peers(t_s):
+            to_end = math.hypot(end[0] - peer.east_m, end[1] - peer.north_m)
+            if to_end < self.separation_m and to_end < math.hypot(pose.east_m - peer.east_m, pose.north_m - peer.north_m):
+                return (f"{type(intent).__name__.lower()} within {self.separation_m:g} m of rover {peer.system_id} "
+                        f"({to_end:.2f} m)")
         return ""
 
     def _keeps_inside(self, pose: Position, yaw_rad: float, speed_m_s: float) -> bool:

@@ -27,7 +27,8 @@ from companion.config import load_mission
 from companion.patrol import Arm, PositionTarget, RequestControl, RequestHold
 from companion.runtime.daemon import Daemon
 from companion.runtime.latch_store import LatchStore
-from companion.safety import POSE_MAX_AGE_S, is_stop, stopping_distance_m
+from companion.patrol import stopping_distance_m
+from companion.safety import POSE_MAX_AGE_S, is_stop
 from companion.tracklog import TrackLog
 
 MISSION = load_mission("config/fig12-obstacles.toml")  # arm = true, engage = "switch", a fence, [obstacles]

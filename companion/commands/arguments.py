@@ -53,6 +53,17 @@ def seed_number(text: str) -> int:
     return value
 
 
+def system_id(text: str) -> int:
+    """A MAVLink system id, 1-255."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a system id 1-255, got {text!r}") from None
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"must be a system id 1-255, got {value}")
+    return value
+
+
 def out_dir(text: str) -> Path:
     """An output directory that exists or can be made: not a file, and not under one."""
     path = Path(text)

@@ -7,6 +7,7 @@ import logging
 from pathlib import Path
 
 from companion.mission_format import AUTOPILOTS
+from companion.commands.arguments import system_id
 from companion.console import LOG_LEVELS, LOGGER_NAME, configure_logging
 from companion.errors import MissionError, UsageError
 from companion.extras import require
@@ -26,6 +27,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, serial:DEVICE:BAUD; PX4: a mavsdk URL "
                    "such as udpin://0.0.0.0:14540")
     p.add_argument("--autopilot", choices=AUTOPILOTS, help="autopilot family, instead of [vehicle] autopilot")
+    p.add_argument("--system-id", type=system_id, metavar="N", help="this rover's autopilot system id, instead of "
+                   "[vehicle] system_id: on a network several vehicles share, only its HEARTBEAT is taken as "
+                   "the autopilot's (required with [fleet])")
     p.add_argument("--log-level", choices=LOG_LEVELS, default="info",
                    help="least severe log line shown (debug adds command acks and every plan segment)")
     p.add_argument("--quiet", action="store_true", help="only warnings and errors (same as --log-level warning)")
@@ -74,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     """[mission] source = "autopilot": the POIs and the fence are downloaded before anything moves."""
+    import dataclasses
+
+    if args.system_id is not None:
+        vehicle = dataclasses.replace(vehicle, system_id=args.system_id)
     import asyncio
 
     from companion.runtime import serve_yard
@@ -126,6 +134,18 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     return code
 
 
+def with_system_id(mission, system_id: int | None):
+    """The mission with --system-id as its [vehicle] system_id (a member of its fleet, if it has one)."""
+    import dataclasses
+
+    if system_id is None:
+        return mission
+    if mission.fleet is not None and system_id not in mission.fleet.system_ids:
+        raise UsageError(f"--system-id: {system_id} is not among {mission.path}'s fleet.system_ids "
+                         f"{list(mission.fleet.system_ids)}")
+    return dataclasses.replace(mission, vehicle=dataclasses.replace(mission.vehicle, system_id=system_id))
+
+
 def _run_file(args: argparse.Namespace) -> int:
     import asyncio
 
@@ -139,7 +159,7 @@ def _run_file(args: argparse.Namespace) -> int:
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
 
-    mission = load_mission(args.mission)
+    mission = with_system_id(load_mission(args.mission), args.system_id)
     autopilot, url = _link(args, mission.vehicle, mission.path)
     rng, seed = make_rng(mission.seed)
     try:

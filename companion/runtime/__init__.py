@@ -31,7 +31,11 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
     latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot);
     supervision: a runtime.supervision.Supervision telling systemd how the daemon is (None: nothing)."""
-    link, adapter = await _connect(mission.path, mission.vehicle, autopilot, url, mission.frame, clock, log)
+    if mission.fleet is not None and mission.vehicle.system_id is None:
+        raise MissionError(mission.path, "vehicle.system_id", "is required with [fleet] (or `run --system-id N`): "
+                                                              "on a network the fleet shares, which autopilot is "
+                                                              "this rover's")
+    link, adapter = await _connect(mission.path, mission.vehicle, autopilot, url, mission.frame, clock, log, mission)
     daemon = Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s,
                      supervision=supervision)
@@ -55,8 +59,9 @@ async def serve_yard(template_path: str, vehicle: VehicleSpec, autopilot: str, u
 
 
 async def _connect(path: str, vehicle: VehicleSpec, autopilot: str, url: str, frame: LocalFrame, clock,
-                   log: TrackLog | None):
-    """(link for the shell, adapter for the daemon)."""
+                   log: TrackLog | None, mission: Mission | None = None):
+    """(link for the shell, adapter for the daemon); mission: the one patrolled, when it is known before the
+    link opens (its fleet is heard), else None (a yard read from the autopilot)."""
     if autopilot == "px4":
         from companion.adapters.px4 import Px4Link
 
@@ -74,7 +79,10 @@ async def _connect(path: str, vehicle: VehicleSpec, autopilot: str, url: str, fr
         stamps = SigningTimestamps.load(stamps_path)
         signing = SigningSetup(vehicle.signing_key, vehicle.require_signing,
                                max(wall_timestamp(), stamps.own + 1), stamps.streams)
-    codec = ArduPilotCodec(frame, signing=signing)
+    if mission is not None:
+        codec = ArduPilotCodec.for_mission(mission, signing=signing)
+    else:
+        codec = ArduPilotCodec(frame, signing=signing, autopilot_system_id=vehicle.system_id)
     if signing is not None:
         def save_timestamps() -> None:
             SigningTimestamps(*codec.mav.timestamps()).save(stamps_path)

@@ -11,8 +11,10 @@ import numpy as np
 from companion.adapters import LinkNote
 from companion.config import Mission
 from companion.avoidance import STOP
-from companion.patrol import (MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, RequestHold, ShutdownRequested,
-                              Status, Tick)
+from companion.fleet import PeerIntent, mission_digest
+from companion.adapters.fleet_link import ANNOUNCE_PERIOD_S
+from companion.patrol import (MOTION_INTENTS, Exit, Note, Patrol, PatrolConfig, RequestHold, ShutdownRequested, State,
+                              Status, Tick, fleet_picture)
 from companion.pilot_latch import LatchState
 from companion.runtime.status import StatusLine, log_event
 from companion.safety import Gate
@@ -30,7 +32,12 @@ class Daemon:
         latch = latch_store.load() if latch_store is not None else LatchState()
         self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch)
         v = mission.vehicle
-        self.gate = Gate(mission.fence, mission.speed_m_s, v.arm, v.engage, latch)
+        fleet = mission.fleet
+        self.gate = Gate(mission.fence, mission.speed_m_s, v.arm, v.engage, latch, fleet_picture(mission),
+                         fleet.separation_m if fleet else 0.0)
+        self._digest = mission_digest(mission) if fleet else 0
+        self._announced_s = -float("inf")
+        self._strangers: dict[int, int] = {}  # member system id -> the other mission digest it last announced
         self._saved_latch = latch
         self.exit_code: int | None = None
         self._mode = ""
@@ -46,6 +53,9 @@ class Daemon:
             if isinstance(event, LinkNote):
                 self._log_event(now_s, event.kind, event.detail)
                 continue
+            if isinstance(event, PeerIntent) and event.mission_digest != self._digest:
+                self._refuse_intent(event, now_s)
+                continue
             mode = getattr(event, "mode", None)
             if mode is not None:
                 self._mode, self._armed = mode, event.armed
@@ -59,9 +69,29 @@ class Daemon:
         if self.exit_code is not None:
             return  # stopped: the shell is winding down, nothing more to command or log
         self._run(self.patrol.handle(Tick(now_s)), now_s)
+        self._announce(now_s)
         status = self.patrol.status  # worked out once: the row and the status line read the same instant
         self._row(now_s, status=status)
         self._status_line.maybe_log(now_s, status, self.log.summary)
+
+    def _announce(self, now_s: float) -> None:
+        """Tell the fleet the cell patrolled, about once a second, while patrolling: a rover paused, handed
+        back or without a fix claims nothing, and the others see its claim lapse after silence_s."""
+        if self.mission.fleet is None or self.patrol.state not in (State.PATROLLING, State.AVOIDING):
+            return
+        if now_s - self._announced_s < ANNOUNCE_PERIOD_S - 1e-9:
+            return
+        self._announced_s = now_s
+        self.adapter.announce(self._digest, self.patrol.cell)
+
+    def _refuse_intent(self, event: PeerIntent, now_s: float) -> None:
+        """A member announcing a cell of another mission: never obeyed, logged once per digest it announces."""
+        if self._strangers.get(event.system_id) == event.mission_digest:
+            return
+        self._strangers[event.system_id] = event.mission_digest
+        self._log_event(now_s, "fleet_refused", f"rover {event.system_id} patrols another mission (digest "
+                                                f"{event.mission_digest:#010x}, ours {self._digest:#010x}): its "
+                                                f"cells are ignored")
 
     def brake(self, now_s: float) -> None:
         """Stop the rover where it is, as far as the gate allows (another mission is about to take over)."""

@@ -80,6 +80,6 @@ def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Gener
         codec = Px4Codec(mission.frame)
         daemon = Daemon(mission, codec, log, rng, prestream=True, latch_store=latch_store)
         return Lockstep(daemon, port, rover.step, lambda: rover.now_s, keep_streaming=codec.advance)
-    codec = ArduPilotCodec(mission.frame, signing=signing)
+    codec = ArduPilotCodec.for_mission(mission, signing=signing)
     daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
     return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
