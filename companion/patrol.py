@@ -657,17 +657,21 @@ class Patrol:
         return np.array([(p.east_m, p.north_m) for p in self.fleet.peers(t_s)]).reshape(-1, 2)
 
     def _peer_ahead(self, t_s: float, pose: Position | None, path: np.ndarray) -> str:
-        """Why another rover makes the patrol avoid now ("" if it need not): the rover's heading over its
-        stopping distance, or the path it was sent along, brings it within separation_m plus that margin of
-        a live peer, closer than it is now."""
+        """Why another rover makes the patrol avoid now ("" if it need not): a live peer within separation_m
+        plus the stopping distance and the target's lead, with the rover's heading over its stopping distance
+        or the path it was sent along bringing it within separation_m plus the stopping distance, closer than
+        it is now."""
         peers = self._peers_xy(t_s)
         if pose is None or not len(peers):
             return ""
-        keep = self._peer_keep_m()
-        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, keep - self.mission.fleet.separation_m)
-        if not closes_in(heading, peers, keep) and not closes_in(path, peers, keep):
-            return ""
         d = np.hypot(peers[:, 0] - pose.east_m, peers[:, 1] - pose.north_m)
+        keep = self._peer_keep_m()
+        near = peers[d < keep + self.config.lead_s * self.config.speed_m_s]
+        if not len(near):
+            return ""
+        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, keep - self.mission.fleet.separation_m)
+        if not closes_in(heading, near, keep) and not closes_in(path, near, keep):
+            return ""
         return f"another rover {float(d.min()):.2f} m away, in the way"
 
     @property

@@ -16,6 +16,9 @@ MAX_SEED = 2**63 - 1  # the seeds printed by companion.seeding fit here
 MAX_SPEEDUP = 1000.0  # beyond this the daemon cannot keep a 10 Hz setpoint stream on simulated time
 
 
+MAX_ROVERS = 8  # a lockstep fleet's cost grows with the square of its size: every daemon hears every autopilot
+
+
 def _number(text: str) -> float:
     try:
         value = float(text)
@@ -50,6 +53,17 @@ def seed_number(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
     if not 0 <= value <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"must be between 0 and 2**63 - 1, got {text!r}")
+    return value
+
+
+def rover_count(text: str) -> int:
+    """How many rovers a simulation runs: 1 to MAX_ROVERS."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number of rovers, got {text!r}") from None
+    if not 1 <= value <= MAX_ROVERS:
+        raise argparse.ArgumentTypeError(f"must be 1 to {MAX_ROVERS}, got {value}")
     return value
 
 

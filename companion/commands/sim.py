@@ -20,8 +20,8 @@ import socket
 import sys
 from typing import TYPE_CHECKING
 
-from companion.commands.arguments import (add_qgc_plan_option, make_out_dir, out_dir, positive_seconds, seed_number,
-                                         speedup_factor, write_qgc_plan)
+from companion.commands.arguments import (add_qgc_plan_option, make_out_dir, out_dir, positive_seconds, rover_count,
+                                         seed_number, speedup_factor, write_qgc_plan)
 from companion.errors import MissionError
 from companion.extras import require
 from companion.mission_format import AUTOPILOTS
@@ -55,6 +55,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--speedup", type=speedup_factor, default=1.0, metavar="K", help="with --realtime: simulated seconds "
                    f"per wall second (default 1; PX4 at most {PX4_MAX_SPEEDUP:g})")
     p.add_argument("--personality", choices=AUTOPILOTS, help="autopilot the mock plays (default: [vehicle] autopilot)")
+    p.add_argument("--rovers", type=rover_count, default=1, metavar="K",
+                   help="K rovers in one world, each with its own daemon and autopilot system id, through an "
+                        "in-process router (lockstep; ArduPilot): the mission's [fleet], else system ids 1..K "
+                        "with its defaults; writes DIR/rover-N/ per rover and DIR/fleet.json (docs/fleet.md)")
     p.add_argument("--out", type=out_dir, required=True, metavar="DIR",
                    help="output directory (made if missing; files in it are replaced)")
     add_qgc_plan_option(p)
@@ -106,12 +110,26 @@ def _run_sockets(mission: Mission, personality: str, rover, log: TrackLog, rng, 
 
 
 def _refusal(args: argparse.Namespace, personality: str) -> str | None:
+    if args.rovers > 1 and (args.realtime or personality == "px4"):
+        return "--rovers: a fleet runs in lockstep with ArduPilot only (no --realtime, no PX4)"
     if personality == "px4" and args.speedup > PX4_MAX_SPEEDUP:
         return (f"--speedup: PX4 runs through mavsdk on the wall clock and keeps Offboard only up to "
                 f"x{PX4_MAX_SPEEDUP:g}, got x{args.speedup:g}")
     if args.speedup != 1.0 and not args.realtime:
         return "--speedup: only with --realtime (lockstep runs as fast as the CPU allows)"
     return None
+
+
+def _fleet_of(mission: Mission, rovers: int):
+    """The mission's [fleet], or one of system ids 1..rovers with the defaults; refused when it has fewer
+    members than rovers to simulate."""
+    from companion.config import FleetSpec
+
+    fleet = mission.fleet or FleetSpec(tuple(range(1, rovers + 1)))
+    if len(fleet.system_ids) < rovers:
+        raise MissionError(mission.path, "fleet.system_ids", f"{len(fleet.system_ids)} members cannot make "
+                                                             f"--rovers {rovers}")
+    return fleet
 
 
 def run(args: argparse.Namespace) -> int:
@@ -134,6 +152,13 @@ def run(args: argparse.Namespace) -> int:
         print(f"chaos-patrol: sim: {refusal}", file=sys.stderr)
         return 2
     realtime = args.realtime
+    if args.rovers > 1:
+        from companion.commands.sim_fleet import simulate_fleet
+
+        fleet = _fleet_of(mission, args.rovers)
+        out = make_out_dir(args.out)
+        write_qgc_plan(args.qgc_plan, mission)
+        return simulate_fleet(_mock(), mission, fleet, args.rovers, personality, args.seed, args.duration, out)
     out = make_out_dir(args.out)
     write_qgc_plan(args.qgc_plan, mission)
     mission = as_simulated(mission, personality, out)

@@ -46,6 +46,10 @@ class Lockstep:
 
     def advance(self) -> None:
         self._step(self.dt_s)
+        self.exchange()
+
+    def exchange(self) -> None:
+        """The daemon's turn at the vehicle's time: what arrived, its heartbeat and tick, what it sends."""
         t = self._now_s()
         d, codec = self.daemon, self.daemon.adapter
         data = self.port.receive()

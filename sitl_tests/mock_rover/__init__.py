@@ -46,13 +46,16 @@ Mode names are the autopilot's own: ArduPilot MANUAL, HOLD, GUIDED, RTL, ... (cu
 PX4 MANUAL, HOLD, OFFBOARD, RTL, ... (custom_mode = main << 16 | sub << 24). The world is ENU metres
 about `RoverConfig.home`; `World.from_sim(spec, origin)` builds it from `companion.config.load_sim_world(path)`
 (a mission file's [sim] section or a bare world file: the one reader of the world format), and
-`rover_for(mission, personality)` builds the whole mock a loaded mission's [sim] section describes.
+`rover_for(mission, personality)` builds the whole mock a loaded mission's [sim] section describes, and
+`fleet_for(mission, personality, seed, [(system_id, (east_m, north_m)), ...])` several in one world, each
+rover's body an obstacle in the others' (world.SharedWorld).
 """
 
 from .config import RoverConfig
-from .from_mission import rover_for
+from .from_mission import fleet_for, rover_for
 from .rover import Contact, MockRover, Truth
 from .server import MockRoverServer
 from .world import Circle, Polygon, World
 
-__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth", "Contact", "rover_for"]
+__all__ = ["MockRover", "RoverConfig", "World", "Circle", "Polygon", "MockRoverServer", "Truth", "Contact", "rover_for",
+           "fleet_for"]

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 from .config import RoverConfig
 from .rover import MockRover
-from .world import World
+from .world import SharedWorld, World
 
 if TYPE_CHECKING:
     from companion.config import Mission
@@ -22,6 +23,24 @@ def rover_for(mission: Mission, personality: str, seed: int | None = None, frame
     mission's (1 without one), frame to the world's."""
     if seed is None:
         seed = 1 if mission.seed is None else mission.seed
-    config = RoverConfig(personality=personality, home=mission.sim.home, frame=frame or mission.sim.frame, seed=seed,
-                         sensors=mission.sim.sensors, params=CHECKLIST_PARAMS[personality])
-    return MockRover(config, world=World.from_sim(mission.sim, mission.origin))
+    return MockRover(_config(mission, personality, seed, frame), world=World.from_sim(mission.sim, mission.origin))
+
+
+def fleet_for(mission: Mission, personality: str, seed: int, starts: list[tuple[int, tuple[float, float]]]) \
+        -> list[MockRover]:
+    """Mock rovers in one [sim] world, each other's bodies in it: one per (system id, start ENU about the
+    [sim] home), booting there; each with its own seed (seed + its place in the list)."""
+    shared = SharedWorld(World.from_sim(mission.sim, mission.origin))
+    rovers = []
+    for k, (system_id, (east_m, north_m)) in enumerate(starts):
+        config = dataclasses.replace(_config(mission, personality, seed + k, None), system_id=system_id)
+        rover = MockRover(config, world=shared.view_for(system_id))
+        rover.state.east_m, rover.state.north_m = east_m, north_m  # before the EKF sets its origin there
+        shared.add(system_id, rover.state, config.body_radius_m)
+        rovers.append(rover)
+    return rovers
+
+
+def _config(mission: Mission, personality: str, seed: int, frame: str | None) -> RoverConfig:
+    return RoverConfig(personality=personality, home=mission.sim.home, frame=frame or mission.sim.frame, seed=seed,
+                       sensors=mission.sim.sensors, params=CHECKLIST_PARAMS[personality])

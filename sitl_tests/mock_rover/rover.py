@@ -595,7 +595,10 @@ class MockRover:
                     port.intervals_s[name] = 1.0 / msg.req_message_rate if on else None
                     port.next_due_s[name] = self.now_s
         elif kind.startswith("MISSION_"):
-            if self._for_me(msg.target_system, getattr(msg, "target_component", None)):
+            # MISSION_CURRENT and MISSION_ITEM_REACHED carry no target: another vehicle's telemetry, which a
+            # router on a shared network passes on, and which ArduPilot leaves alone.
+            if hasattr(msg, "target_system") and \
+                    self._for_me(msg.target_system, getattr(msg, "target_component", None)):
                 self._mission_message(port, msg)
         elif kind == "STATUSTEXT":
             self.statustexts_heard.append((self.now_s, msg.severity, msg.text))

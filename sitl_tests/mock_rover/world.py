@@ -136,3 +136,61 @@ class World:
 
     def touches(self, east_m: float, north_m: float, radius_m: float) -> bool:
         return self.clearance_m(east_m, north_m) < radius_m
+
+
+@dataclass(frozen=True)
+class RoverBody(Circle):
+    """Another rover's body, where it is now: a moving circle of its body radius."""
+
+    system_id: int = 0
+    kind: ClassVar[str] = "rover"
+
+
+class SharedWorld:
+    """One world for several mock rovers, all ENU about one home: the static obstacles and every rover's body.
+    Each rover drives in its own view of it (`view_for`), in which the others' bodies are obstacles its
+    sensors see and its body can touch. Bodies are read live from the rovers' states, so the rovers must be
+    stepped in a fixed order for a run to repeat."""
+
+    def __init__(self, world: World):
+        self.world = world
+        self._bodies: dict[int, tuple[object, float]] = {}  # system id -> (its rover's state, body radius)
+
+    def add(self, system_id: int, state, body_radius_m: float) -> None:
+        self._bodies[system_id] = (state, body_radius_m)
+
+    def view_for(self, system_id: int) -> "WorldView":
+        return WorldView(self, system_id)
+
+    def others(self, system_id: int) -> World:
+        """Every other rover's body where it is now."""
+        return World([RoverBody(s.east_m, s.north_m, radius, sid)
+                      for sid, (s, radius) in self._bodies.items() if sid != system_id])
+
+
+class WorldView:
+    """The shared world as one rover sees it: the World interface its sensors and its body use. A contact's
+    obstacle index runs on past the static obstacles into the other rovers' bodies (kind "rover")."""
+
+    def __init__(self, shared: SharedWorld, system_id: int):
+        self.shared = shared
+        self.system_id = system_id
+        self.home = shared.world.home
+
+    @property
+    def obstacles(self) -> tuple:
+        return self.shared.world.obstacles + self.shared.others(self.system_id).obstacles
+
+    def raycast(self, east_m: float, north_m: float, angles_rad, max_range_m: float) -> np.ndarray:
+        return np.minimum(self.shared.world.raycast(east_m, north_m, angles_rad, max_range_m),
+                          self.shared.others(self.system_id).raycast(east_m, north_m, angles_rad, max_range_m))
+
+    def clearance_m(self, east_m: float, north_m: float) -> float:
+        others = self.shared.others(self.system_id)
+        return min(self.shared.world.clearance_m(east_m, north_m), others.clearance_m(east_m, north_m))
+
+    def nearest(self, east_m: float, north_m: float) -> int:
+        return World(self.obstacles).nearest(east_m, north_m)
+
+    def touches(self, east_m: float, north_m: float, radius_m: float) -> bool:
+        return self.clearance_m(east_m, north_m) < radius_m

@@ -1,0 +1,147 @@
+"""`sim --rovers K`: K mock rovers in one world, each driven by its own daemon with its own autopilot system id,
+in lockstep through an in-process router (companion.runtime.fleet_lockstep). Writes DIR/rover-N/ (track.csv,
+track.png, summary.json) for each rover N and DIR/fleet.json: the closest approach between two rovers, the
+contacts (with each other and with the world) and the fleet's visits per POI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from companion.errors import MissionError
+
+if TYPE_CHECKING:
+    from companion.config import FleetSpec, Mission
+
+SHUTDOWN_GRACE_S = 10.0  # simulated seconds every daemon gets to hand its rover back in HOLD
+SAMPLE_S = 0.2  # positions sampled this often for the closest approach and the fleet's visits
+START_GAP_M = 1.0  # rovers boot at least separation_m plus this apart, this far from any obstacle
+
+
+def member_mission(mission: Mission, fleet: FleetSpec, system_id: int, personality: str, log_dir: Path) -> Mission:
+    """One member's mission as a simulation flies it: its own system id and log directory, the fleet's members."""
+    from companion.config import as_simulated
+
+    simulated = as_simulated(mission, personality, log_dir)
+    return dataclasses.replace(simulated, fleet=fleet,
+                               vehicle=dataclasses.replace(simulated.vehicle, system_id=system_id))
+
+
+def start_positions(mission: Mission, count: int, separation_m: float) -> list[tuple[float, float]]:
+    """Where the rovers boot, ENU about the [sim] home: the home, then the POIs in file order, each taken when
+    it is inside the fence, clear of the world's obstacles and far enough from the rovers placed before it."""
+    import shapely
+    import shapely.affinity
+
+    sim = mission.sim
+    home_e, home_n, _ = mission.frame.to_enu(sim.home.lat_deg, sim.home.lon_deg)
+    candidates = [(0.0, 0.0)] + [(p.east_m - float(home_e), p.north_m - float(home_n)) for p in mission.pois]
+    solid = [shapely.Point(c[0], c[1]).buffer(c[2]) if kind == "circle" else shapely.Polygon(c)
+             for kind, c in sim.obstacles()]
+    solid = [shapely.affinity.translate(g, -float(home_e), -float(home_n)) for g in solid]
+    chosen: list[tuple[float, float]] = []
+    for e, n in candidates:
+        point = shapely.Point(e, n)
+        origin_e, origin_n = e + float(home_e), n + float(home_n)
+        if mission.fence is not None and not mission.fence.contains(origin_e, origin_n):
+            continue
+        if any(g.distance(point) < START_GAP_M for g in solid):
+            continue
+        if all(math.hypot(e - ce, n - cn) >= separation_m + START_GAP_M for ce, cn in chosen):
+            chosen.append((e, n))
+        if len(chosen) == count:
+            return chosen
+    raise MissionError(mission.path, "sim.home", f"room for only {len(chosen)} of {count} rovers to boot at the "
+                                                 f"home or a POI, {separation_m + START_GAP_M:g} m apart and clear "
+                                                 f"of the obstacles")
+
+
+def simulate_fleet(mock, mission: Mission, fleet: FleetSpec, count: int, personality: str, seed: int | None,
+                   duration_s: float, out: Path) -> int:
+    """mock: the mock rover package (sitl_tests.mock_rover), which `sim` alone reaches."""
+    from companion.adapters.ardupilot import ArduPilotCodec
+    from companion.console import polled_progress
+    from companion.fleet_summary import ClosestApproach, fleet_idleness
+    from companion.metrics import VisitCounter
+    from companion.plot import plot_track
+    from companion.runtime.daemon import Daemon
+    from companion.runtime.fleet_lockstep import FleetLockstep, Router
+    from companion.runtime.lockstep import Lockstep
+    from companion.seeding import make_rng
+    from companion.tracklog import TrackLog
+
+    _, seed = make_rng(seed if seed is not None else mission.seed)
+    ids = fleet.system_ids[:count]
+    starts = start_positions(mission, count, fleet.separation_m)
+    rovers = mock.fleet_for(mission, personality, seed, list(zip(ids, starts)))
+    router = Router(lambda: rovers[0].now_s)
+    members, logs, missions = [], [], []
+    for k, (system_id, rover) in enumerate(zip(ids, rovers)):
+        directory = out / f"rover-{system_id}"
+        directory.mkdir(parents=True, exist_ok=True)
+        m = member_mission(mission, fleet, system_id, personality, directory)
+        log = TrackLog(directory, m, contacts=lambda r=rover: r.kinematics.contacts,
+                       contacts_at=lambda r=rover: r.contact_log)
+        daemon = Daemon(m, ArduPilotCodec.for_mission(m), log, np.random.default_rng([seed, k]), prestream=False)
+        members.append(Lockstep(daemon, router.add(system_id, rover.open_memory_port("router")), rover.step,
+                                lambda r=rover: r.now_s))
+        logs.append(log)
+        missions.append(m)
+
+    home_e, home_n, _ = mission.frame.to_enu(mission.sim.home.lat_deg, mission.sim.home.lon_deg)
+    closest = ClosestApproach()
+    visits = [VisitCounter([(p.name, p.east_m, p.north_m) for p in mission.pois], mission.visit_radius_m)
+              for _ in rovers]
+    next_sample_s = [0.0]
+
+    def step_vehicles(dt_s: float) -> None:
+        for rover in rovers:
+            rover.kinematics.forget_clearance()  # the other bodies move: the free distance it kept is no more
+            rover.step(dt_s)
+        t = rovers[0].now_s
+        if t >= next_sample_s[0] - 1e-9:
+            next_sample_s[0] += SAMPLE_S
+            positions = {sid: (r.state.east_m + float(home_e), r.state.north_m + float(home_n))
+                         for sid, r in zip(ids, rovers)}
+            closest.feed(t, positions)
+            for counter, (e, n) in zip(visits, positions.values()):
+                counter.feed_point(t, e, n)
+
+    lockstep = FleetLockstep(members, router, step_vehicles, lambda: rovers[0].now_s)
+    print(f"chaos-patrol: simulating {duration_s:g} s of {mission.name!r} with {count} mock {personality} "
+          f"({rovers[0].config.frame}) rovers, system ids {', '.join(map(str, ids))}, in lockstep, seed {seed}",
+          file=sys.stderr)
+    codes = [1] * count
+    with polled_progress(duration_s, "simulating", lambda: rovers[0].now_s):
+        try:
+            lockstep.run_for(duration_s)
+            lockstep.shutdown()
+            lockstep.run_for(SHUTDOWN_GRACE_S, until=lockstep.all_exited)
+            codes = [1 if m.daemon.exit_code is None else m.daemon.exit_code for m in members]
+        finally:
+            summaries = [log.close({"seed": seed, "personality": personality, "clock": "lockstep",
+                                    "system_id": sid, "exit_code": code})
+                         for log, sid, code in zip(logs, ids, codes)]
+    for m, log, summary in zip(missions, logs, summaries):
+        plot_track(log.directory / "track.png", m, log.directory / "track.csv", summary)
+    between = [c for r in rovers for c in r.contact_log if c.kind == "rover"]
+    report = {
+        "seed": seed, "rovers": list(ids), "duration_s": duration_s, "separation_m": fleet.separation_m,
+        "closest_approach": closest.as_dict(),
+        "contacts_between_rovers": len(between),
+        "contacts": {str(sid): s["contacts"] for sid, s in zip(ids, summaries)},
+        "pois": fleet_idleness(visits, 0.0, rovers[0].now_s),
+        "exit_codes": {str(sid): code for sid, code in zip(ids, codes)},
+    }
+    (out / "fleet.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    worst = max(p["longest_gap_s"] for p in report["pois"].values())
+    print(f"chaos-patrol: closest approach {closest.distance_m:.2f} m (separation {fleet.separation_m:g} m), "
+          f"{len(between)} contact(s) between rovers, fleet's worst idleness {worst:.0f} s; wrote "
+          f"{out}/rover-N/ and {out}/fleet.json", file=sys.stderr)
+    return max(codes)
