@@ -647,9 +647,12 @@ class Patrol:
     # -- the other rovers of a fleet -----------------------------------------------------------------
 
     def _peer_keep_m(self) -> float:
-        """How far another rover's body is kept when the patrol steers: separation_m, plus the rover's
-        stopping distance at patrol speed so that it turns away before the gate would have to stop it."""
-        return self.mission.fleet.separation_m + stopping_distance_m(self.config.speed_m_s) if self.fleet else 0.0
+        """How far another rover's body is kept when the patrol steers: separation_m, plus a stopping distance
+        at patrol speed for each of the two, which may be closing head on, so that both have turned away
+        before either gate has to stop its rover."""
+        if self.fleet is None:
+            return 0.0
+        return self.mission.fleet.separation_m + 2 * stopping_distance_m(self.config.speed_m_s)
 
     def _peers_xy(self, t_s: float) -> np.ndarray:
         if self.fleet is None:
@@ -657,10 +660,9 @@ class Patrol:
         return np.array([(p.east_m, p.north_m) for p in self.fleet.peers(t_s)]).reshape(-1, 2)
 
     def _peer_ahead(self, t_s: float, pose: Position | None, path: np.ndarray) -> str:
-        """Why another rover makes the patrol avoid now ("" if it need not): a live peer within separation_m
-        plus the stopping distance and the target's lead, with the rover's heading over its stopping distance
-        or the path it was sent along bringing it within separation_m plus the stopping distance, closer than
-        it is now."""
+        """Why another rover makes the patrol avoid now ("" if it need not): a live peer within the keep
+        (_peer_keep_m) and the target's lead, with the rover's heading over its stopping distance or the path
+        it was sent along bringing it within the keep of it, closer than it is now."""
         peers = self._peers_xy(t_s)
         if pose is None or not len(peers):
             return ""
@@ -669,7 +671,7 @@ class Patrol:
         near = peers[d < keep + self.config.lead_s * self.config.speed_m_s]
         if not len(near):
             return ""
-        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, keep - self.mission.fleet.separation_m)
+        heading = straight_path(pose.east_m, pose.north_m, pose.yaw_rad, stopping_distance_m(self.config.speed_m_s))
         if not closes_in(heading, near, keep) and not closes_in(path, near, keep):
             return ""
         return f"another rover {float(d.min()):.2f} m away, in the way"
