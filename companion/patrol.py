@@ -23,6 +23,7 @@ clears, stops the patrol for the paper's avoidance.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -335,7 +336,10 @@ class Patrol:
         self._link_back_s = -math.inf
         self._waiting_noted_s: dict[str, float] = {}  # kind -> when a repeated "not patrolling" note last went out
         self._hold_since_s = math.inf  # when the first HOLD request of a shutdown went out
-        self.fleet = fleet_picture(mission)
+        self.fleet = fleet_picture(mission)  # on the daemon's clock: the bodies kept clear of
+        # The planner's own, on plan time (its clock, which holds while the rover is held back): the draw asks
+        # it about idleness and held POIs at plan times.
+        self._plan_fleet = fleet_picture(mission)
 
     # -- the one entry point ----------------------------------------------------------------------
 
@@ -402,8 +406,10 @@ class Patrol:
                     self._note(event.t_s, "pilot", change)
             case PeerPosition() if self.fleet is not None:
                 self.fleet.on_peer_position(event)
+                self._plan_fleet.on_peer_position(dataclasses.replace(event, t_s=self._plan_clock_s()))
             case PeerIntent() if self.fleet is not None:
                 self.fleet.on_peer_intent(event)
+                self._plan_fleet.on_peer_intent(dataclasses.replace(event, t_s=self._plan_clock_s()))
 
     def _remember(self, beams, measured_from: MeasuredFrom | None) -> None:
         """Beams placed from where they were measured, else from the last position (never without one)."""
@@ -645,6 +651,10 @@ class Patrol:
         return "", False
 
     # -- the other rovers of a fleet -----------------------------------------------------------------
+
+    def _plan_clock_s(self) -> float:
+        """The plan time the planner has reached: the patrol asks it this far beyond the plan clock."""
+        return self.plan_t_s + self.config.lead_s + PATH_CHECK_S
 
     def _peer_keep_m(self) -> float:
         """How far another rover's body is kept when the patrol steers: separation_m, plus a stopping distance
@@ -889,7 +899,7 @@ class Patrol:
     def _start_patrol(self, t_s: float) -> None:
         pose = self._v.pose
         if self.planner is None:
-            self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0)
+            self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0, fleet=self._plan_fleet)
             self.plan_t_s = 0.0
             why = "patrol starts"
         else:

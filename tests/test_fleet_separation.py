@@ -10,8 +10,7 @@ import pytest
 from companion.avoidance import STOP, Drive, Heading, closes_in
 from companion.config import FleetSpec, load_mission
 from companion.fleet import PeerIntent, PeerPosition, mission_digest
-from companion.fleet_summary import ClosestApproach, fleet_idleness
-from companion.metrics import VisitCounter
+from companion.fleet_summary import ClosestApproach
 from companion.patrol import (DistanceSensor, Heartbeat, NavStatus, Note, Patrol, PatrolConfig, Position,
                               PositionTarget, State, Tick, fleet_picture)
 from companion.runtime.fleet_lockstep import Router
@@ -140,19 +139,11 @@ def test_the_patrol_picture_takes_intents_of_its_mission_only():
     assert r.p.fleet.held_pois(r.t) == {"A", "B"}  # the other mission's claim replaced nothing
 
 
-def test_closest_approach_and_the_fleets_idleness():
+def test_closest_approach_is_the_least_distance_of_any_pair():
     closest = ClosestApproach()
     closest.feed(0.0, {1: (0.0, 0.0), 2: (5.0, 0.0), 3: (0.0, 4.0)})
     closest.feed(1.0, {1: (0.0, 0.0), 2: (3.0, 0.0), 3: (0.0, 9.0)})
     assert closest.as_dict() == {"distance_m": 3.0, "t_s": 1.0, "rovers": [1, 2]}
-    pois = [("A", 0.0, 0.0)]
-    one, two = VisitCounter(pois, 1.0), VisitCounter(pois, 1.0)
-    for t, x1, x2 in [(0, 10, 10), (10, 0, 10), (20, 10, 10), (30, 10, 0), (40, 10, 10), (100, 10, 10)]:
-        one.feed_point(float(t), float(x1), 0.0)
-        two.feed_point(float(t), float(x2), 0.0)
-    a = fleet_idleness([one, two], 0.0, 100.0)["A"]
-    # Visits 10-20 (rover 1) and 30-40 (rover 2): gaps 10 and 10 closed, 60 still open at the end.
-    assert a == {"visits": 2, "longest_gap_s": 60.0, "mean_gap_s": 10.0}
 
 
 class Port:

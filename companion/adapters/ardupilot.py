@@ -88,6 +88,8 @@ class ArduPilotCodec(AutopilotView):
         """fleet: the mission's [fleet], whose other members are heard (needs autopilot_system_id, this
         rover's, and the mission's POI names, which intents refer to by index)."""
         super().__init__()
+        if fleet is not None and autopilot_system_id is None:
+            raise ValueError("a fleet member's codec needs its autopilot's system id")
         self.frame = frame
         self.autopilot_system_id = autopilot_system_id  # None: the first ArduPilot ground rover heard
         self.fleet = None if fleet is None else FleetLink(frame, autopilot_system_id, fleet.system_ids, poi_names,

@@ -16,6 +16,7 @@ PX4_MAX_SPEEDUP its gaps trip the mock's 1 s Offboard-loss failsafe.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import socket
 import sys
 from typing import TYPE_CHECKING
@@ -161,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
         return simulate_fleet(_mock(), mission, fleet, args.rovers, personality, args.seed, args.duration, out)
     out = make_out_dir(args.out)
     write_qgc_plan(args.qgc_plan, mission)
-    mission = as_simulated(mission, personality, out)
+    # One rover of a fleet, simulated alone, patrols as a rover without one: nobody else is on its network.
+    mission = dataclasses.replace(as_simulated(mission, personality, out), fleet=None)
     rng, seed = make_rng(args.seed if args.seed is not None else mission.seed)
     rover = _mock().rover_for(mission, personality, seed)
     log = TrackLog(out, mission, contacts=lambda: rover.kinematics.contacts, contacts_at=lambda: rover.contact_log)

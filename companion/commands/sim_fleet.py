@@ -129,7 +129,7 @@ class FleetRun:
 
     def close(self, codes: list[int], out: Path) -> dict:
         """Close every track log, draw every track; write and return fleet.json."""
-        from companion.fleet_summary import fleet_idleness
+        from companion.metrics import fleet_visit_stats
         from companion.plot import plot_track
 
         summaries = [log.close({"seed": self.seed, "personality": self.personality, "clock": "lockstep",
@@ -144,7 +144,8 @@ class FleetRun:
             "closest_approach": self.closest.as_dict(),
             "contacts_between_rovers": len(between),
             "contacts": {str(sid): s["contacts"] for sid, s in zip(self.ids, summaries)},
-            "pois": fleet_idleness(self.visits, 0.0, self.now_s()),
+            "pois": {v.name: {"visits": v.visits, "longest_gap_s": round(v.longest_gap_s, 1),
+                              "mean_gap_s": round(v.mean_gap_s, 1)} for v in fleet_visit_stats(self.visits)},
             "exit_codes": {str(sid): code for sid, code in zip(self.ids, codes)},
         }
         (out / "fleet.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
