@@ -89,3 +89,16 @@ def test_two_rovers_keep_separation_patrol_and_carry_on_through_a_cut_radio(flee
     assert all(v >= 1 for v in visited), visited
     codes = run.stop()
     assert codes == [0, 0]
+
+
+def test_the_same_seed_gives_the_same_tracks(tmp_path):
+    mission = load_mission(FIG10)
+    tracks = []
+    for name in ("first", "second"):
+        out = tmp_path / name
+        run = FleetRun(mock, mission, _fleet_of(mission, 2), 2, "ardupilot", 5, out)
+        run.lockstep.run_for(40.0)
+        for log in run.logs:
+            log.close()
+        tracks.append([(out / f"rover-{sid}" / "track.csv").read_bytes() for sid in run.ids])
+    assert tracks[0] == tracks[1] and tracks[0][0] != tracks[0][1]
