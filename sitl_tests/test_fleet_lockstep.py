@@ -59,6 +59,9 @@ def test_two_rovers_keep_separation_patrol_and_carry_on_through_a_cut_radio(flee
     assert one.patrol.state in MOVING and two.patrol.state in MOVING
     assert [p.system_id for p in one.patrol.fleet.peers(run.now_s())] == [2]
     assert [p.system_id for p in two.patrol.fleet.peers(run.now_s())] == [1]
+    # Each hears the other's announced cell: the POIs of the cell the other patrols.
+    assert one.patrol.fleet.held_pois(run.now_s()) == set(two.patrol.cell)
+    assert two.patrol.fleet.held_pois(run.now_s()) == set(one.patrol.cell)
 
     run.router.cut_radio(2, CUT_S)
     cut_at = run.now_s()

@@ -187,3 +187,23 @@ def test_fleet_picture_is_the_members_view(system_id):
     picture.on_peer_position(peer(0.0, 1.0, 1.0, system_id=3 - system_id))
     picture.on_peer_position(peer(0.0, 1.0, 1.0, system_id=system_id))
     assert [p.system_id for p in picture.peers(0.0)] == [3 - system_id]
+
+
+def test_the_daemon_refuses_and_logs_a_peer_on_another_mission_once_and_claims_nothing_before_it_patrols(tmp_path):
+    from companion.adapters.ardupilot import ArduPilotCodec
+    from companion.runtime.daemon import Daemon
+    from companion.tracklog import TrackLog
+
+    mission = dataclasses.replace(MISSION, vehicle=dataclasses.replace(MISSION.vehicle, log_dir=str(tmp_path)))
+    codec = ArduPilotCodec.for_mission(mission)
+    daemon = Daemon(mission, codec, TrackLog(tmp_path, mission), np.random.default_rng(1), prestream=False)
+    other = PeerIntent(1.0, 2, ("A", "B"), mission_digest(MISSION) ^ 1)
+    for t in (1.0, 2.0, 3.0):
+        daemon.on_events([peer(t, 10.0, 10.0), dataclasses.replace(other, t_s=t)], t)
+    assert daemon.log.summary()["events"].get("fleet_refused") == 1
+    assert daemon.patrol.fleet.held_pois(3.0) == frozenset()
+    announced = []
+    codec.announce = lambda digest, cell: announced.append((digest, cell))
+    daemon.on_tick(3.1)
+    assert announced == []  # not patrolling: no claim
+    daemon.log.close()

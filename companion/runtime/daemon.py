@@ -6,6 +6,8 @@ an injected LatchStore.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from companion.adapters import LinkNote
@@ -36,7 +38,7 @@ class Daemon:
         self.gate = Gate(mission.fence, mission.speed_m_s, v.arm, v.engage, latch, fleet_picture(mission),
                          fleet.separation_m if fleet else 0.0)
         self._digest = mission_digest(mission) if fleet else 0
-        self._announced_s = -float("inf")
+        self._announced_s = -math.inf
         self._strangers: dict[int, int] = {}  # member system id -> the other mission digest it last announced
         self._saved_latch = latch
         self.exit_code: int | None = None
