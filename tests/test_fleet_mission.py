@@ -118,3 +118,18 @@ def test_check_of_a_fleet_whose_missions_disagree_is_one_line_and_exit_2(tmp_pat
     assert code == 2
     assert out.err.count("\n") == 1 and f"b.toml: {key}: " in out.err and rule in out.err, out.err
     assert out.out == ""
+
+
+def test_run_refuses_a_fleet_mission_without_its_own_system_id_before_anything_is_written(tmp_path, capsys):
+    text = MISSION + FENCE + f'\n[vehicle]\nlog_dir = "{tmp_path / "logs"}"\n\n[fleet]\nsystem_ids = [1, 2, 3]\n'
+    path = write(tmp_path, text)
+    code = main(["run", str(path)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "vehicle.system_id: is required with [fleet]" in err, err
+    assert not (tmp_path / "logs").exists()
+
+
+def test_run_refuses_a_system_id_outside_the_fleet(tmp_path, capsys):
+    code = main(["run", str(write(tmp_path, fleet())), "--system-id", "9"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--system-id: 9 is not among" in err, err

@@ -135,10 +135,15 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
 
 
 def with_system_id(mission, system_id: int | None):
-    """The mission with --system-id as its [vehicle] system_id (a member of its fleet, if it has one)."""
+    """The mission with --system-id as its [vehicle] system_id (a member of its fleet, if it has one); a fleet
+    mission needs one or the other."""
     import dataclasses
 
     if system_id is None:
+        if mission.fleet is not None and mission.vehicle.system_id is None:
+            raise MissionError(mission.path, "vehicle.system_id", "is required with [fleet] (or `run --system-id "
+                                                                  "N`): which autopilot on the fleet's network is "
+                                                                  "this rover's")
         return mission
     if mission.fleet is not None and system_id not in mission.fleet.system_ids:
         raise UsageError(f"--system-id: {system_id} is not among {mission.path}'s fleet.system_ids "

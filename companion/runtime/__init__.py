@@ -31,10 +31,6 @@ async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: 
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
     latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot);
     supervision: a runtime.supervision.Supervision telling systemd how the daemon is (None: nothing)."""
-    if mission.fleet is not None and mission.vehicle.system_id is None:
-        raise MissionError(mission.path, "vehicle.system_id", "is required with [fleet] (or `run --system-id N`): "
-                                                              "on a network the fleet shares, which autopilot is "
-                                                              "this rover's")
     link, adapter = await _connect(mission.path, mission.vehicle, autopilot, url, mission.frame, clock, log, mission)
     daemon = Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s,
