@@ -212,13 +212,18 @@ class Surroundings:
 
 
 
+CLOSING_M = 0.25  # a path that comes no more than this much closer to another rover does not close in on it
+
+
 def closes_in(path: np.ndarray, points: np.ndarray, keep_m: float) -> bool:
-    """Moving along path (from its first point) brings the body within keep_m of one of points, closer than it
-    starts: a rover already too near another may still move away from it."""
+    """Moving along path (from its first point) brings the body within keep_m of one of points, more than
+    CLOSING_M closer than it starts: a rover already too near another may still move away from it, or pass
+    it - two cars stopped side by side within each other's keep, each of whose every way out first came a
+    few centimetres closer to the other, stood for good."""
     if not len(points):
         return False
     d = np.hypot(path[:, None, 0] - points[None, :, 0], path[:, None, 1] - points[None, :, 1])
-    return bool(((d[1:] < keep_m) & (d[1:] < d[0] - 1e-6)).any())
+    return bool(((d[1:] < keep_m) & (d[1:] < d[0] - CLOSING_M)).any())
 
 
 @dataclass
