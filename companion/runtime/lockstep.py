@@ -46,6 +46,10 @@ class Lockstep:
 
     def advance(self) -> None:
         self._step(self.dt_s)
+        self.exchange()
+
+    def exchange(self) -> None:
+        """The daemon's turn at the vehicle's time: what arrived, its heartbeat and tick, what it sends."""
         t = self._now_s()
         d, codec = self.daemon, self.daemon.adapter
         data = self.port.receive()
@@ -80,6 +84,6 @@ def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Gener
         codec = Px4Codec(mission.frame)
         daemon = Daemon(mission, codec, log, rng, prestream=True, latch_store=latch_store)
         return Lockstep(daemon, port, rover.step, lambda: rover.now_s, keep_streaming=codec.advance)
-    codec = ArduPilotCodec(mission.frame, signing=signing)
+    codec = ArduPilotCodec.for_mission(mission, signing=signing)
     daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
     return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
