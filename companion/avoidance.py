@@ -36,6 +36,7 @@ from enum import Enum
 
 import numpy as np
 
+from companion.beam_speed import curve_speed_m_s
 from companion.obstacle_memory import ObstacleMemory, arc_path, inside_edges, spread_across, straight_path
 from companion.obstacles import Sector, SectorView
 from companion.seen_ground import SeenGround
@@ -145,6 +146,7 @@ class AvoidanceConfig:
     clear_distance_m: float
     move_on_m: float
     boxed_in_s: float
+    sees_ahead_only: bool = False  # one forward beam: it does not look round an arc (beam_speed)
 
 
 @dataclass(frozen=True)
@@ -439,6 +441,13 @@ class Avoidance:
         return self.config.steering is Steering.ACKERMANN and pose.speed_m_s >= STOPPED_SPEED_M_S and \
             self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD)
 
+    def _flowing_speed_m_s(self, s: Surroundings) -> float:
+        """The first arc's speed: the patrol's, or as fast as a single forward beam shows the arc in time."""
+        c = self.config
+        if not c.sees_ahead_only:
+            return c.speed_m_s
+        return curve_speed_m_s(1.0 / c.turn_radius_m, s.memory.reach_m, c.speed_m_s)
+
     def _stop_then(self, s: Surroundings, pose: _Pose) -> TurnOnSpot:
         self._flowing = False
         self._enter(Phase.STOPPING, s.t_s, pose)
@@ -590,7 +599,7 @@ class Avoidance:
         if not self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD) or s.ahead.state is Sector.BLOCKED \
                 and s.ahead.nearest_m is not None and s.ahead.nearest_m < s.memory.reach_m + 0.2:
             return self._stop_then(s, pose)
-        speed = self.config.speed_m_s if self._flowing else min(ARC_SPEED_M_S, self.config.speed_m_s)
+        speed = self._flowing_speed_m_s(s) if self._flowing else min(ARC_SPEED_M_S, self.config.speed_m_s)
         return Drive(speed, self._turn_sign * speed / self.config.turn_radius_m)
 
     def _reversing(self, s: Surroundings, pose: _Pose):

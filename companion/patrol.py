@@ -34,8 +34,10 @@ import numpy as np
 
 from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
                                   Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
+from companion.beam_speed import curve_speed_m_s, max_curvature_1_m
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
+from companion.fence_return import RETURN_MAX_M, way_back_in
 from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
 from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
@@ -241,6 +243,8 @@ MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 DETOUR_TURN_S = 1.5  # after a detour the rover turns onto the new path: its heading is not checked meanwhile
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
+CURVE_SAMPLE_S = 0.1  # the plan's bends are measured on points this far apart in plan time ...
+CURVE_PREVIEW_S = 0.5  # ... from the rover to this far beyond the target: the rover slows with the target
 # The planned path keeps this much more than the clearance from remembered returns: a return is a speck of a
 # surface, and a detour costs nothing, where an avoidance costs a real rover seconds of braking and starting.
 PLAN_MARGIN_M = 0.5
@@ -498,6 +502,11 @@ class Patrol:
         fence = self.mission.fence
         return fence is not None and fence.breached(pose.east_m, pose.north_m)
 
+    def _overshot(self, pose: Position) -> bool:
+        """Carried a little way past the fence during this patrol (fence_return), not found far outside."""
+        return self.planner is not None and \
+            0.0 < self.mission.fence.beyond_fence_m(pose.east_m, pose.north_m) <= RETURN_MAX_M
+
     def _left_fence(self, t_s: float) -> bool:
         """The rover is outside the fence (a position jump, a push): stop, and wait for it to be brought back."""
         if not self._outside_fence(self._v.pose):
@@ -536,6 +545,13 @@ class Patrol:
             return
         if self._ours() and v.pose.t_s >= self._link_back_s:
             if self._outside_fence(v.pose):
+                if self._overshot(v.pose):
+                    self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) "
+                                                           "is just outside the fence: bringing it back in")
+                    self._emit(way_back_in(self.mission.fence, self.memory, t, v.pose.east_m, v.pose.north_m,
+                                           v.pose.yaw_rad, self.steering, self._avoidance_config().can_reverse,
+                                           self.mission.vehicle.turn_radius_m))
+                    return
                 self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) is "
                                                        "outside the fence: not patrolling until it is brought back inside")
                 self._emit(STOP)
@@ -760,7 +776,8 @@ class Patrol:
         o, v = self.mission.obstacles, self.mission.vehicle
         # PX4 rovers cannot reverse in Offboard (velocity setpoints backwards make a car circle forward).
         return AvoidanceConfig(self.config.speed_m_s, self.steering, v.autopilot == "ardupilot", v.turn_radius_m,
-                               o.trigger_distance_m, o.clear_distance_m, self._move_on_m(), o.boxed_in_s)
+                               o.trigger_distance_m, o.clear_distance_m, self._move_on_m(), o.boxed_in_s,
+                               self.view.sees_ahead_only)
 
     def _start_avoidance(self, t_s: float, why: str) -> None:
         pose = self._v.pose
@@ -939,11 +956,26 @@ class Patrol:
         self._progress_t_s = max(self._progress_t_s, path[0][0])
         return math.sqrt(best_d2)
 
+    @property
+    def _curves_unseen(self) -> bool:
+        """A car that sees only ahead: its beam does not look round the curves it takes, and it cannot turn
+        on the spot to look first (a skid-steer keeps to seen ground instead)."""
+        return self.view.sees_ahead_only and self.steering is Steering.ACKERMANN
+
+    def _curve_speed_m_s(self) -> float:
+        """How fast the plan may carry the car along the path from the rover to just beyond its target
+        (beam_speed): the target slows at a bend and the rover, following it, has slowed by the time it gets there."""
+        end_s = self.plan_t_s + self.config.lead_s + CURVE_PREVIEW_S
+        path = np.array(self.planner.positions_at(np.arange(self._progress_t_s, end_s, CURVE_SAMPLE_S).tolist()))
+        return curve_speed_m_s(max_curvature_1_m(path), self.memory.reach_m, self.config.speed_m_s)
+
     def _advance_plan(self, t_s: float, dt_s: float, pose: Position) -> None:
         c, planner = self.config, self.planner
         off_path_m = self._progress(pose)
         lag_s = self.plan_t_s - self._progress_t_s
         rate = min(max((c.lag_hold_s - lag_s) / (c.lag_hold_s - c.lag_ok_s), 0.0), 1.0)
+        if self._curves_unseen:
+            rate = min(rate, self._curve_speed_m_s() / c.speed_m_s)
         self.plan_t_s += rate * dt_s
         if off_path_m > c.far_m or rate < HELD_RATE:
             if self._far_since_s is None:

@@ -111,6 +111,13 @@ class Fence:
             return True
         return self._forbidden is not None and bool(shapely.intersects_xy(self._forbidden, east_m, north_m))
 
+    def beyond_fence_m(self, east_m: float, north_m: float) -> float:
+        """How far (east, north) lies outside the fence itself (not its margin; keep-outs aside); 0 inside or
+        without a fence."""
+        if self.polygon_enu is None or shapely.contains_xy(self.polygon, east_m, north_m):
+            return 0.0
+        return float(self.polygon.distance(shapely.Point(east_m, north_m)))
+
     def near_keep_out(self, points_enu: np.ndarray, tolerance_m: float) -> np.ndarray:
         """For each point (N x 2): whether it lies within tolerance_m of a keep-out itself (not its margin)."""
         if self._forbidden is None:

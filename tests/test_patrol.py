@@ -133,7 +133,7 @@ def test_setpoints_are_a_moving_target_ahead_of_the_rover():
 
 
 def test_blocked_rover_holds_the_reference_then_is_reseeded():
-    r = engaged()
+    r = engaged(all_round=True)  # sensors all round: no curve of the plan slows its clock (beam_speed)
     c = r.p.config
     targets = of(r.run(c.far_s - 1.0), PositionTarget)  # the rover never moves
     assert r.p.plan_t_s == pytest.approx(c.lag_hold_s, abs=0.3)
@@ -554,3 +554,48 @@ def test_a_return_is_placed_from_where_it_was_measured_not_from_the_last_positio
     r.p.handle(DistanceSensor(r.t, 0, 0, 300, 20, 1200, measured_from=MeasuredFrom(r.e, r.n, r.yaw + math.pi / 2)))
     points = r.p.memory.points(r.t)
     assert len(points) and all(abs(e - r.e) < 0.5 and n - r.n > 2.9 for e, n in points)
+
+
+def test_a_car_that_sees_only_ahead_is_carried_slower_through_the_plan_s_bends():
+    # The same plan driven by a car chasing its targets at up to the mission speed, with one forward
+    # rangefinder and with sensors all round: the single beam does not look round a bend (beam_speed), so
+    # the plan clock slows at the bends; all round it runs at full speed.
+    def chase(r, seconds):
+        for _ in range(int(seconds / 0.1)):
+            for target in of(r.tick(), PositionTarget):
+                d = math.hypot(target.east_m - r.e, target.north_m - r.n)
+                if d > 1e-6:
+                    r.yaw = math.atan2(target.north_m - r.n, target.east_m - r.e)
+                    step = min(d, 0.1 * r.p.mission.speed_m_s)
+                    r.e, r.n = r.e + step * math.cos(r.yaw), r.n + step * math.sin(r.yaw)
+        return r.p.plan_t_s
+
+    ahead = chase(engaged(steering="ackermann"), 60.0)
+    around = chase(engaged(steering="ackermann", all_round=True), 60.0)
+    assert 0.5 * around < ahead < 0.97 * around
+
+
+def test_a_car_carried_just_past_the_fence_is_brought_back_in_and_patrols_again():
+    r = engaged(steering="ackermann", all_round=True)
+    fence = r.p.mission.fence
+    # Put the rover 0.5 m beyond the fence's east edge, nose pointing out (east): it backs up, swinging in.
+    east_edge = max(e for e, _ in fence.polygon_enu)
+    r.e, r.n, r.yaw, r.speed = east_edge + 0.5, 0.0, 0.0, 0.0
+    out = r.run(0.2)
+    assert r.p.state is State.ENGAGING
+    drives = of(out, Drive)
+    assert drives and drives[-1].speed_m_s < 0
+    assert any(i.kind == "outside_fence" and "bringing it back in" in i.detail for i in of(out, Note))
+    # Back inside the fence itself, the patrol resumes from where the rover is.
+    r.e = east_edge - 0.2
+    r.run(0.3)
+    assert r.p.state is State.PATROLLING
+
+
+def test_a_rover_found_far_outside_the_fence_is_not_driven_anywhere():
+    r = engaged(steering="ackermann", all_round=True)
+    east_edge = max(e for e, _ in r.p.mission.fence.polygon_enu)
+    r.e, r.n, r.yaw = east_edge + 10.0, 0.0, math.pi  # facing in, but too far out for an overshoot
+    out = r.run(1.0)
+    assert r.p.state is State.ENGAGING and not of(out, Drive) and not of(out, PositionTarget)
+    assert all(i == TurnOnSpot(0.0) for i in of(out, TurnOnSpot))
