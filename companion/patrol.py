@@ -32,8 +32,8 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
-                                  Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
+from companion.avoidance import (STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading,
+                                  StatusText, Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
 from companion.beam_speed import curve_speed_m_s, max_curvature_1_m
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
@@ -243,6 +243,13 @@ MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 DETOUR_TURN_S = 1.5  # after a detour the rover turns onto the new path: its heading is not checked meanwhile
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
+# A skid-steer turns on the spot to face a target further off its nose than FACE_RAD (below Rover's own pivot
+# angle, WP_PIVOT_ANGLE 60 degrees), until it is within FACED_RAD; a target nearer than FACE_MIN_M is not
+# faced (its bearing swings as the rover reaches it).
+FACE_RAD = math.radians(50.0)
+FACED_RAD = math.radians(10.0)
+FACE_MIN_M = 0.5
+FACE_S = 5.0  # 180 degrees at TURN_RATE_RAD_S, with a second to spare
 CURVE_SAMPLE_S = 0.1  # the plan's bends are measured on points this far apart in plan time ...
 CURVE_PREVIEW_S = 0.5  # ... from the rover to this far beyond the target: the rover slows with the target
 # The planned path keeps this much more than the clearance from remembered returns: a return is a speck of a
@@ -320,6 +327,7 @@ class Patrol:
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
         self._look: tuple[np.ndarray, float] | None = None  # (spot to look at, since t_s)
+        self._facing_since_s: float | None = None  # since when a skid-steer turns on the spot to face its target
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -969,6 +977,23 @@ class Patrol:
         path = np.array(self.planner.positions_at(np.arange(self._progress_t_s, end_s, CURVE_SAMPLE_S).tolist()))
         return curve_speed_m_s(max_curvature_1_m(path), self.memory.reach_m, self.config.speed_m_s)
 
+    def _facing_turn(self, t_s: float, pose: Position, sp) -> TurnOnSpot | None:
+        """A skid-steer whose next target lies far off its nose turns on the spot to face it first, rather
+        than leave the turn to Rover: Rover pivots (WP_PIVOT_ANGLE) with its input-shaped target frozen where
+        it was, and afterwards chases that target's old position and velocity (AR_WPNav::update skips the
+        shaping while pivoting), a loop of metres off the path at up to 1.5 m/s on real SITL. A turn that
+        has not brought the target round within FACE_S is left to Rover."""
+        d_e, d_n = sp.east_m - pose.east_m, sp.north_m - pose.north_m
+        off = wrap_pi(math.atan2(d_n, d_e) - pose.yaw_rad)
+        facing = self._facing_since_s is not None
+        if math.hypot(d_e, d_n) < FACE_MIN_M or abs(off) <= (FACED_RAD if facing else FACE_RAD) or \
+                facing and t_s - self._facing_since_s > FACE_S:
+            self._facing_since_s = None
+            return None
+        if not facing:
+            self._facing_since_s = t_s
+        return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+
     def _advance_plan(self, t_s: float, dt_s: float, pose: Position) -> None:
         c, planner = self.config, self.planner
         off_path_m = self._progress(pose)
@@ -976,6 +1001,11 @@ class Patrol:
         rate = min(max((c.lag_hold_s - lag_s) / (c.lag_hold_s - c.lag_ok_s), 0.0), 1.0)
         if self._curves_unseen:
             rate = min(rate, self._curve_speed_m_s() / c.speed_m_s)
+        if self.steering is Steering.SKID:
+            turn = self._facing_turn(t_s, pose, planner.setpoint_at(self.plan_t_s + c.lead_s))
+            if turn is not None:
+                self._emit(turn)  # the plan clock waits for it
+                return
         self.plan_t_s += rate * dt_s
         if off_path_m > c.far_m or rate < HELD_RATE:
             if self._far_since_s is None:

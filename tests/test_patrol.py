@@ -52,6 +52,8 @@ class Rover:
         else:
             out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
         out += self.p.handle(Tick(self.t))
+        for turn in of(out, TurnOnSpot):  # a rover turns as it is told (a stop is a turn at rate 0)
+            self.yaw += turn.yaw_rate_rad_s * dt
         if follow:
             for i in of(out, PositionTarget):  # drives onto it, facing the way it went
                 if math.hypot(i.east_m - self.e, i.north_m - self.n) > 1e-6:
@@ -549,9 +551,10 @@ def test_a_rover_that_sees_beside_itself_or_a_car_drives_without_looking():
 def test_a_return_is_placed_from_where_it_was_measured_not_from_the_last_position():
     r = engaged(steering="skid")
     r.range_cm = 1201
-    r.tick()
+    r.yaw = 0.0
+    r.tick()  # the last position report: facing east
     # The rover has turned a quarter left since its last position report: the return lies north of it.
-    r.p.handle(DistanceSensor(r.t, 0, 0, 300, 20, 1200, measured_from=MeasuredFrom(r.e, r.n, r.yaw + math.pi / 2)))
+    r.p.handle(DistanceSensor(r.t, 0, 0, 300, 20, 1200, measured_from=MeasuredFrom(r.e, r.n, math.pi / 2)))
     points = r.p.memory.points(r.t)
     assert len(points) and all(abs(e - r.e) < 0.5 and n - r.n > 2.9 for e, n in points)
 
