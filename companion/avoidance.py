@@ -61,6 +61,10 @@ WAY_HEADINGS = 24  # the headings a way out is looked for along (ENU, evenly spa
 HOLD_LOOK_S = 1.0  # a hold looks for a way out this often
 LOOK_S = 3.0  # a skid-steer turns to look at unseen ground (and back) for this long at most each way
 LOOK_ALIGNED_RAD = math.radians(5.0)
+# A look that has aimed the beam at a spot not yet shown free stands this long before it judges: on real
+# ArduPilot the beam is placed from a yaw that lags the turn, so the last beams of a turn fell short of the spot
+# and 8 of 12 spots a look did not show lay metres from any post.
+LOOK_DWELL_S = 0.5
 HELD_MATCH_RAD = math.radians(1.0)  # a beam is compared with the held beams covering its centre this closely
 SETTLED_RAD = math.radians(1.0)  # a hold's baseline is what the beams see once the rover turns less than this a look
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
@@ -268,6 +272,7 @@ class Avoidance:
         self._moving_s = now_s  # last time the rover was seen moving while moving on
         self._look: tuple[np.ndarray, float, bool] | None = None  # (spot, heading to come back to, coming back)
         self._looked_at: np.ndarray | None = None  # the spot of the last look, until the turn goes on
+        self._aimed_since_s: float | None = None  # a look's beam on its spot since
         self.turns = 0  # manoeuvres started, for the log
         self._flowing = False  # the first arc, begun in stride at patrol speed
         self.notes: list[tuple[str, str]] = []
@@ -586,12 +591,21 @@ class Avoidance:
         if turn is not None:
             return turn
         if not back:
+            if not s.seen_ground.shown(s.t_s, spot) and s.t_s - self._aimed_s(s.t_s) < LOOK_DWELL_S:
+                return STOP
+            self._aimed_since_s = None
             self._look = (spot, heading, True)
             self._phase_since_s = s.t_s
             return self._looking(s, pose)
         self._look, self._looked_at = None, spot
         self._enter(Phase.TURNING, s.t_s, pose)
         return self._turning(s, pose)
+
+    def _aimed_s(self, t_s: float) -> float:
+        """Since when a look has had the beam on its spot."""
+        if self._aimed_since_s is None:
+            self._aimed_since_s = t_s
+        return self._aimed_since_s
 
     def _arcing(self, s: Surroundings, pose: _Pose):
         if self._aligned_or_clear(s, pose):

@@ -32,8 +32,8 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading,
-                                  StatusText, Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
+from companion.avoidance import (LOOK_DWELL_S, STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig,
+                                  Drive, Heading, StatusText, Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
 from companion.beam_speed import curve_speed_m_s, max_curvature_1_m
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
@@ -326,7 +326,7 @@ class Patrol:
         self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
-        self._look: tuple[np.ndarray, float] | None = None  # (spot to look at, since t_s)
+        self._look: tuple[np.ndarray, float, float | None] | None = None  # (spot to look at, since, aimed at since)
         self._facing_since_s: float | None = None  # since when a skid-steer turns on the spot to face its target
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
@@ -760,14 +760,20 @@ class Patrol:
         first, the plan clock held; True while it does. A spot a look did not show free is an obstacle's; one it
         did show may leave others beside it to look at."""
         if self._look is not None:
-            spot, since = self._look
+            spot, since, aimed_s = self._look
             # Aimed from where the rover is now: it may still be rolling to a stop when the look begins.
             turn = look_turn(math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m), pose.yaw_rad, t_s - since)
-            if turn is not None:
+            if turn is not None and aimed_s is None:
                 self._emit(turn)
                 return True
+            shown = self.seen.shown(t_s, spot)
+            if not shown and (aimed_s is None or t_s - aimed_s < LOOK_DWELL_S):
+                # Aimed: stand a moment for the beam to catch up (look_dwell).
+                self._look = (spot, since, t_s if aimed_s is None else aimed_s)
+                self._emit(STOP)
+                return True
             self._look = None
-            if not self.seen.shown(t_s, spot):
+            if not shown:
                 # Remembered as an obstacle's, so that the avoidance keeps the body clear of it rather than
                 # turning until its beam is clear and driving over it.
                 self.memory.suppose(t_s, spot)
@@ -776,7 +782,7 @@ class Patrol:
         spot = self._unseen_on_the_way(t_s, pose, path)
         if spot is None:
             return False
-        self._look = (spot, t_s)
+        self._look = (spot, t_s, None)
         self._note(t_s, "look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look")
         return self._looking(t_s, pose, path)
 

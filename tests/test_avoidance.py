@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from companion.avoidance import (ARC_SPEED_M_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SEEN_MAX_M,
+from companion.avoidance import (ARC_SPEED_M_S, LOOK_DWELL_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SEEN_MAX_M,
                                  REVERSE_SLOW_M_S, STOP,
                                  TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading, Phase, Rung,
                                  StatusText, Steering, Surroundings, TurnOnSpot)
@@ -385,16 +385,17 @@ def looking_rover(shown_by_the_look):
                                             seen_radius_m=0.4)
     told = [a.step(s(0.0, BLOCKED), 0.0, 0.0, 0.0, 0.0), a.step(s(0.5), 0.0, 0.0, 1.0, 0.0)]
     assert a.phase is Phase.LOOKING
-    told.append(a.step(s(1.0), 0.0, 0.0, gap, 0.0))  # facing the gap: the look is done, back to the way out
+    told.append(a.step(s(1.0), 0.0, 0.0, gap, 0.0))  # facing the gap, not shown yet: it stands a moment
     if shown_by_the_look:
         ground_seen_from_the_origin(ground, 1.0, np.linspace(gap - 0.2, gap + 0.2, 41))
-    told.append(a.step(s(1.5), 0.0, 0.0, 1.0, 0.0))
+    told.append(a.step(s(1.0 + LOOK_DWELL_S), 0.0, 0.0, gap, 0.0))  # the look is done, back to the way out
+    told.append(a.step(s(2.0), 0.0, 0.0, 1.0, 0.0))
     return a, m, told
 
 
 def test_a_skid_steer_seeing_only_ahead_looks_at_unseen_ground_before_moving_on_over_it():
     a, _, told = looking_rover(shown_by_the_look=True)
-    assert told[1:] == [TurnOnSpot(-TURN_RATE_RAD_S), TurnOnSpot(TURN_RATE_RAD_S), Heading(1.0, 1.0)]
+    assert told[1:] == [TurnOnSpot(-TURN_RATE_RAD_S), STOP, TurnOnSpot(TURN_RATE_RAD_S), Heading(1.0, 1.0)]
     assert a.phase is Phase.MOVING_ON
 
 
@@ -402,7 +403,7 @@ def test_ground_a_look_did_not_show_is_an_obstacles_and_the_turn_goes_on():
     a, m, told = looking_rover(shown_by_the_look=False)
     assert told[-1] == TurnOnSpot(TURN_RATE_RAD_S) and a.phase is Phase.TURNING
     gap = 1.0 - math.radians(30.0)
-    remembered = m.points(1.5)
+    remembered = m.points(2.0)
     assert (np.abs(np.arctan2(remembered[:, 1], remembered[:, 0]) - gap) < 0.2).any()
     assert [k for k, _ in a.drain()[0]].count("avoid_unseen") == 1
 
