@@ -47,6 +47,9 @@ STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
 STUCK_S = 3.0  # moving without getting anywhere for this long (pushing against something): try again
 TURN_RATE_RAD_S = math.radians(45.0)
+# A look turns faster: the beam still crosses every bearing it sweeps (about 6 degrees between Rover's 14 Hz
+# DISTANCE_SENSOR messages, against a 10 degree beam), and a skid-steer seeing only ahead looks every few metres.
+LOOK_TURN_RATE_RAD_S = math.radians(90.0)
 ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
 ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
 REVERSE_SLOW_M_S = 0.2  # backing up blind ...
@@ -117,7 +120,7 @@ def look_turn(aim_rad: float, yaw_rad: float, looking_s: float) -> TurnOnSpot | 
     or the look has lasted LOOK_S."""
     off = wrap_pi(aim_rad - yaw_rad)
     if abs(off) > LOOK_ALIGNED_RAD and looking_s < LOOK_S:
-        return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+        return TurnOnSpot(math.copysign(LOOK_TURN_RATE_RAD_S, off))
     return None
 
 

@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from companion.avoidance import (ARC_SPEED_M_S, LOOK_DWELL_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SEEN_MAX_M,
+from companion.avoidance import (ARC_SPEED_M_S, LOOK_DWELL_S, LOOK_TURN_RATE_RAD_S, REVERSE_BLIND_M, REVERSE_FAST_M_S, REVERSE_SEEN_MAX_M,
                                  REVERSE_SLOW_M_S, STOP,
                                  TURN_RATE_RAD_S, Avoidance, AvoidanceConfig, Drive, Heading, Phase, Rung,
                                  StatusText, Steering, Surroundings, TurnOnSpot)
@@ -395,7 +395,7 @@ def looking_rover(shown_by_the_look):
 
 def test_a_skid_steer_seeing_only_ahead_looks_at_unseen_ground_before_moving_on_over_it():
     a, _, told = looking_rover(shown_by_the_look=True)
-    assert told[1:] == [TurnOnSpot(-TURN_RATE_RAD_S), STOP, TurnOnSpot(TURN_RATE_RAD_S), Heading(1.0, 1.0)]
+    assert told[1:] == [TurnOnSpot(-LOOK_TURN_RATE_RAD_S), STOP, TurnOnSpot(LOOK_TURN_RATE_RAD_S), Heading(1.0, 1.0)]
     assert a.phase is Phase.MOVING_ON
 
 

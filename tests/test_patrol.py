@@ -38,6 +38,7 @@ class Rover:
         self.speed = 0.0
         self.range_cm = 1201  # nothing within the rangefinder's 12 m
         self.all_round = False  # True: proximity sectors all round instead of one forward rangefinder
+        self.turns = True  # False: a rover that does not turn when told to
 
     def tick(self, dt=0.1, heartbeat=True, follow=False):
         self.t += dt
@@ -52,7 +53,7 @@ class Rover:
         else:
             out += self.p.handle(DistanceSensor(self.t, 0, 0, self.range_cm, 20, 1200))
         out += self.p.handle(Tick(self.t))
-        for turn in of(out, TurnOnSpot):  # a rover turns as it is told (a stop is a turn at rate 0)
+        for turn in of(out, TurnOnSpot) if self.turns else ():  # as told (a stop is a turn at rate 0)
             self.yaw += turn.yaw_rate_rad_s * dt
         if follow:
             for i in of(out, PositionTarget):  # drives onto it, facing the way it went
@@ -498,6 +499,7 @@ def test_a_skid_steer_with_a_rangefinder_only_turns_to_look_before_driving_onto_
 
 def test_a_look_that_shows_nothing_makes_the_unseen_ground_an_obstacle():
     r = engaged(steering="skid")
+    r.turns = False
     out = r.run(LOOK_S + 1.0)  # this rover never turns: the look shows nothing new
     assert r.p.state is State.AVOIDING
     starts = [i.detail for i in out if isinstance(i, Note) and i.kind == "avoid_start"]
