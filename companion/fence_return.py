@@ -3,9 +3,12 @@
 Outside the fence no plan starts (safety invariant 3), and a rover left standing there stays there for
 good. One only a little way out (at most RETURN_MAX_M beyond the fence; further is a position jump or a
 push, not an overshoot) is brought back in by motions that never take it further out: a skid-steer turns
-on the spot to face the inside and drives in; a car drives forward if its nose points inwards, else backs
-up if it can, swinging towards the inside either way; a car that cannot reverse and faces out stands. The
-motion is checked against the obstacle memory; a blocked one stops the rover instead.
+on the spot to face the inside and drives in; a car facing out backs up if it can, its nose swinging
+towards the inside (the first leg of a three-point turn: its tail goes in until it lies along the fence),
+and facing in or along it drives forward, swinging towards the inside; a car that cannot reverse and faces
+out stands. A car is done only once it no longer faces out: put back inside facing out, the turn round
+to its next target would take it out again. The motion is checked against the obstacle memory; a blocked
+one stops the rover instead.
 
 Sans-IO; ENU, yaw from east counter-clockwise.
 """
@@ -36,12 +39,12 @@ def way_back_in(fence: Fence, memory: ObstacleMemory, t_s: float, east_m: float,
             return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
         path = straight_path(east_m, north_m, inward, CHECK_M)
         return STOP if memory.path_blocked(t_s, path) else Heading(inward, RETURN_SPEED_M_S)
-    forward = abs(off) <= math.pi / 2
+    forward = not faces_out(fence, east_m, north_m, yaw_rad)
     if not forward and not can_reverse:
         return STOP
-    # Backing up, the way the rover goes is its tail's: that is what is swung towards the inside.
-    way_off = off if forward else wrap_pi(off - math.pi)
-    turn = math.copysign(1.0, way_off) if abs(way_off) > FACING_RAD else 0.0
+    # Either way the nose swings towards the inside: backing up, the tail then turns from the inside towards
+    # along the fence, so the rover never goes further out.
+    turn = math.copysign(1.0, off) if abs(off) > FACING_RAD else 0.0
     speed_sign = 1.0 if forward else -1.0
     if turn:
         path = arc_path(east_m, north_m, yaw_rad, turn_radius_m, speed_sign, turn, CHECK_M / turn_radius_m)
@@ -50,3 +53,9 @@ def way_back_in(fence: Fence, memory: ObstacleMemory, t_s: float, east_m: float,
     if memory.path_blocked(t_s, path):
         return STOP
     return Drive(speed_sign * RETURN_SPEED_M_S, turn * RETURN_SPEED_M_S / turn_radius_m)
+
+
+def faces_out(fence: Fence, east_m: float, north_m: float, yaw_rad: float) -> bool:
+    """The nose points away from the inside of the fence (more than a right angle from the way in)."""
+    inward_e, inward_n = fence.inward_normal(east_m, north_m)
+    return abs(wrap_pi(math.atan2(inward_n, inward_e) - yaw_rad)) > math.pi / 2

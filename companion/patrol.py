@@ -37,7 +37,7 @@ from companion.avoidance import (LOOK_DWELL_S, STOP, STOPPED_SPEED_M_S, TURN_RAT
 from companion.beam_speed import curve_speed_m_s, max_curvature_1_m
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
-from companion.fence_return import RETURN_MAX_M, way_back_in
+from companion.fence_return import RETURN_MAX_M, faces_out, way_back_in
 from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
 from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
@@ -328,6 +328,7 @@ class Patrol:
         self.seen = SeenGround(mission.obstacles.memory_s)
         self._look: tuple[np.ndarray, float, float | None] | None = None  # (spot to look at, since, aimed at since)
         self._facing_since_s: float | None = None  # since when a skid-steer turns on the spot to face its target
+        self._returning = False  # bringing the rover back in after a curve carried it past the fence
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -510,6 +511,11 @@ class Patrol:
         fence = self.mission.fence
         return fence is not None and fence.breached(pose.east_m, pose.north_m)
 
+    def _car_faces_out(self, pose: Position) -> bool:
+        """A car back inside the fence but facing out: its turn round would take it out again."""
+        return self.steering is Steering.ACKERMANN and faces_out(self.mission.fence, pose.east_m, pose.north_m,
+                                                                 pose.yaw_rad)
+
     def _overshot(self, pose: Position) -> bool:
         """Carried a little way past the fence during this patrol (fence_return), not found far outside."""
         return self.planner is not None and \
@@ -552,8 +558,9 @@ class Patrol:
                 self._emit(self._hold_here())
             return
         if self._ours() and v.pose.t_s >= self._link_back_s:
-            if self._outside_fence(v.pose):
-                if self._overshot(v.pose):
+            if self._outside_fence(v.pose) or self._returning and self._car_faces_out(v.pose):
+                if self._overshot(v.pose) or self._returning and not self._outside_fence(v.pose):
+                    self._returning = True
                     self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) "
                                                            "is just outside the fence: bringing it back in")
                     self._emit(way_back_in(self.mission.fence, self.memory, t, v.pose.east_m, v.pose.north_m,
@@ -929,6 +936,7 @@ class Patrol:
 
     def _start_patrol(self, t_s: float) -> None:
         pose = self._v.pose
+        self._returning = False
         if self.planner is None:
             self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0, fleet=self._plan_fleet)
             self.plan_t_s = 0.0

@@ -34,6 +34,8 @@ def test_a_car_goes_back_in_forward_or_backing_up_and_never_further_out(yaw_deg)
     assert abs(command.speed_m_s) == RETURN_SPEED_M_S
     assert (command.speed_m_s > 0) == (abs(yaw_deg) >= 90.0)  # the nose points in (west): forward
     assert end_distance(command, yaw) < FENCE.distance_m(*OUT)
+    if yaw_deg not in (0.0, 180.0):  # the nose swings towards the inside, whichever way the car rolls
+        assert math.copysign(1.0, command.yaw_rate_rad_s) == (1.0 if 0.0 < yaw_deg < 180.0 else -1.0)
 
 
 def test_a_car_that_cannot_reverse_and_faces_out_stands():

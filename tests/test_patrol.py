@@ -591,8 +591,12 @@ def test_a_car_carried_just_past_the_fence_is_brought_back_in_and_patrols_again(
     drives = of(out, Drive)
     assert drives and drives[-1].speed_m_s < 0
     assert any(i.kind == "outside_fence" and "bringing it back in" in i.detail for i in of(out, Note))
-    # Back inside the fence itself, the patrol resumes from where the rover is.
+    # Back inside the fence but still facing out, it goes on backing up, its nose swinging in; once it no
+    # longer faces out the patrol resumes from where the rover is.
     r.e = east_edge - 0.2
+    out = r.run(0.3)
+    assert r.p.state is State.ENGAGING and of(out, Drive)[-1].speed_m_s < 0
+    r.yaw = math.radians(100.0)
     r.run(0.3)
     assert r.p.state is State.PATROLLING
 
