@@ -18,7 +18,7 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from sitl_tests import courses
+from sitl_tests import courses, real_sitl
 from sitl_tests.twins import Scenario, disagreements, run_real, run_twin, table
 
 TARGETS = {  # the issue's figures for 10 minutes of the posts course
@@ -31,8 +31,13 @@ TARGETS = {  # the issue's figures for 10 minutes of the posts course
 
 
 def _one(job):
+    """One run and its twin; a SITL that dies or stops answering costs that run only (its first line is
+    returned), not the other runs of a 40-minute bench."""
     scenario, seed, duration_s, work = job
-    real = run_real(scenario, seed, duration_s, work / f"{scenario.frame}-{scenario.sensors}-{seed}-real")
+    try:
+        real = run_real(scenario, seed, duration_s, work / f"{scenario.frame}-{scenario.sensors}-{seed}-real")
+    except real_sitl.SitlDied as died:
+        return scenario, seed, None, str(died).splitlines()[0]
     twin = run_twin(scenario, seed, duration_s, work / f"{scenario.frame}-{scenario.sensors}-{seed}-mock")
     return scenario, seed, real, twin
 
@@ -60,12 +65,18 @@ def main() -> None:
         results = []
         with ThreadPoolExecutor(args.jobs) as pool:
             for scenario, seed, real, twin in pool.map(_one, jobs):
+                if real is None:
+                    print(f"{scenario.label:38s} seed {seed:2d} real: not measured, {twin}", flush=True)
+                    continue
                 print(line(scenario, seed, real, "real"), flush=True)
                 print(line(scenario, seed, twin, "mock"), flush=True)
                 results.append((scenario, seed, real, twin))
     print()
     for scenario in scenarios:
         runs = [(real, twin) for sc, _, real, twin in results if sc == scenario]
+        if not runs:
+            print(f"{scenario.label}: no run measured")
+            continue
         print(f"{scenario.label}, {len(runs)} seeds of {args.duration:.0f} s:")
         for field, (what, ok) in TARGETS.items():
             values = [getattr(real, field) for real, _ in runs]
