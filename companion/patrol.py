@@ -1016,9 +1016,12 @@ class Patrol:
         if self._curves_unseen:
             rate = min(rate, self._curve_speed_m_s() / c.speed_m_s)
         if self.steering is Steering.SKID:
-            turn = self._facing_turn(t_s, pose, planner.setpoint_at(self.plan_t_s + c.lead_s))
+            ahead = planner.setpoint_at(self.plan_t_s + c.lead_s)
+            turn = self._facing_turn(t_s, pose, ahead)
             if turn is not None:
-                self._emit(turn)  # the plan clock waits for it
+                # The plan clock waits for the turn; the target it faces is the one the patrol heads for.
+                self.target = PositionTarget(ahead.east_m, ahead.north_m, 0.0, 0.0, ahead.yaw_rad)
+                self._emit(turn)
                 return
         self.plan_t_s += rate * dt_s
         if off_path_m > c.far_m or rate < HELD_RATE:
