@@ -36,6 +36,7 @@ from enum import Enum
 
 import numpy as np
 
+from companion.beam_speed import curve_speed_m_s
 from companion.obstacle_memory import ObstacleMemory, arc_path, inside_edges, spread_across, straight_path
 from companion.obstacles import Sector, SectorView
 from companion.seen_ground import SeenGround
@@ -46,6 +47,9 @@ STOPPED_SPEED_M_S = 0.1
 STOP_TIMEOUT_S = 3.0  # a rover that reports a small creep still turns after this long
 STUCK_S = 3.0  # moving without getting anywhere for this long (pushing against something): try again
 TURN_RATE_RAD_S = math.radians(45.0)
+# A look turns faster: the beam still crosses every bearing it sweeps (about 6 degrees between Rover's 14 Hz
+# DISTANCE_SENSOR messages, against a 10 degree beam), and a skid-steer seeing only ahead looks every few metres.
+LOOK_TURN_RATE_RAD_S = math.radians(90.0)
 ARC_SPEED_M_S = 0.4  # slow enough to stop within the clearance when something new shows up
 ARC_CHECK_RAD = math.radians(45.0)  # an arc is started or continued only while this much of it is free
 REVERSE_SLOW_M_S = 0.2  # backing up blind ...
@@ -60,6 +64,10 @@ WAY_HEADINGS = 24  # the headings a way out is looked for along (ENU, evenly spa
 HOLD_LOOK_S = 1.0  # a hold looks for a way out this often
 LOOK_S = 3.0  # a skid-steer turns to look at unseen ground (and back) for this long at most each way
 LOOK_ALIGNED_RAD = math.radians(5.0)
+# A look that has aimed the beam at a spot not yet shown free stands this long before it judges: on real
+# ArduPilot the beam is placed from a yaw that lags the turn, so the last beams of a turn fell short of the spot
+# and 8 of 12 spots a look did not show lay metres from any post.
+LOOK_DWELL_S = 0.5
 HELD_MATCH_RAD = math.radians(1.0)  # a beam is compared with the held beams covering its centre this closely
 SETTLED_RAD = math.radians(1.0)  # a hold's baseline is what the beams see once the rover turns less than this a look
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
@@ -112,7 +120,7 @@ def look_turn(aim_rad: float, yaw_rad: float, looking_s: float) -> TurnOnSpot | 
     or the look has lasted LOOK_S."""
     off = wrap_pi(aim_rad - yaw_rad)
     if abs(off) > LOOK_ALIGNED_RAD and looking_s < LOOK_S:
-        return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+        return TurnOnSpot(math.copysign(LOOK_TURN_RATE_RAD_S, off))
     return None
 
 
@@ -145,6 +153,7 @@ class AvoidanceConfig:
     clear_distance_m: float
     move_on_m: float
     boxed_in_s: float
+    sees_ahead_only: bool = False  # one forward beam: it does not look round an arc (beam_speed)
 
 
 @dataclass(frozen=True)
@@ -266,6 +275,7 @@ class Avoidance:
         self._moving_s = now_s  # last time the rover was seen moving while moving on
         self._look: tuple[np.ndarray, float, bool] | None = None  # (spot, heading to come back to, coming back)
         self._looked_at: np.ndarray | None = None  # the spot of the last look, until the turn goes on
+        self._aimed_since_s: float | None = None  # a look's beam on its spot since
         self.turns = 0  # manoeuvres started, for the log
         self._flowing = False  # the first arc, begun in stride at patrol speed
         self.notes: list[tuple[str, str]] = []
@@ -439,6 +449,13 @@ class Avoidance:
         return self.config.steering is Steering.ACKERMANN and pose.speed_m_s >= STOPPED_SPEED_M_S and \
             self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD)
 
+    def _flowing_speed_m_s(self, s: Surroundings) -> float:
+        """The first arc's speed: the patrol's, or as fast as a single forward beam shows the arc in time."""
+        c = self.config
+        if not c.sees_ahead_only:
+            return c.speed_m_s
+        return curve_speed_m_s(1.0 / c.turn_radius_m, s.memory.reach_m, c.speed_m_s)
+
     def _stop_then(self, s: Surroundings, pose: _Pose) -> TurnOnSpot:
         self._flowing = False
         self._enter(Phase.STOPPING, s.t_s, pose)
@@ -577,6 +594,9 @@ class Avoidance:
         if turn is not None:
             return turn
         if not back:
+            if not s.seen_ground.shown(s.t_s, spot) and s.t_s - self._aimed_s(s.t_s) < LOOK_DWELL_S:
+                return STOP
+            self._aimed_since_s = None
             self._look = (spot, heading, True)
             self._phase_since_s = s.t_s
             return self._looking(s, pose)
@@ -584,13 +604,19 @@ class Avoidance:
         self._enter(Phase.TURNING, s.t_s, pose)
         return self._turning(s, pose)
 
+    def _aimed_s(self, t_s: float) -> float:
+        """Since when a look has had the beam on its spot."""
+        if self._aimed_since_s is None:
+            self._aimed_since_s = t_s
+        return self._aimed_since_s
+
     def _arcing(self, s: Surroundings, pose: _Pose):
         if self._aligned_or_clear(s, pose):
             return self._start_moving_on(s, pose)
         if not self._arc_free(s, pose, 1.0, self._turn_sign, ARC_CHECK_RAD) or s.ahead.state is Sector.BLOCKED \
                 and s.ahead.nearest_m is not None and s.ahead.nearest_m < s.memory.reach_m + 0.2:
             return self._stop_then(s, pose)
-        speed = self.config.speed_m_s if self._flowing else min(ARC_SPEED_M_S, self.config.speed_m_s)
+        speed = self._flowing_speed_m_s(s) if self._flowing else min(ARC_SPEED_M_S, self.config.speed_m_s)
         return Drive(speed, self._turn_sign * speed / self.config.turn_radius_m)
 
     def _reversing(self, s: Surroundings, pose: _Pose):

@@ -32,10 +32,12 @@ from typing import Callable
 
 import numpy as np
 
-from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
-                                  Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
+from companion.avoidance import (LOOK_DWELL_S, STOP, STOPPED_SPEED_M_S, TURN_RATE_RAD_S, Avoidance, AvoidanceConfig,
+                                  Drive, Heading, StatusText, Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
+from companion.beam_speed import curve_speed_m_s, max_curvature_1_m
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
+from companion.fence_return import RETURN_MAX_M, faces_out, way_back_in
 from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
 from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
@@ -241,6 +243,15 @@ MOTION_INTENTS = (PositionTarget, TurnOnSpot, Heading, Drive)
 LOOKAHEAD_S = 5.0  # a re-seed after an avoidance is checked this far along the new path
 DETOUR_TURN_S = 1.5  # after a detour the rover turns onto the new path: its heading is not checked meanwhile
 PATH_CHECK_S = 2.0  # while patrolling, the plan this far beyond the target is checked against the memory
+# A skid-steer turns on the spot to face a target further off its nose than FACE_RAD (below Rover's own pivot
+# angle, WP_PIVOT_ANGLE 60 degrees), until it is within FACED_RAD; a target nearer than FACE_MIN_M is not
+# faced (its bearing swings as the rover reaches it).
+FACE_RAD = math.radians(50.0)
+FACED_RAD = math.radians(10.0)
+FACE_MIN_M = 0.5
+FACE_S = 5.0  # 180 degrees at TURN_RATE_RAD_S, with a second to spare
+CURVE_SAMPLE_S = 0.1  # the plan's bends are measured on points this far apart in plan time ...
+CURVE_PREVIEW_S = 0.5  # ... from the rover to this far beyond the target: the rover slows with the target
 # The planned path keeps this much more than the clearance from remembered returns: a return is a speck of a
 # surface, and a detour costs nothing, where an avoidance costs a real rover seconds of braking and starting.
 PLAN_MARGIN_M = 0.5
@@ -315,7 +326,9 @@ class Patrol:
         self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
-        self._look: tuple[np.ndarray, float] | None = None  # (spot to look at, since t_s)
+        self._look: tuple[np.ndarray, float, float | None] | None = None  # (spot to look at, since, aimed at since)
+        self._facing_since_s: float | None = None  # since when a skid-steer turns on the spot to face its target
+        self._returning = False  # bringing the rover back in after a curve carried it past the fence
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
         self.plan_t_s = 0.0
@@ -498,6 +511,16 @@ class Patrol:
         fence = self.mission.fence
         return fence is not None and fence.breached(pose.east_m, pose.north_m)
 
+    def _car_faces_out(self, pose: Position) -> bool:
+        """A car back inside the fence but facing out: its turn round would take it out again."""
+        return self.steering is Steering.ACKERMANN and faces_out(self.mission.fence, pose.east_m, pose.north_m,
+                                                                 pose.yaw_rad)
+
+    def _overshot(self, pose: Position) -> bool:
+        """Carried a little way past the fence during this patrol (fence_return), not found far outside."""
+        return self.planner is not None and \
+            0.0 < self.mission.fence.beyond_fence_m(pose.east_m, pose.north_m) <= RETURN_MAX_M
+
     def _left_fence(self, t_s: float) -> bool:
         """The rover is outside the fence (a position jump, a push): stop, and wait for it to be brought back."""
         if not self._outside_fence(self._v.pose):
@@ -535,7 +558,15 @@ class Patrol:
                 self._emit(self._hold_here())
             return
         if self._ours() and v.pose.t_s >= self._link_back_s:
-            if self._outside_fence(v.pose):
+            if self._outside_fence(v.pose) or self._returning and self._car_faces_out(v.pose):
+                if self._overshot(v.pose) or self._returning and not self._outside_fence(v.pose):
+                    self._returning = True
+                    self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) "
+                                                           "is just outside the fence: bringing it back in")
+                    self._emit(way_back_in(self.mission.fence, self.memory, t, v.pose.east_m, v.pose.north_m,
+                                           v.pose.yaw_rad, self.steering, self._avoidance_config().can_reverse,
+                                           self.mission.vehicle.turn_radius_m))
+                    return
                 self._note_waiting(t, "outside_fence", f"rover at ({v.pose.east_m:.1f}, {v.pose.north_m:.1f}) is "
                                                        "outside the fence: not patrolling until it is brought back inside")
                 self._emit(STOP)
@@ -736,14 +767,20 @@ class Patrol:
         first, the plan clock held; True while it does. A spot a look did not show free is an obstacle's; one it
         did show may leave others beside it to look at."""
         if self._look is not None:
-            spot, since = self._look
+            spot, since, aimed_s = self._look
             # Aimed from where the rover is now: it may still be rolling to a stop when the look begins.
             turn = look_turn(math.atan2(spot[1] - pose.north_m, spot[0] - pose.east_m), pose.yaw_rad, t_s - since)
-            if turn is not None:
+            if turn is not None and aimed_s is None:
                 self._emit(turn)
                 return True
+            shown = self.seen.shown(t_s, spot)
+            if not shown and (aimed_s is None or t_s - aimed_s < LOOK_DWELL_S):
+                # Aimed: stand a moment for the beam to catch up (look_dwell).
+                self._look = (spot, since, t_s if aimed_s is None else aimed_s)
+                self._emit(STOP)
+                return True
             self._look = None
-            if not self.seen.shown(t_s, spot):
+            if not shown:
                 # Remembered as an obstacle's, so that the avoidance keeps the body clear of it rather than
                 # turning until its beam is clear and driving over it.
                 self.memory.suppose(t_s, spot)
@@ -752,7 +789,7 @@ class Patrol:
         spot = self._unseen_on_the_way(t_s, pose, path)
         if spot is None:
             return False
-        self._look = (spot, t_s)
+        self._look = (spot, t_s, None)
         self._note(t_s, "look", f"ground at ({spot[0]:.1f}, {spot[1]:.1f}) not seen yet: turning to look")
         return self._looking(t_s, pose, path)
 
@@ -760,7 +797,8 @@ class Patrol:
         o, v = self.mission.obstacles, self.mission.vehicle
         # PX4 rovers cannot reverse in Offboard (velocity setpoints backwards make a car circle forward).
         return AvoidanceConfig(self.config.speed_m_s, self.steering, v.autopilot == "ardupilot", v.turn_radius_m,
-                               o.trigger_distance_m, o.clear_distance_m, self._move_on_m(), o.boxed_in_s)
+                               o.trigger_distance_m, o.clear_distance_m, self._move_on_m(), o.boxed_in_s,
+                               self.view.sees_ahead_only)
 
     def _start_avoidance(self, t_s: float, why: str) -> None:
         pose = self._v.pose
@@ -898,6 +936,7 @@ class Patrol:
 
     def _start_patrol(self, t_s: float) -> None:
         pose = self._v.pose
+        self._returning = False
         if self.planner is None:
             self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0, fleet=self._plan_fleet)
             self.plan_t_s = 0.0
@@ -939,11 +978,51 @@ class Patrol:
         self._progress_t_s = max(self._progress_t_s, path[0][0])
         return math.sqrt(best_d2)
 
+    @property
+    def _curves_unseen(self) -> bool:
+        """A car that sees only ahead: its beam does not look round the curves it takes, and it cannot turn
+        on the spot to look first (a skid-steer keeps to seen ground instead)."""
+        return self.view.sees_ahead_only and self.steering is Steering.ACKERMANN
+
+    def _curve_speed_m_s(self) -> float:
+        """How fast the plan may carry the car along the path from the rover to just beyond its target
+        (beam_speed): the target slows at a bend and the rover, following it, has slowed by the time it gets there."""
+        end_s = self.plan_t_s + self.config.lead_s + CURVE_PREVIEW_S
+        path = np.array(self.planner.positions_at(np.arange(self._progress_t_s, end_s, CURVE_SAMPLE_S).tolist()))
+        return curve_speed_m_s(max_curvature_1_m(path), self.memory.reach_m, self.config.speed_m_s)
+
+    def _facing_turn(self, t_s: float, pose: Position, sp) -> TurnOnSpot | None:
+        """A skid-steer whose next target lies far off its nose turns on the spot to face it first, rather
+        than leave the turn to Rover: Rover pivots (WP_PIVOT_ANGLE) with its input-shaped target frozen where
+        it was, and afterwards chases that target's old position and velocity (AR_WPNav::update skips the
+        shaping while pivoting), a loop of metres off the path at up to 1.5 m/s on real SITL. A turn that
+        has not brought the target round within FACE_S is left to Rover."""
+        d_e, d_n = sp.east_m - pose.east_m, sp.north_m - pose.north_m
+        off = wrap_pi(math.atan2(d_n, d_e) - pose.yaw_rad)
+        facing = self._facing_since_s is not None
+        if math.hypot(d_e, d_n) < FACE_MIN_M or abs(off) <= (FACED_RAD if facing else FACE_RAD) or \
+                facing and t_s - self._facing_since_s > FACE_S:
+            self._facing_since_s = None
+            return None
+        if not facing:
+            self._facing_since_s = t_s
+        return TurnOnSpot(math.copysign(TURN_RATE_RAD_S, off))
+
     def _advance_plan(self, t_s: float, dt_s: float, pose: Position) -> None:
         c, planner = self.config, self.planner
         off_path_m = self._progress(pose)
         lag_s = self.plan_t_s - self._progress_t_s
         rate = min(max((c.lag_hold_s - lag_s) / (c.lag_hold_s - c.lag_ok_s), 0.0), 1.0)
+        if self._curves_unseen:
+            rate = min(rate, self._curve_speed_m_s() / c.speed_m_s)
+        if self.steering is Steering.SKID:
+            ahead = planner.setpoint_at(self.plan_t_s + c.lead_s)
+            turn = self._facing_turn(t_s, pose, ahead)
+            if turn is not None:
+                # The plan clock waits for the turn; the target it faces is the one the patrol heads for.
+                self.target = PositionTarget(ahead.east_m, ahead.north_m, 0.0, 0.0, ahead.yaw_rad)
+                self._emit(turn)
+                return
         self.plan_t_s += rate * dt_s
         if off_path_m > c.far_m or rate < HELD_RATE:
             if self._far_since_s is None:
