@@ -19,6 +19,11 @@ so its rules count the visits the rover makes, not those the plan makes.
 What the obstacle memory alone holds on the way ahead is steered round in stride (a detour: a re-seed from
 where the rover is onto a path clear of it); only a return in the sector ahead, or a memory no detour
 clears, stops the patrol for the paper's avoidance.
+
+Returns seen again and again at one place are learned (companion.learned_yard) and, every LEARN_UPDATE_S,
+the planner is given the declared area with them as keep-outs; their returns are then explained as a declared
+keep-out's are. The safety gate, the avoidance and the breach check keep to the declared fence alone: a learned
+obstacle guides the plan, and the range sensors still guard against it.
 """
 
 from __future__ import annotations
@@ -37,9 +42,10 @@ from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceCo
 from companion.carrot import turn_centre, within_turn_radius
 from companion.config import Mission
 from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
+from companion.learned_yard import CELL_M, LearnedYard, PlanArea, plan_area, shapes
 from companion.lookahead import CANDIDATES, clear_zhat
 from companion.obstacle_memory import ObstacleMemory, straight_path
-from companion.obstacles import ObstacleView, Sector
+from companion.obstacles import Beams, ObstacleView, Sector
 from companion.pilot_latch import LatchState, PilotLatch
 from companion.planner import Planner
 from companion.seen_ground import SeenGround
@@ -252,6 +258,7 @@ SEEN_MARGIN_M = 0.2
 # judged at this many points across a beam's width.
 KNOWN_TOLERANCE_M = 0.3
 KNOWN_ARC_POINTS = 5
+LEARN_UPDATE_S = 5.0  # the learned obstacles reach the planner at most this often
 
 
 @dataclass(frozen=True)
@@ -305,7 +312,8 @@ class Status:
 
 class Patrol:
     def __init__(self, mission: Mission, rng: np.random.Generator, config: PatrolConfig,
-                 latch: LatchState = LatchState()):
+                 latch: LatchState = LatchState(), learned_cells: frozenset = frozenset()):
+        """learned_cells: the cells of the yard learned in earlier runs (companion.learned_yard)."""
         self.mission = mission
         self.config = config
         self.state = State.CONNECTING
@@ -315,6 +323,10 @@ class Patrol:
         self.memory = ObstacleMemory(mission.obstacles.memory_s, mission.vehicle.width_m / 2,
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
+        self.learned = LearnedYard(learned_cells)
+        self._area = PlanArea(mission.fence, (), ())  # what the planner keeps the path in
+        self._area_revision: int | None = None  # the learned yard's revision _area was made from
+        self._next_learn_s = -math.inf
         self._look: tuple[np.ndarray, float] | None = None  # (spot to look at, since t_s)
         self._reported_steering: Steering | None = None
         self.planner: Planner | None = None
@@ -346,6 +358,8 @@ class Patrol:
     def handle(self, event: Event) -> list[Intent]:
         self._out = []
         self._observe(event)
+        if isinstance(event, Tick) and event.t_s >= self._next_learn_s:
+            self._plan_round_learned(event.t_s)
         handler = TRANSITIONS.get((self.state, type(event)))
         if handler is not None:
             handler(self, event)
@@ -417,13 +431,49 @@ class Patrol:
         if beams is None or pose is None:
             return
         at = measured_from or pose
-        fence = self.mission.fence
+        declared, fence = self.mission.fence, self._area.fence
+        if declared is not None and declared.keep_outs:
+            # What a declared keep-out explains is known already: nothing to learn from it.
+            known = _explained(beams, declared, at.east_m, at.north_m, at.yaw_rad)
+            self.learned.observe(Beams(beams.t_s, beams.centre_rad, beams.half_width_rad, beams.distance_m,
+                                       beams.hit & ~known), at.east_m, at.north_m, at.yaw_rad)
+        else:
+            self.learned.observe(beams, at.east_m, at.north_m, at.yaw_rad)
         if fence is not None and fence.keep_outs:
             self.view.explain(beams, _explained(beams, fence, at.east_m, at.north_m, at.yaw_rad))
             beams = beams.unexplained()
         self.memory.record(beams, at.east_m, at.north_m, at.yaw_rad)
         if self._keeps_to_seen_ground:
             self.seen.paint(beams, at.east_m, at.north_m, at.yaw_rad)
+
+    @property
+    def learned_revision(self) -> int | None:
+        """The learned yard's revision the planner keeps to: it changes when the learned obstacles do."""
+        return self._area_revision
+
+    @property
+    def learned_keep_outs(self) -> tuple:
+        """The learned obstacles the planner keeps the path off (KeepOut, learned=True)."""
+        return self._area.learned
+
+    def _plan_round_learned(self, t_s: float) -> None:
+        """Give the planner the declared area with the obstacles learned since, and say what changed."""
+        self._next_learn_s = t_s + LEARN_UPDATE_S
+        if self.learned.revision == self._area_revision:
+            return
+        self._area_revision = self.learned.revision
+        before = self._area
+        area = plan_area(self.mission.fence, self.mission.pois, shapes(self.learned.learned_cells))
+        for line in area.dropped:
+            if line not in before.dropped:
+                self._note(t_s, "learned_dropped", line)
+        if area.learned != before.learned:
+            names = "; ".join(z.name for z in area.learned) or "none"
+            self._note(t_s, "learned", f"{len(self.learned.learned_cells)} cell(s) of {CELL_M:g} m learned; "
+                                       f"planned round: {names}")
+        self._area = area
+        if self.planner is not None:
+            self.planner.use_fence(area.fence)
 
     @property
     def _keeps_to_seen_ground(self) -> bool:
@@ -705,13 +755,13 @@ class Patrol:
 
     def _unseen(self, t_s: float, path: np.ndarray):
         """The nearest spot of ground not seen free that the body would cover along the first
-        trigger_distance_m of path, before it reaches a declared keep-out, or None."""
+        trigger_distance_m of path, before it reaches a keep-out, or None."""
         points = _resampled(path, self.mission.obstacles.trigger_distance_m)
-        fence = self.mission.fence
+        fence = self._area.fence
         if fence is not None and fence.keep_outs:
-            # Ground the body would cover only once it reaches a declared keep-out is the planner's to keep
-            # off, not the rover's to look at: the keep-out shows no ground free, and the look would end in
-            # an avoidance of it.
+            # Ground the body would cover only once it reaches a keep-out (declared or learned) is the
+            # planner's to keep off, not the rover's to look at: the keep-out shows no ground free, and the
+            # look would end in an avoidance of it.
             reach = fence.near_keep_out(points, self._seen_radius_m() + KNOWN_TOLERANCE_M)
             points = points[:int(np.argmax(reach))] if reach.any() else points
             if not len(points):
@@ -900,6 +950,7 @@ class Patrol:
         pose = self._v.pose
         if self.planner is None:
             self.planner = Planner(self.mission, self._rng, pose.east_m, pose.north_m, 0.0, fleet=self._plan_fleet)
+            self.planner.use_fence(self._area.fence)
             self.plan_t_s = 0.0
             why = "patrol starts"
         else:

@@ -58,6 +58,7 @@ from companion.chaos import AdaptedSystem, StandardSystem, attractor_speeds
 from companion.config import Mission
 from companion.metrics import VisitCounter
 from companion.periodicity import PeriodicityDetector
+from geo.fence import Fence
 
 if TYPE_CHECKING:
     from companion.fleet import FleetPicture
@@ -271,6 +272,11 @@ class Planner:
         self._event("reseed", f"at ({east_m:.2f}, {north_m:.2f}) in cell {self.cell.label}")
         self._last_reseed_s = self._t_s
         self._watch_reseeds(east_m, north_m)
+
+    def use_fence(self, fence: Fence | None) -> None:
+        """Keep the path planned from now on in another area: the mission's with the obstacles the rover has
+        learned (companion.learned_yard) as keep-outs. The path planned already is kept."""
+        self._fence = fence
 
     def rover_at(self, t_s: float, east_m: float, north_m: float) -> None:
         """Where the rover really is at plan time t_s, the plan point it has reached (non-decreasing).

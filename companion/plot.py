@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Sequence
 
 import matplotlib
 
@@ -14,6 +15,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 
 from companion.cells import Poi, build_cells  # noqa: E402
 from companion.config import Mission  # noqa: E402
+from geo.fence import KeepOut  # noqa: E402
 
 SYSTEM_COLOURS = {"lorenz": "#1f77b4", "chen": "#ff7f0e", "tour": "#2ca02c", "random": "#9467bd",
                   "maxent-walk": "#8c564b"}
@@ -22,14 +24,16 @@ SYSTEM_NAMES = {"lorenz": "Lorenz", "chen": "Chen", "tour": "shortest tour", "ra
 OBSTACLE_COLOUR = "#555555"
 CONTACT_COLOUR = "#ffd700"
 KEEP_OUT_COLOUR = "#d62728"
+LEARNED_COLOUR = "#9467bd"
 # A piece of the driven track shorter than this is hidden under the others (the rover barely moves while
 # it engages): it gets no legend entry.
 MIN_DRAWN_M = 1.0
 
 
-def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
-    """Fence (and its shrunk inside), keep-out zones (and their margins), the cells as dashed lines, real and synthetic POIs, sim obstacles; each
-    kind of mark labelled once for the legend."""
+def draw_map(ax, mission: Mission, extra_pois: list[Poi] = (), learned: Sequence[KeepOut] = ()) -> None:
+    """Fence (and its shrunk inside), keep-out zones (and their margins), the obstacles the rover learned
+    (companion.learned_yard, hatched apart from the declared ones), the cells as dashed lines, real and
+    synthetic POIs, sim obstacles; each kind of mark labelled once for the legend."""
     fence = mission.fence
     if fence and fence.fenced:
         ax.plot(*fence.polygon.exterior.xy, color="black", lw=1.2, label="fence")
@@ -41,6 +45,12 @@ def draw_map(ax, mission: Mission, extra_pois: list[Poi] = ()) -> None:
             ax.fill(*zone.shape.exterior.xy, color=KEEP_OUT_COLOUR, alpha=0.35, zorder=2, label=label)
             ax.plot(*zone.zone.exterior.xy, color=KEEP_OUT_COLOUR, lw=0.6, ls=":", zorder=2, label=margin_label)
             label = margin_label = None
+    label, margin_label = "obstacle learned from range returns", "learned obstacle grown by its margin"
+    for zone in learned:
+        ax.fill(*zone.shape.exterior.xy, facecolor="none", edgecolor=LEARNED_COLOUR, hatch="////", lw=1.0,
+                zorder=3.5, label=label)
+        ax.plot(*zone.zone.exterior.xy, color=LEARNED_COLOUR, lw=0.6, ls=":", zorder=2, label=margin_label)
+        label = margin_label = None
     if mission.sim:
         label = "obstacle ([sim] world)"
         for poly in mission.sim.polygons_enu:
@@ -116,9 +126,10 @@ def draw_contacts(ax, mission: Mission, contacts: list[dict]) -> None:
                     bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": CONTACT_COLOUR, "alpha": 0.9})
 
 
-def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> None:
-    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, avoidance events and
-    the contacts of a simulation (summary's `contacts_at`)."""
+def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict, learned: Sequence[KeepOut] = ()) -> None:
+    """The driven path coloured by chaotic system, the setpoints, POIs, obstacles, fence, the obstacles
+    learned (as planned round at the end), avoidance events and the contacts of a simulation (summary's
+    `contacts_at`)."""
     path_rows, avoid, sp = [], [], []
     with open(track_csv, newline="", encoding="utf-8") as fh:
         for r in csv.DictReader(fh):
@@ -148,7 +159,7 @@ def plot_track(path: Path, mission: Mission, track_csv: Path, summary: dict) -> 
                                          zorder=4))
     if avoid:
         ax.plot(*np.array(avoid).T, "x", color="#d62728", ms=7, mew=1.5, label="avoidance start", zorder=6)
-    draw_map(ax, mission)
+    draw_map(ax, mission, learned=learned)
     draw_contacts(ax, mission, summary.get("contacts_at") or [])
     visits = ", ".join(f"{k}: {v['visits']}" for k, v in summary["pois"].items())
     _finish(fig, ax, path, f"{mission.name}: {summary['duration_s']:.0f} s, {summary['distance_m']:.0f} m driven; "

@@ -29,6 +29,7 @@ class KeepOut:
     margin_m: float
     polygon_enu: tuple[tuple[float, float], ...] = ()
     circle_enu: tuple[float, float, float] | None = None
+    learned: bool = False  # learned by the rover from its range returns (companion.learned_yard), not declared
 
     @property
     def shape(self) -> shapely.Polygon:

@@ -22,6 +22,7 @@ from companion.runtime.clock import ScaledClock
 from companion.runtime.lockstep import lockstep_daemon
 from companion.config import as_simulated, load_mission
 from companion.runtime.latch_store import LatchStore
+from companion.runtime.learned_store import LearnedStore
 from companion.signing import wall_timestamp
 from companion.tracklog import TrackLog
 from sitl_tests.contract import SOCKET_OFFBOARD_LOSS_S
@@ -73,6 +74,7 @@ class LockstepRun:
         self.port = SpyPort(self.rover, self.rover.open_memory_port("companion"))
         self.out = out
         self.latch_store = LatchStore(out)
+        self.learned_store = LearnedStore(out, self.mission.name)
         self._signing_key = signing_key
         self.codec = None  # the last daemon's codec, whose signing timestamps a restart carries on
         self._start_daemon("track.csv")
@@ -85,7 +87,8 @@ class LockstepRun:
             own = self.codec.mav.timestamps()[0] + 1 if self.codec is not None else 0
             signing = SigningSetup(self._signing_key, True, max(wall_timestamp(), own))
         self.lockstep = lockstep_daemon(self.mission, self.rover, self.log, np.random.default_rng(self.mission.seed),
-                                        self.port, latch_store=self.latch_store, signing=signing)
+                                        self.port, latch_store=self.latch_store, signing=signing,
+                                        learned_store=self.learned_store)
         self.daemon = self.lockstep.daemon
         self.codec = self.daemon.adapter
 

@@ -124,7 +124,7 @@ def _run_from_autopilot(args: argparse.Namespace, data: dict, vehicle) -> int:
     clock = WallClock()
     try:
         code = asyncio.run(serve_yard(str(args.mission), vehicle, autopilot, url, yard, open_log, rng, clock,
-                                      latch_store=LatchStore(vehicle.log_dir),
+                                      latch_store=LatchStore(vehicle.log_dir), learned_dir=vehicle.log_dir,
                                       supervision=Supervision(Notifier.from_environment(), clock)))
     finally:
         for log in logs:
@@ -180,6 +180,7 @@ def _run_file(args: argparse.Namespace) -> int:
     try:
         code = asyncio.run(serve(mission, autopilot, url, log, rng, clock,
                                  latch_store=LatchStore(mission.vehicle.log_dir),
+                                 learned_dir=mission.vehicle.log_dir,
                                  supervision=Supervision(Notifier.from_environment(), clock)))
     finally:
         summary = log.close({"seed": seed, "autopilot": autopilot, "connect": url, "exit_code": code})

@@ -3,7 +3,9 @@
 Runs the real daemon against the mock rover in the mission's [sim] world; then writes DIR/track.csv,
 DIR/track.png and DIR/summary.json, where each contact of the mock's body with an obstacle is a `contact:`
 event row, an entry of summary.json's `contacts_at` and a mark on the map. There is no pilot in a
-simulation, so the daemon selects GUIDED/Offboard and arms by itself.
+simulation, so the daemon selects GUIDED/Offboard and arms by itself. DIR is the simulation's log directory:
+the yard the rover learns is kept there (`learned-yard-NAME.json`), so a second `sim` into the same DIR
+starts with what the first learned, and track.png draws it.
 
 The daemon and the mock advance in lockstep on the mock's simulated clock through a memory port: as fast
 as the CPU allows, and the same seed gives the same track.csv byte for byte whatever the machine's load.
@@ -104,7 +106,8 @@ def _run_sockets(mission: Mission, personality: str, rover, log: TrackLog, rng, 
         server = serve_mock(rover, urls=["udpin:127.0.0.1:0"], speedup=speedup)
         url = f"udpout:127.0.0.1:{server.addresses['udpin:127.0.0.1:0'][1]}"
     with server:
-        code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(speedup), duration_s=duration_s))
+        code = asyncio.run(serve(mission, personality, url, log, rng, ScaledClock(speedup), duration_s=duration_s,
+                                 learned_dir=mission.vehicle.log_dir))
     if server.error is not None:
         raise server.error
     return code
@@ -138,6 +141,8 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import as_simulated, load_mission
     from companion.console import polled_progress
     from companion.plot import plot_track
+    from companion.learned_yard import plan_area, shapes
+    from companion.runtime.learned_store import LearnedStore
     from companion.runtime.lockstep import lockstep_daemon
     from companion.seeding import make_rng
     from companion.tracklog import TrackLog
@@ -176,11 +181,14 @@ def run(args: argparse.Namespace) -> int:
             if realtime:
                 code = _run_sockets(mission, personality, rover, log, rng, args.speedup, args.duration)
             else:
-                code = run_lockstep(lockstep_daemon(mission, rover, log, rng), args.duration)
+                learned = LearnedStore(out, mission.name)
+                code = run_lockstep(lockstep_daemon(mission, rover, log, rng, learned_store=learned), args.duration)
         finally:
             clock = {"speedup": args.speedup} if realtime else {"clock": "lockstep"}
             summary = log.close({"seed": seed, "personality": personality, **clock, "exit_code": code})
-    plot_track(out / "track.png", mission, out / "track.csv", summary)
+    learned, _ = LearnedStore(out, mission.name).load(mission.frame)  # the daemon said if it was unreadable
+    area = plan_area(mission.fence, mission.pois, shapes(learned))
+    plot_track(out / "track.png", mission, out / "track.csv", summary, area.learned)
     visits = ", ".join(f"{name} {p['visits']} (longest gap {p['longest_gap_s']:.0f} s)"
                        for name, p in summary["pois"].items())
     print(f"chaos-patrol: visits {visits}; {summary['avoidance_events']} avoidance(s), "

@@ -13,6 +13,7 @@ from companion.adapters.mavlink_signing import SigningSetup
 from companion.config import Mission, VehicleSpec
 from companion.errors import MissionError
 from companion.runtime.daemon import Daemon
+from companion.runtime.learned_store import LearnedStore
 from companion.runtime.shell import MavlinkLink, run
 from companion.link_url import LinkUrlError, parse_link_url
 from companion.runtime.transport import Transport, is_loopback_listener, parse_url
@@ -27,19 +28,21 @@ UNKNOWN_ORIGIN = LocalFrame(GeoPoint(0.0, 0.0, 0.0))
 
 async def serve(mission: Mission, autopilot: str, url: str, log: TrackLog, rng: np.random.Generator, clock,
                 handle_signals: bool = True, duration_s: float | None = None, latch_store=None,
-                supervision=None) -> int:
+                supervision=None, learned_dir=None) -> int:
     """Connect, patrol until SIGINT/SIGTERM (or duration_s), hand back in HOLD; returns the exit code.
     latch_store: where the pilot latch survives restarts (None: a simulation, which has no pilot);
+    learned_dir: where the yard learned is kept across runs (None: learned for this run only);
     supervision: a runtime.supervision.Supervision telling systemd how the daemon is (None: nothing)."""
     link, adapter = await _connect(mission.path, mission.vehicle, autopilot, url, mission.frame, clock, log, mission)
-    daemon = Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
+    daemon = Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store,
+                    learned_store=None if learned_dir is None else LearnedStore(learned_dir, mission.name))
     return await run(daemon, link, clock, handle_signals=handle_signals, duration_s=duration_s,
                      supervision=supervision)
 
 
 async def serve_yard(template_path: str, vehicle: VehicleSpec, autopilot: str, url: str, yard, open_log, rng, clock,
                      handle_signals: bool = True, duration_s: float | None = None, latch_store=None,
-                     supervision=None) -> int:
+                     supervision=None, learned_dir=None) -> int:
     """As serve, with the mission read from the autopilot (companion.runtime.yard.YardSource): nothing moves
     until a whole yard has been read and checked; a changed yard replaces the patrol's mission.
     open_log(mission, run_dir, previous TrackLog or None) gives each mission's track log."""
@@ -48,7 +51,8 @@ async def serve_yard(template_path: str, vehicle: VehicleSpec, autopilot: str, u
     def make_daemon(mission: Mission, run_dir, previous: Daemon | None) -> Daemon:
         adapter.use_frame(mission.frame)
         log = open_log(mission, run_dir, previous.log if previous is not None else None)
-        return Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store)
+        return Daemon(mission, adapter, log, rng, prestream=autopilot == "px4", latch_store=latch_store,
+                      learned_store=None if learned_dir is None else LearnedStore(learned_dir, mission.name))
 
     return await run(None, link, clock, handle_signals=handle_signals, duration_s=duration_s, yard=yard,
                      make_daemon=make_daemon, period_s=1.0 / vehicle.setpoint_rate_hz, supervision=supervision)

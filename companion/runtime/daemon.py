@@ -1,7 +1,7 @@
 """The daemon's plumbing: adapter events to the patrol, intents through the safety gate to the adapter,
 rows and events to the track log. The asyncio shell (shell.py) and the lockstep driver (lockstep.py) both
-drive it, so tests run exactly the code a rover runs. Its only state on disk is the pilot latch, through
-an injected LatchStore.
+drive it, so tests run exactly the code a rover runs. Its state on disk is the pilot latch and the learned
+yard, through an injected LatchStore and LearnedStore.
 """
 
 from __future__ import annotations
@@ -25,14 +25,17 @@ from companion.tracklog import TrackLog
 
 class Daemon:
     def __init__(self, mission: Mission, adapter, log: TrackLog, rng: np.random.Generator, prestream: bool,
-                 latch_store=None):
+                 latch_store=None, learned_store=None):
         self.mission = mission
         self.adapter = adapter
         self.log = log
         log.reports["input_dropped"] = adapter.input_report
         self._latch_store = latch_store
         latch = latch_store.load() if latch_store is not None else LatchState()
-        self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch)
+        self._learned_store = learned_store
+        learned, unreadable = (frozenset(), None) if learned_store is None else learned_store.load(mission.frame)
+        self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch, learned)
+        self._saved_learned = self.patrol.learned.revision
         v = mission.vehicle
         fleet = mission.fleet
         self.gate = Gate(mission.fence, mission.speed_m_s, v.arm, v.engage, latch, fleet_picture(mission),
@@ -46,6 +49,11 @@ class Daemon:
         self._armed = False
         self._status_line = StatusLine()
         self._gate_reason = ""
+        if unreadable:
+            self._log_event(0.0, "learned_unreadable", unreadable)
+        elif learned:
+            self._log_event(0.0, "learned", f"{len(learned)} cell(s) of obstacles learned in earlier runs, from "
+                                            f"{learned_store.path}")
         if latch.latched:
             self._log_event(0.0, "pilot", f"{latch.reason} (from an earlier run): waiting for the pilot to give "
                                           f"GUIDED/Offboard back with the vehicle armed")
@@ -72,6 +80,8 @@ class Daemon:
             return  # stopped: the shell is winding down, nothing more to command or log
         self._run(self.patrol.handle(Tick(now_s)), now_s)
         self._announce(now_s)
+        if (self.patrol.learned_revision or 0) > self._saved_learned:  # revisions only grow
+            self._save_learned(now_s)
         status = self.patrol.status  # worked out once: the row and the status line read the same instant
         self._row(now_s, status=status)
         self._status_line.maybe_log(now_s, status, self.log.summary)
@@ -105,6 +115,8 @@ class Daemon:
 
     def shutdown(self, now_s: float) -> None:
         self._run(self.patrol.handle(ShutdownRequested(now_s)), now_s)
+        if self.patrol.learned.revision > self._saved_learned:
+            self._save_learned(now_s)  # what was learned since the planner last took it
 
     def emergency_hold(self, now_s: float) -> None:
         """The daemon itself failed: brake and ask for HOLD once, as far as the gate allows, and log it."""
@@ -145,6 +157,16 @@ class Daemon:
         if self._latch_store is not None and state != self._saved_latch:
             self._latch_store.save(state)
             self._saved_latch = state
+
+    def _save_learned(self, now_s: float) -> None:
+        self._saved_learned = self.patrol.learned.revision
+        if self._learned_store is None:
+            return
+        try:
+            self._learned_store.save(self.patrol.learned.learned_cells, self.mission.frame)
+        except OSError as exc:
+            self._log_event(now_s, "learned_unsaved", f"cannot write {self._learned_store.path}: {exc.strerror}; "
+                                                      f"the next run learns afresh")
 
     def _row(self, now_s: float, event: str = "", status: Status | None = None) -> None:
         status = self.patrol.status if status is None else status

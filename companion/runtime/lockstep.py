@@ -75,15 +75,18 @@ class Lockstep:
 
 
 def lockstep_daemon(mission: Mission, rover, log: TrackLog, rng: np.random.Generator, port=None,
-                    latch_store=None, signing=None) -> Lockstep:
+                    latch_store=None, signing=None, learned_store=None) -> Lockstep:
     """The daemon for the mission's autopilot and an in-process rover (the mock's interface: open_memory_port,
     step, now_s) on one simulated clock, through a memory port (or the given one); signing: a SigningSetup
-    for a signed ArduPilot link. PX4 goes through Px4Codec, the bytes mavsdk would send."""
+    for a signed ArduPilot link; learned_store: a LearnedStore keeping the learned yard across runs. PX4 goes
+    through Px4Codec, the bytes mavsdk would send."""
     port = rover.open_memory_port("companion") if port is None else port
     if mission.vehicle.autopilot == "px4":
         codec = Px4Codec(mission.frame)
-        daemon = Daemon(mission, codec, log, rng, prestream=True, latch_store=latch_store)
+        daemon = Daemon(mission, codec, log, rng, prestream=True, latch_store=latch_store,
+                        learned_store=learned_store)
         return Lockstep(daemon, port, rover.step, lambda: rover.now_s, keep_streaming=codec.advance)
     codec = ArduPilotCodec.for_mission(mission, signing=signing)
-    daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store)
+    daemon = Daemon(mission, codec, log, rng, prestream=False, latch_store=latch_store,
+                    learned_store=learned_store)
     return Lockstep(daemon, port, rover.step, lambda: rover.now_s)
