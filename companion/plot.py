@@ -74,14 +74,15 @@ def draw_map(ax, mission: Mission, extra_pois: list[Poi] = (), learned: Sequence
                     zorder=6)
 
 
-def plot_plan(path: Path, mission: Mission, pieces: list[dict], extra_pois: list[Poi], title: str) -> None:
+def plot_plan(path: Path, mission: Mission, pieces: list[dict], extra_pois: list[Poi], title: str,
+              learned: Sequence[KeepOut] = ()) -> None:
     fig, ax = plt.subplots(figsize=(9, 9))
     for system, colour in SYSTEM_COLOURS.items():
         segments = [p["enu"] for p in pieces if p["system"] == system and len(p["enu"]) > 1]
         if segments:
             ax.add_collection(LineCollection(segments, colors=colour, linewidths=0.6,
                                              label=f"planned path, {SYSTEM_NAMES[system]} segment"))
-    draw_map(ax, mission, extra_pois)
+    draw_map(ax, mission, extra_pois, learned)
     _finish(fig, ax, path, title, fontsize=10)
 
 

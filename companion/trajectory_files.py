@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
@@ -142,7 +143,10 @@ class PathPieces:
             last["t_end_s"] = float(t[end - 1])
 
 
-def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: list[Poi]) -> None:
+def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: list[Poi],
+                  learned: Sequence[KeepOut] = ()) -> None:
+    """The path by system and cell, the POIs, the fence, the keep-outs and the learned obstacles (kind
+    "learned")."""
     frame = LocalFrame(mission.origin)
     lines = [p for p in pieces.pieces if len(p["enu"]) >= 2]
     fence = mission.fence
@@ -172,19 +176,20 @@ def write_geojson(path: Path, mission: Mission, pieces: PathPieces, extra_pois: 
         features.append(json.dumps({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [polygon]},
                                     "properties": {"name": "fence", "margin_m": fence.margin_m,
                                                    "fill-opacity": 0.05}}))
-    for zone in fence.keep_outs if fence else ():
+    for zone in list(fence.keep_outs if fence else ()) + list(learned):
         features.append(json.dumps(_keep_out_feature(frame, zone)))
     path.write_text(f'{{"type": "FeatureCollection", "name": {json.dumps(mission.name)}, '
                     f'"features": [{", ".join(features)}]}}\n', encoding="utf-8")
 
 
 def _keep_out_feature(frame: LocalFrame, zone: KeepOut) -> dict:
-    """A keep-out as a GeoJSON polygon (a circle as its 64-edge polygon, with its centre and radius kept)."""
+    """A keep-out as a GeoJSON polygon (a circle as its 64-edge polygon, with its centre and radius kept); a
+    learned obstacle is kind "learned", drawn apart."""
     e, n = (np.asarray(c, dtype=float) for c in zone.shape.exterior.xy)
     lat, lon, _ = frame.to_geodetic(e, n)
     ring = np.round(np.column_stack([np.atleast_1d(lon), np.atleast_1d(lat)]), GEOJSON_DECIMALS).tolist()
-    properties = {"name": zone.name, "kind": "keep_out", "margin_m": zone.margin_m, "fill": "#d62728",
-                  "fill-opacity": 0.35}
+    properties = {"name": zone.name, "kind": "learned" if zone.learned else "keep_out", "margin_m": zone.margin_m,
+                  "fill": "#9467bd" if zone.learned else "#d62728", "fill-opacity": 0.35}
     if zone.circle_enu is not None:
         properties["radius_m"] = zone.circle_enu[2]
     return {"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]}, "properties": properties}

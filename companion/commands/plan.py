@@ -32,8 +32,26 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--strategy", default="chaotic", metavar="NAME",
                    help="chaotic (the method) or a straight-line baseline: tour (shortest waypoint loop), "
                         "random (uniform next POI), maxent-walk (maximum-entropy chain over POIs)")
+    p.add_argument("--learned", type=Path, metavar="LOG_DIR",
+                   help="plan round the obstacles the rover learned, as `run` would start with them: the "
+                        "learned-yard file of the mission in LOG_DIR ([vehicle] log_dir, or a `sim --out` DIR)")
     add_qgc_plan_option(p)
     return p
+
+
+def learned_area(mission, log_dir: Path):
+    """The mission's area with the obstacles learned in log_dir (companion.learned_yard.PlanArea); a missing
+    or unreadable file is one line."""
+    from companion.learned_yard import plan_area, shapes
+    from companion.runtime.learned_store import LearnedStore
+
+    store = LearnedStore(log_dir, mission.name)
+    if not store.path.is_file():
+        raise UsageError(f"--learned: {store.path}: no learned yard of mission {mission.name!r} there")
+    cells, problem = store.load(mission.frame)
+    if problem:
+        raise UsageError(f"--learned: {problem.removesuffix(', learning afresh')}")
+    return plan_area(mission.fence, mission.pois, shapes(cells))
 
 
 def make_planner(mission, strategy: str, rng):
@@ -61,6 +79,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"planning {args.duration:g} s of {mission.name!r} with seed {seed}", flush=True)
 
     planner = make_planner(mission, args.strategy, rng)
+    learned = ()
+    if args.learned is not None:
+        area = learned_area(mission, args.learned)
+        for line in area.dropped:
+            print(line)
+        if args.strategy == "chaotic":  # the baselines' straight lines go where they go
+            planner.use_fence(area.fence)
+        learned = area.learned
+        print(f"planning round {len(learned)} learned obstacle(s) from {args.learned}")
     pieces = PathPieces()
     tally = _Tally(mission)
     n_times = int(np.floor(args.duration * SETPOINT_RATE_HZ + 1e-6)) + 1  # 10 Hz, both ends
@@ -81,9 +108,9 @@ def run(args: argparse.Namespace) -> int:
     from companion.plot import plot_plan
 
     extra_pois = tally.synthetic_pois()
-    write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois)
+    write_geojson(out / "trajectory.geojson", mission, pieces, extra_pois, learned)
     plot_plan(out / "plan.png", mission, pieces.pieces, extra_pois,
-              f"{mission.name}: {args.duration:g} s planned, seed {seed}")
+              f"{mission.name}: {args.duration:g} s planned, seed {seed}", learned)
     _print_summary(mission, tally.visits, tally.events, tally.path_m, tally.turn, args.duration, out)
     return 0
 
