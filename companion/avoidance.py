@@ -62,6 +62,10 @@ LOOK_S = 3.0  # a skid-steer turns to look at unseen ground (and back) for this 
 LOOK_ALIGNED_RAD = math.radians(5.0)
 HELD_MATCH_RAD = math.radians(1.0)  # a beam is compared with the held beams covering its centre this closely
 SETTLED_RAD = math.radians(1.0)  # a hold's baseline is what the beams see once the rover turns less than this a look
+# A motion that starts in the fence's (or a keep-out's) margin may take the body this much further into it: a
+# car arcing away from a keep-out first swings its nose a few millimetres towards it, and refusing that left
+# every forward arc blocked and a car beside a wall end holding there for the rest of a run.
+MARGIN_APPROACH_TOLERANCE_M = 0.05
 SEVERITY_WARNING = 4  # MAV_SEVERITY_WARNING
 SEVERITY_NOTICE = 5
 
@@ -175,7 +179,7 @@ class Surroundings:
         if self.fence is None:
             return False
         outside = self.fence.distances_m(path)
-        return bool((outside[1:] > outside[0] + 1e-6).any())
+        return bool((outside[1:] > outside[0] + MARGIN_APPROACH_TOLERANCE_M).any())
 
     def beam_in_way(self, yaw_rad: float, heading_rad: float, length_m: float) -> bool:
         """A fresh return (anywhere across its beam's width) lies where the body driving length_m along
