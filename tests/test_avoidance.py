@@ -442,3 +442,18 @@ def car_arcing_to(yaw_rad, ground):
     return a.step(s(0.5), 0.0, 0.0, yaw_rad, 0.4)
 
 
+
+
+def test_a_car_in_a_keep_outs_margin_beside_a_wall_end_may_arc_away_though_its_nose_first_swings_in():
+    # The wall world's car, 1.7 m east of the wall (inside its 2 m margin), nose south and 4.5 degrees
+    # towards the wall: a forward arc to the left takes it away, after 5 mm towards the wall. Refusing those
+    # 5 mm left it holding there for 1500 s of a 1800 s run.
+    from companion.obstacle_memory import arc_path
+    from geo.fence import KeepOut
+
+    wall = KeepOut("wall", 2.0, polygon_enu=((4.8, -9.0), (5.2, -9.0), (5.2, 4.0), (4.8, 4.0)))
+    fence = Fence([(-17.0, -16.0), (27.0, -16.0), (27.0, 16.0), (-17.0, 16.0)], 2.0, (wall,))
+    s = Surroundings(0.0, CLEAR, CLEAR, None, ObstacleMemory(15.0, 0.3, 0.5), fence)
+    yaw = math.radians(-94.5)
+    assert not s.blocked(arc_path(6.9, -7.2, yaw, 1.5, 1.0, 1.0, math.radians(45.0)))
+    assert s.blocked(arc_path(6.9, -7.2, yaw, 1.5, 1.0, -1.0, math.radians(45.0)))  # into the margin: still no
