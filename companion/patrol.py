@@ -432,16 +432,17 @@ class Patrol:
             return
         at = measured_from or pose
         declared, fence = self.mission.fence, self._area.fence
-        if declared is not None and declared.keep_outs:
-            # What a declared keep-out explains is known already: nothing to learn from it.
-            known = _explained(beams, declared, at.east_m, at.north_m, at.yaw_rad)
-            self.learned.observe(Beams(beams.t_s, beams.centre_rad, beams.half_width_rad, beams.distance_m,
-                                       beams.hit & ~known), at.east_m, at.north_m, at.yaw_rad)
-        else:
-            self.learned.observe(beams, at.east_m, at.north_m, at.yaw_rad)
         if fence is not None and fence.keep_outs:
+            # Declared or learned, the plan keeps a margin off it: no avoidance beyond the view's floor.
             self.view.explain(beams, _explained(beams, fence, at.east_m, at.north_m, at.yaw_rad))
-            beams = beams.unexplained()
+        if declared is not None and declared.keep_outs:
+            # What a declared keep-out explains is known already: nothing to learn or remember from it. A
+            # learned obstacle's returns are still learned from and remembered: its outline is only what the
+            # beams have shown on three passes, and the memory guards the body beside the rest.
+            known = beams.known if not self._area.learned else \
+                _explained(beams, declared, at.east_m, at.north_m, at.yaw_rad)
+            beams = Beams(beams.t_s, beams.centre_rad, beams.half_width_rad, beams.distance_m, beams.hit & ~known)
+        self.learned.observe(beams, at.east_m, at.north_m, at.yaw_rad)
         self.memory.record(beams, at.east_m, at.north_m, at.yaw_rad)
         if self._keeps_to_seen_ground:
             self.seen.paint(beams, at.east_m, at.north_m, at.yaw_rad)
