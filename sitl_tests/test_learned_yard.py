@@ -1,5 +1,6 @@
 """The yard the rover learns, in lockstep against the mock ArduPilot rover: a second run of the same mission
-into the same log directory starts with what the first learned; an unreadable file is one line."""
+into the same log directory starts with what the first learned, and forgets it once the obstacle is carried
+away; an unreadable file is one line."""
 
 import math
 
@@ -27,8 +28,13 @@ def test_a_second_run_of_the_mission_starts_with_what_the_first_learned(tmp_path
     zones = run.daemon.patrol.learned_keep_outs
     assert zones and all(z.learned for z in zones)
     assert any(math.dist(POST, z.shape.centroid.coords[0]) < 1.0 for z in zones)
+    # The post is carried away: the beams see the ground free where it stood, and the rover forgets it.
+    run.rover.faults.replace_obstacles([])
+    run.run(300.0, until=lambda: not run.daemon.patrol.learned.learned_cells)
+    assert not run.daemon.patrol.learned.learned_cells, "the moved post is still learned after 300 s"
     summary = run.finish()
-    assert summary["events"].get("learned", 0) >= 1  # "... learned in earlier runs, from ..."
+    assert summary["events"].get("learned", 0) >= 2  # "... learned in earlier runs, from ...", then forgotten
+    assert run.learned_store.load(run.mission.frame) == (frozenset(), None)  # and so for the next run
 
 
 def test_an_unreadable_learned_file_is_one_line_and_the_patrol_goes_on(tmp_path):
