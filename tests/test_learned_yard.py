@@ -32,6 +32,7 @@ def _learned_post(view):
     """A yard that has seen the post on three passes, each from another place, SIGHTING_GAP_S apart."""
     yard = LearnedYard()
     for k, (east, north) in enumerate([(1.0, 0.0), (5.0, -3.0), (8.0, 1.0)]):
+        assert not yard.learned_cells, f"learned after {k} pass(es)"
         _look(view, yard, k * SIGHTING_GAP_S, east, north)
     return yard
 
