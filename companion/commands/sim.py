@@ -175,18 +175,18 @@ def run(args: argparse.Namespace) -> int:
     pace = f"at x{args.speedup:g} over loopback UDP" if realtime else "in lockstep"
     print(f"chaos-patrol: simulating {args.duration:g} s of {mission.name!r} on a mock {personality} "
           f"({rover.config.frame}) rover {pace}, seed {seed}", file=sys.stderr)
+    store = LearnedStore(out, mission.name)
     code = 1
     with polled_progress(args.duration, "simulating", lambda: rover.now_s):
         try:
             if realtime:
                 code = _run_sockets(mission, personality, rover, log, rng, args.speedup, args.duration)
             else:
-                learned = LearnedStore(out, mission.name)
-                code = run_lockstep(lockstep_daemon(mission, rover, log, rng, learned_store=learned), args.duration)
+                code = run_lockstep(lockstep_daemon(mission, rover, log, rng, learned_store=store), args.duration)
         finally:
             clock = {"speedup": args.speedup} if realtime else {"clock": "lockstep"}
             summary = log.close({"seed": seed, "personality": personality, **clock, "exit_code": code})
-    learned, _ = LearnedStore(out, mission.name).load(mission.frame)  # the daemon said if it was unreadable
+    learned, _ = store.load(mission.frame)  # the daemon said so if it was unreadable
     area = plan_area(mission.fence, mission.pois, shapes(learned))
     plot_track(out / "track.png", mission, out / "track.csv", summary, area.learned)
     visits = ", ".join(f"{name} {p['visits']} (longest gap {p['longest_gap_s']:.0f} s)"
