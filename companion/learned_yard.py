@@ -13,7 +13,7 @@ pass only is not kept, and something that stays put is learned by the third pass
 
 Learned cells become shapes (`shapes`): touching cells are one obstacle, its outline with the holes filled.
 `plan_area` turns them into keep-outs of the fence's margin beside the declared ones, dropping any that would
-cover a POI or cut the fence into pieces. `to_record` / `cells_from_record` are the JSON the daemon keeps
+cover a POI, cut the fence into pieces, or close the band between the two POIs of a cell (`closes_cell`). `to_record` / `cells_from_record` are the JSON the daemon keeps
 per mission across runs; cells are written as lat/lon so a moved mission origin keeps them in place.
 
 Sans-IO: times come in as t_s, poses as (east_m, north_m, yaw_rad) with yaw ENU (from east, counter-clockwise).
@@ -182,16 +182,18 @@ class PlanArea:
     dropped: tuple[str, ...]
 
 
-def plan_area(declared: Fence | None, pois: Sequence, outlines: Sequence[shapely.Polygon]) -> PlanArea:
+def plan_area(declared: Fence | None, pois: Sequence, outlines: Sequence[shapely.Polygon],
+              cells: Sequence[tuple] = ()) -> PlanArea:
     """The declared area (declared: the mission's fence, None without fence and keep-outs) with each learned
-    outline as a keep-out of the fence's margin, unless it would cover a POI (grown by the margin) or cut the
-    area into pieces."""
+    outline as a keep-out of the fence's margin, unless it would cover a POI (grown by the margin), cut the
+    area into pieces, or close a cell's band (cells: the schedule's POI pairs)."""
     polygon = declared.polygon_enu if declared is not None else None
     margin_m = declared.margin_m if declared is not None else fmt.FENCE.default_of("margin_m")
     kept = list(declared.keep_outs) if declared is not None else []
     learned, dropped = [], []
     for outline in outlines:
-        name = f"learned obstacle at ({outline.centroid.x:.1f}, {outline.centroid.y:.1f})"
+        east, north = (round(v, 1) + 0.0 for v in outline.centroid.coords[0])  # + 0.0: no "-0.0"
+        name = f"learned obstacle at ({east:.1f}, {north:.1f})"
         zone = KeepOut(name, margin_m, polygon_enu=tuple(outline.exterior.coords[:-1]), learned=True)
         grown = zone.zone
         covered = [p.name for p in pois if grown.intersects(shapely.Point(p.east_m, p.north_m))]
@@ -203,10 +205,28 @@ def plan_area(declared: Fence | None, pois: Sequence, outlines: Sequence[shapely
             dropped.append(f"{name}: not planned round, grown by {margin_m:g} m it cuts the fence into "
                            f"{len(pieces)} pieces")
             continue
+        closed = next(((a, b) for a, b in cells if closes_cell(pieces[0], a, b)), None)
+        if closed is not None:
+            dropped.append(f"{name}: not planned round, grown by {margin_m:g} m it closes the way between "
+                           f"{closed[0].name!r} and {closed[1].name!r}; the range sensors keep to it")
+            continue
         learned.append(zone)
     if not learned:
         return PlanArea(declared, (), tuple(dropped))
     return PlanArea(Fence(polygon, margin_m, tuple(kept + learned)), tuple(learned), tuple(dropped))
+
+
+def closes_cell(area: shapely.Polygon, a, b) -> bool:
+    """Whether the area leaves no way from POI a to POI b within the band about the line between them, as wide
+    as they are apart: the band the chaotic path switches lobes across. A keep-out across the whole band turns
+    every switch back, and the planner has no other way round (an obstacle met by the range sensors instead
+    re-seeds the path from where the rover turned, which finds one)."""
+    line = shapely.LineString([(a.east_m, a.north_m), (b.east_m, b.north_m)])
+    band = line.buffer(line.length / 2, cap_style="flat")
+    inside = band.intersection(area)
+    parts = list(inside.geoms) if hasattr(inside, "geoms") else [inside]
+    start, end = shapely.Point(a.east_m, a.north_m), shapely.Point(b.east_m, b.north_m)
+    return not any(p.intersects(start) and p.intersects(end) for p in parts)
 
 
 def to_record(cells: Iterable[tuple[int, int]], frame: LocalFrame, mission_name: str) -> dict:

@@ -40,6 +40,7 @@ import numpy as np
 from companion.avoidance import (STOP, STOPPED_SPEED_M_S, Avoidance, AvoidanceConfig, Drive, Heading, StatusText,
                                   Steering, Surroundings, TurnOnSpot, closes_in, look_turn)
 from companion.carrot import turn_centre, within_turn_radius
+from companion.cells import build_cells
 from companion.config import Mission
 from companion.fleet import FleetPicture, PeerIntent, PeerPosition, mission_digest
 from companion.learned_yard import CELL_M, LearnedYard, PlanArea, plan_area, shapes
@@ -324,6 +325,7 @@ class Patrol:
                                      mission.obstacles.clearance_m)
         self.seen = SeenGround(mission.obstacles.memory_s)
         self.learned = LearnedYard(learned_cells)
+        self._cells = build_cells(mission)  # the POI pairs a learned obstacle must leave a way between
         self._area = PlanArea(mission.fence, (), ())  # what the planner keeps the path in
         self._area_revision: int | None = None  # the learned yard's revision _area was made from
         self._next_learn_s = -math.inf
@@ -464,7 +466,7 @@ class Patrol:
             return
         self._area_revision = self.learned.revision
         before = self._area
-        area = plan_area(self.mission.fence, self.mission.pois, shapes(self.learned.learned_cells))
+        area = plan_area(self.mission.fence, self.mission.pois, shapes(self.learned.learned_cells), self._cells)
         for line in area.dropped:
             if line not in before.dropped:
                 self._note(t_s, "learned_dropped", line)

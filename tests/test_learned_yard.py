@@ -144,3 +144,14 @@ def test_the_store_round_trips_and_a_crash_mid_write_leaves_the_last_file(tmp_pa
         store.save(frozenset({(1, 1)}), FRAME)
     assert store.load(FRAME) == (first, None)  # the half-done write left the old file whole
 
+
+
+def test_a_learned_obstacle_closing_the_way_between_a_cells_pois_is_left_to_the_range_sensors():
+    # The wall world: a wall across the line from A to B, its ends 4 and 9 m off it. Planned round, it would
+    # turn back every lobe switch of the cell's path, and A was never visited again in ten minutes.
+    fence = Fence([(-17.0, -16.0), (27.0, -16.0), (27.0, 16.0), (-17.0, 16.0)], 2.0)
+    a, b = _poi("A", 0.0, 0.0), _poi("B", 10.0, 0.0)
+    wall, post = shapely.box(4.8, -9.0, 5.2, 4.0), shapely.box(4.5, -0.5, 5.5, 0.5)
+    area = plan_area(fence, [a, b], [wall, post], [(a, b)])
+    assert [z.name for z in area.learned] == ["learned obstacle at (5.0, 0.0)"]  # the post: a way round it
+    assert "closes the way between 'A' and 'B'" in area.dropped[0]

@@ -42,6 +42,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def learned_area(mission, log_dir: Path):
     """The mission's area with the obstacles learned in log_dir (companion.learned_yard.PlanArea); a missing
     or unreadable file is one line."""
+    from companion.cells import build_cells
     from companion.learned_yard import plan_area, shapes
     from companion.runtime.learned_store import LearnedStore
 
@@ -51,7 +52,7 @@ def learned_area(mission, log_dir: Path):
     cells, problem = store.load(mission.frame)
     if problem:
         raise UsageError(f"--learned: {problem.removesuffix(', learning afresh')}")
-    return plan_area(mission.fence, mission.pois, shapes(cells))
+    return plan_area(mission.fence, mission.pois, shapes(cells), build_cells(mission))
 
 
 def make_planner(mission, strategy: str, rng):

@@ -141,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
     from companion.config import as_simulated, load_mission
     from companion.console import polled_progress
     from companion.plot import plot_track
+    from companion.cells import build_cells
     from companion.learned_yard import plan_area, shapes
     from companion.runtime.learned_store import LearnedStore
     from companion.runtime.lockstep import lockstep_daemon
@@ -187,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
             clock = {"speedup": args.speedup} if realtime else {"clock": "lockstep"}
             summary = log.close({"seed": seed, "personality": personality, **clock, "exit_code": code})
     learned, _ = store.load(mission.frame)  # the daemon said so if it was unreadable
-    area = plan_area(mission.fence, mission.pois, shapes(learned))
+    area = plan_area(mission.fence, mission.pois, shapes(learned), build_cells(mission))
     plot_track(out / "track.png", mission, out / "track.csv", summary, area.learned)
     visits = ", ".join(f"{name} {p['visits']} (longest gap {p['longest_gap_s']:.0f} s)"
                        for name, p in summary["pois"].items())
