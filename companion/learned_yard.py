@@ -46,6 +46,7 @@ WIDE_BEAM_HALF_RAD = math.radians(10.0)  # a proximity sector: its return may li
 SPREAD_STEP_RAD = math.radians(5.0)  # ... so it is sighted at points this far apart across it
 JOIN_M = 0.05  # cells are grown by this before they are joined, so that cells touching at a corner are one
 SIMPLIFY_M = 0.02
+WAY_M = 1.0  # a learned obstacle must leave a way this wide between the POIs of a cell
 RECORD_VERSION = 1
 RECORD_DECIMALS = 8  # degrees: about a millimetre, far finer than a cell
 
@@ -186,21 +187,26 @@ def plan_area(declared: Fence | None, pois: Sequence, outlines: Sequence[shapely
               cells: Sequence[tuple] = ()) -> PlanArea:
     """The declared area (declared: the mission's fence, None without fence and keep-outs) with each learned
     outline as a keep-out of the fence's margin, unless it would cover a POI (grown by the margin), cut the
-    area into pieces, or close a cell's band (cells: the schedule's POI pairs)."""
+    area into pieces, or close a cell's band (cells: the schedule's POI pairs). Outlines whose grown zones
+    overlap - the pieces of one wall seen in parts - are judged together: taken one by one, all but the last
+    would leave the way open."""
     polygon = declared.polygon_enu if declared is not None else None
     margin_m = declared.margin_m if declared is not None else fmt.FENCE.default_of("margin_m")
     kept = list(declared.keep_outs) if declared is not None else []
     learned, dropped = [], []
+    zones = []
     for outline in outlines:
         east, north = (round(v, 1) + 0.0 for v in outline.centroid.coords[0])  # + 0.0: no "-0.0"
-        name = f"learned obstacle at ({east:.1f}, {north:.1f})"
-        zone = KeepOut(name, margin_m, polygon_enu=tuple(outline.exterior.coords[:-1]), learned=True)
-        grown = zone.zone
-        covered = [p.name for p in pois if grown.intersects(shapely.Point(p.east_m, p.north_m))]
+        zone = KeepOut(f"learned obstacle at ({east:.1f}, {north:.1f})", margin_m,
+                       polygon_enu=tuple(outline.exterior.coords[:-1]), learned=True)
+        covered = [p.name for p in pois if zone.zone.intersects(shapely.Point(p.east_m, p.north_m))]
         if covered:
-            dropped.append(f"{name}: not planned round, it covers POI {covered[0]!r} grown by {margin_m:g} m")
-            continue
-        pieces = shrink(polygon, margin_m, tuple(kept + learned + [zone]))
+            dropped.append(f"{zone.name}: not planned round, it covers POI {covered[0]!r} grown by {margin_m:g} m")
+        else:
+            zones.append(zone)
+    for group in _overlapping(zones):
+        name = group[0].name if len(group) == 1 else f"{group[0].name} and {len(group) - 1} touching it"
+        pieces = shrink(polygon, margin_m, tuple(kept + learned + group))
         if len(pieces) != 1:
             dropped.append(f"{name}: not planned round, grown by {margin_m:g} m it cuts the fence into "
                            f"{len(pieces)} pieces")
@@ -210,22 +216,37 @@ def plan_area(declared: Fence | None, pois: Sequence, outlines: Sequence[shapely
             dropped.append(f"{name}: not planned round, grown by {margin_m:g} m it closes the way between "
                            f"{closed[0].name!r} and {closed[1].name!r}; the range sensors keep to it")
             continue
-        learned.append(zone)
+        learned.extend(group)
     if not learned:
         return PlanArea(declared, (), tuple(dropped))
     return PlanArea(Fence(polygon, margin_m, tuple(kept + learned)), tuple(learned), tuple(dropped))
 
 
+def _overlapping(zones: list[KeepOut]) -> list[list[KeepOut]]:
+    """The zones in groups whose grown shapes overlap, each group in the zones' order."""
+    if not zones:
+        return []
+    union = shapely.unary_union([z.zone for z in zones])
+    parts = list(union.geoms) if hasattr(union, "geoms") else [union]
+    groups: dict[int, list[KeepOut]] = {}
+    for zone in zones:
+        part = next(i for i, p in enumerate(parts) if p.intersects(zone.zone))
+        groups.setdefault(part, []).append(zone)
+    return sorted(groups.values(), key=lambda g: zones.index(g[0]))
+
+
 def closes_cell(area: shapely.Polygon, a, b) -> bool:
-    """Whether the area leaves no way from POI a to POI b within the band about the line between them, as wide
-    as they are apart: the band the chaotic path switches lobes across. A keep-out across the whole band turns
-    every switch back, and the planner has no other way round (an obstacle met by the range sensors instead
-    re-seeds the path from where the rover turned, which finds one)."""
+    """Whether the area leaves no way WAY_M wide from POI a to POI b within the band about the line between
+    them, as wide as they are apart: the band the chaotic path switches lobes across. A keep-out across the
+    whole band, or all but a gap narrower than that, turns every switch back, and the planner has no other
+    way round (an obstacle met by the range sensors instead re-seeds the path from where the rover turned,
+    which finds one)."""
     line = shapely.LineString([(a.east_m, a.north_m), (b.east_m, b.north_m)])
     band = line.buffer(line.length / 2, cap_style="flat")
-    inside = band.intersection(area)
-    parts = list(inside.geoms) if hasattr(inside, "geoms") else [inside]
-    start, end = shapely.Point(a.east_m, a.north_m), shapely.Point(b.east_m, b.north_m)
+    ways = band.intersection(area).buffer(-WAY_M / 2)
+    parts = list(ways.geoms) if hasattr(ways, "geoms") else [ways]
+    # The band's ends pass through the POIs, so what is left of it keeps WAY_M / 2 off them.
+    start, end = (shapely.Point(p.east_m, p.north_m).buffer(WAY_M) for p in (a, b))
     return not any(p.intersects(start) and p.intersects(end) for p in parts)
 
 

@@ -90,17 +90,33 @@ def test_clear_looks_count_once_a_second_not_per_message():
 def test_a_learned_obstacle_over_a_poi_or_cutting_the_fence_is_dropped_and_said_so():
     square = [(-10.0, -10.0), (20.0, -10.0), (20.0, 10.0), (-10.0, 10.0)]
     fence = Fence(square, 1.0)
-    post = shapely.box(4.9, -0.1, 5.1, 0.1)
-    wall = shapely.box(4.9, -10.0, 5.1, 10.0)  # across the whole yard
-    area = plan_area(fence, [_poi("A", 0.0, 0.0), _poi("B", 5.5, 0.0)], [post])
+    post = shapely.box(11.9, 2.9, 12.1, 3.1)
+    area = plan_area(fence, [_poi("A", 0.0, 0.0), _poi("B", 12.5, 3.0)], [post])
     assert not area.learned and area.fence is fence
     assert "covers POI 'B'" in area.dropped[0]
+    wall = shapely.box(4.9, -10.0, 5.1, 10.0)  # across the whole yard
     area = plan_area(fence, [_poi("A", 0.0, 0.0), _poi("B", 10.0, 0.0)], [wall, post])
     assert [z.learned for z in area.learned] == [True]
     assert "cuts the fence into 2 pieces" in area.dropped[0]
-    assert not area.fence.contains(5.0, 1.0) and area.fence.contains(5.0, 3.0)  # planned round with the margin
+    assert not area.fence.contains(12.0, 3.5) and area.fence.contains(12.0, 6.0)  # planned round, with the margin
     # Without a fence the learned obstacles make an area of their own.
     assert plan_area(None, [_poi("A", 0.0, 0.0)], [post]).fence.contains(-100.0, 0.0)
+
+
+def test_a_learned_obstacle_closing_the_way_between_a_cells_pois_is_left_to_the_range_sensors():
+    # The wall world: a wall across the line from A to B, its ends 4 and 9 m off it, seen in two pieces.
+    # Planned round, it would turn back every lobe switch of the cell's path: A was never visited again in
+    # ten minutes.
+    fence = Fence([(-17.0, -16.0), (27.0, -16.0), (27.0, 16.0), (-17.0, 16.0)], 2.0)
+    a, b = _poi("A", 0.0, 0.0), _poi("B", 10.0, 0.0)
+    pieces = [shapely.box(4.8, -9.0, 5.2, -2.0), shapely.box(4.8, -1.0, 5.2, 4.0)]
+    post = shapely.box(14.5, 4.5, 15.5, 5.5)
+    area = plan_area(fence, [a, b], pieces + [post], [(a, b)])
+    assert [z.name for z in area.learned] == ["learned obstacle at (15.0, 5.0)"]
+    assert area.dropped == ("learned obstacle at (5.0, -5.5) and 1 touching it: not planned round, grown by 2 m "
+                            "it closes the way between 'A' and 'B'; the range sensors keep to it",)
+    # A post on the line leaves a way round it on either side.
+    assert plan_area(fence, [a, b], [shapely.box(4.5, -0.5, 5.5, 0.5)], [(a, b)]).learned
 
 
 def test_the_record_round_trips_and_keeps_cells_in_place_when_the_origin_moves():
@@ -145,13 +161,3 @@ def test_the_store_round_trips_and_a_crash_mid_write_leaves_the_last_file(tmp_pa
     assert store.load(FRAME) == (first, None)  # the half-done write left the old file whole
 
 
-
-def test_a_learned_obstacle_closing_the_way_between_a_cells_pois_is_left_to_the_range_sensors():
-    # The wall world: a wall across the line from A to B, its ends 4 and 9 m off it. Planned round, it would
-    # turn back every lobe switch of the cell's path, and A was never visited again in ten minutes.
-    fence = Fence([(-17.0, -16.0), (27.0, -16.0), (27.0, 16.0), (-17.0, 16.0)], 2.0)
-    a, b = _poi("A", 0.0, 0.0), _poi("B", 10.0, 0.0)
-    wall, post = shapely.box(4.8, -9.0, 5.2, 4.0), shapely.box(4.5, -0.5, 5.5, 0.5)
-    area = plan_area(fence, [a, b], [wall, post], [(a, b)])
-    assert [z.name for z in area.learned] == ["learned obstacle at (5.0, 0.0)"]  # the post: a way round it
-    assert "closes the way between 'A' and 'B'" in area.dropped[0]
