@@ -101,6 +101,7 @@ class ObstacleSpec:
     clearance_m: float = fmt.OBSTACLES.default_of("clearance_m")
     boxed_in_s: float = fmt.OBSTACLES.default_of("boxed_in_s")
     memory_s: float = fmt.OBSTACLES.default_of("memory_s")
+    learn: bool = fmt.OBSTACLES.default_of("learn")
     given: bool = False  # the mission has an [obstacles] section: the rover must not patrol blind
 
 
@@ -520,7 +521,7 @@ def _read_obstacles(t: _Table, given: bool) -> ObstacleSpec:
     if clear <= trigger:
         raise t.error("clear_distance_m", f"must exceed trigger_distance_m ({trigger:g}), got {clear:g}")
     return ObstacleSpec(trigger, clear, t.get("sector_deg"), t.get("stale_s"), t.get("clearance_m"),
-                        t.get("boxed_in_s"), t.get("memory_s"), given=given)
+                        t.get("boxed_in_s"), t.get("memory_s"), t.get("learn"), given=given)
 
 
 def _read_sim_table(t: _Table, origin: GeoPoint) -> SimSpec:

@@ -456,6 +456,8 @@ OBSTACLES = Table("obstacles", "Avoidance of returns from the autopilot's range 
     Number("clearance_m", "the body keeps at least this far from every return seen, m", default=0.5, ge=0.0),
     Number("boxed_in_s", "the escalation ladder's total time before the rover holds, s", default=60.0, gt=0.0),
     Number("memory_s", "how long a return is remembered (in ENU), s", default=30.0, gt=0.0),
+    Boolean("learn", "returns seen at one place on three passes become obstacles the plan keeps off, kept across "
+            "runs in log_dir (keep-outs.md); false: the range sensors alone", default=True),
 ))
 
 SIM_OBSTACLE = Table("obstacle", "An obstacle of the simulated world, in metres from the mission origin", (

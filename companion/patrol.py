@@ -360,7 +360,7 @@ class Patrol:
     def handle(self, event: Event) -> list[Intent]:
         self._out = []
         self._observe(event)
-        if isinstance(event, Tick) and event.t_s >= self._next_learn_s:
+        if isinstance(event, Tick) and event.t_s >= self._next_learn_s and self.mission.obstacles.learn:
             self._plan_round_learned(event.t_s)
         handler = TRANSITIONS.get((self.state, type(event)))
         if handler is not None:
@@ -444,7 +444,8 @@ class Patrol:
             known = beams.known if not self._area.learned else \
                 _explained(beams, declared, at.east_m, at.north_m, at.yaw_rad)
             beams = Beams(beams.t_s, beams.centre_rad, beams.half_width_rad, beams.distance_m, beams.hit & ~known)
-        self.learned.observe(beams, at.east_m, at.north_m, at.yaw_rad)
+        if self.mission.obstacles.learn:
+            self.learned.observe(beams, at.east_m, at.north_m, at.yaw_rad)
         self.memory.record(beams, at.east_m, at.north_m, at.yaw_rad)
         if self._keeps_to_seen_ground:
             self.seen.paint(beams, at.east_m, at.north_m, at.yaw_rad)

@@ -32,8 +32,9 @@ class Daemon:
         log.reports["input_dropped"] = adapter.input_report
         self._latch_store = latch_store
         latch = latch_store.load() if latch_store is not None else LatchState()
-        self._learned_store = learned_store
-        learned, unreadable = (frozenset(), None) if learned_store is None else learned_store.load(mission.frame)
+        self._learned_store = learned_store if mission.obstacles.learn else None
+        learned, unreadable = (frozenset(), None) if self._learned_store is None else \
+            self._learned_store.load(mission.frame)
         self.patrol = Patrol(mission, rng, PatrolConfig.from_mission(mission, prestream), latch, learned)
         self._saved_learned = self.patrol.learned.revision
         v = mission.vehicle
