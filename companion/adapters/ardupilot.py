@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, STREAMS_US, LinkNote
 from companion.adapters import mission_link
+from companion.adapters.outbox import Outbox
 from companion.adapters.autopilot_view import AutopilotView
 from companion.adapters.fleet_link import FleetLink
 from companion.adapters.mavlink_signing import SigningMAVLink, SigningSetup
@@ -79,7 +80,7 @@ CAR_TURN_REFERENCE_M_S = 1.0
 AVOID_USE_PROXIMITY = 2  # AVOID_ENABLE's bit for proximity sensors (AC_Avoid.h)
 
 
-class ArduPilotCodec(AutopilotView):
+class ArduPilotCodec(AutopilotView, Outbox):
     """Decode the autopilot's messages into patrol events; encode intents for it. No I/O, no clock."""
 
     def __init__(self, frame: LocalFrame, source_system: int = 1, signing: SigningSetup | None = None,
@@ -87,7 +88,8 @@ class ArduPilotCodec(AutopilotView):
                  poi_names: tuple[str, ...] = ()):
         """fleet: the mission's [fleet], whose other members are heard (needs autopilot_system_id, this
         rover's, and the mission's POI names, which intents refer to by index)."""
-        super().__init__()
+        AutopilotView.__init__(self)
+        Outbox.__init__(self)
         if fleet is not None and autopilot_system_id is None:
             raise ValueError("a fleet member's codec needs its autopilot's system id")
         self.frame = frame
@@ -100,7 +102,6 @@ class ArduPilotCodec(AutopilotView):
         self.target_system: int | None = None
         self.target_component = 1
         self.autopilot_frames = 0  # frames decoded as the autopilot's (signed, when signing is required)
-        self._out = bytearray()
         self._last_position_s = -math.inf
         self._last_request_s = -math.inf
         self._servo_functions: dict[str, int] = {}
@@ -346,19 +347,6 @@ class ArduPilotCodec(AutopilotView):
         return report
 
     # -- outbound -----------------------------------------------------------------------------------
-
-    def take_output(self) -> bytes:
-        out, self._out = bytes(self._out), bytearray()
-        return out
-
-    def _send(self, msg) -> None:
-        self._out += msg.pack(self.mav)
-
-    def heartbeat(self) -> None:
-        """Queue our HEARTBEAT behind what is queued already: on a signed link frames must leave in the order
-        they were signed, or the autopilot refuses the earlier ones as replays."""
-        self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0,
-                                             0, mavlink2.MAV_STATE_ACTIVE))
 
     def announce(self, mission_digest: int, cell: tuple[str, str]) -> None:
         """Queue this daemon's fleet intent for every other member (companion.adapters.fleet_link)."""

@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from companion.adapters import COMPANION_COMPONENT_ID, PX4_STREAMS_US, LinkNote
 from companion.adapters.px4 import steering_of_airframe
+from companion.adapters.outbox import Outbox
 from companion.adapters.px4_decode import MESSAGES, OFFBOARD_MAIN, Px4Decoder
 from companion.adapters.px4_offboard import (SETPOINT_INTENTS, GlobalTarget, LocalTarget, OffboardSetpoints,
                                              VelocityTarget)
@@ -47,16 +48,16 @@ def airframe_of(param_value: float) -> int:
     return struct.unpack("<i", struct.pack("<f", param_value))[0]
 
 
-class Px4Codec:
+class Px4Codec(Outbox):
     """Bytes in -> patrol events; intents -> bytes (take_output); advance(now_s) keeps the setpoint stream."""
 
     def __init__(self, frame: LocalFrame):
+        super().__init__()
         self.decoder = Px4Decoder(frame)
         self.frame = frame
         self.mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=COMPANION_COMPONENT_ID)
         self.mav.robust_parsing = True
         self.target_system: int | None = None
-        self._out = bytearray()
         self._setpoints = OffboardSetpoints()
         self._streaming = None  # the setpoint mavsdk would be repeating
         self._last_sent_s = -math.inf
@@ -142,17 +143,6 @@ class Px4Codec:
         return [LinkNote(now_s, "refused", f"{what} command: {result}")]
 
     # -- outbound -----------------------------------------------------------------------------------
-
-    def take_output(self) -> bytes:
-        out, self._out = bytes(self._out), bytearray()
-        return out
-
-    def _send(self, msg) -> None:
-        self._out += msg.pack(self.mav)
-
-    def heartbeat(self) -> None:
-        self._send(self.mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID, 0,
-                                             0, mavlink2.MAV_STATE_ACTIVE))
 
     def advance(self, now_s: float) -> None:
         """Repeat the last setpoint as mavsdk's Offboard plugin does on its own timer."""
